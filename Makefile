@@ -1,0 +1,38 @@
+# hpfcan developer targets. Every target creates or reuses .venv and installs what it needs.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: install demo test test-all lint smoke bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)  ## create .venv and install hpfcan with its dev tools
+
+demo: $(STAMP)  ## the main job on the shipped default scenario
+	$(BIN)/hpfcan solve configs/paper-cluttered.yaml --out results/paper-cluttered-solve --overwrite
+
+test: $(STAMP)  ## the default test suite (CI runs this)
+	$(BIN)/python -m pytest -m "not slow" --benchmark-skip -q
+
+test-all: $(STAMP)  ## every test, slow studies included
+	$(BIN)/python -m pytest --benchmark-skip -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check hpfcan tests
+
+smoke: $(STAMP)
+	$(BIN)/hpfcan solve configs/smoke.yaml --out results/smoke-solve --overwrite
+
+bench: $(STAMP)  ## benchmarks; numbers go to bench/out/
+	mkdir -p bench/out
+	$(BIN)/python -m pytest tests/benchmarks --benchmark-only -q \
+		--benchmark-json=bench/out/benchmarks.json
+
+clean:
+	rm -rf results .pytest_cache .benchmarks bench/out

@@ -1,0 +1,5 @@
+"""`python -m hpfcan` runs the command-line interface."""
+
+from hpfcan.cli import main
+
+main()

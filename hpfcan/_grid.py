@@ -1,0 +1,34 @@
+"""Interpolation on the cell-centred grid (private helper shared by channel and trajectory)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["bilinear"]
+
+
+def bilinear(field: np.ndarray, resolution_m: float, xy_m: np.ndarray) -> np.ndarray:
+    """Bilinear interpolation of a cell-centred `field` (ny, nx, ...) at points `xy_m` (..., 2).
+
+    Values at cell centres ``((ix + 0.5) h, (iy + 0.5) h)`` are reproduced exactly; points
+    closer to the border than half a cell take the value of the nearest centre line.
+    """
+    xy = np.asarray(xy_m, dtype=float)
+    ny, nx = field.shape[:2]
+    fx = np.clip(xy[..., 0] / resolution_m - 0.5, 0.0, nx - 1.0)
+    fy = np.clip(xy[..., 1] / resolution_m - 0.5, 0.0, ny - 1.0)
+    ix = np.minimum(fx.astype(int), max(nx - 2, 0))
+    iy = np.minimum(fy.astype(int), max(ny - 2, 0))
+    tx = fx - ix
+    ty = fy - iy
+    ix1 = np.minimum(ix + 1, nx - 1)
+    iy1 = np.minimum(iy + 1, ny - 1)
+    extra = (slice(None),) + (None,) * (field.ndim - 2)
+    tx = tx[extra] if field.ndim > 2 else tx
+    ty = ty[extra] if field.ndim > 2 else ty
+    return (
+        field[iy, ix] * (1 - tx) * (1 - ty)
+        + field[iy, ix1] * tx * (1 - ty)
+        + field[iy1, ix] * (1 - tx) * ty
+        + field[iy1, ix1] * tx * ty
+    )

@@ -1,0 +1,108 @@
+"""Command-line interface. This module is the single place that turns an
+:class:`~hpfcan.errors.HpfcanError` into one ``error: ...`` line on stderr and exit code 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from hpfcan.errors import HpfcanError
+
+app = typer.Typer(
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+    no_args_is_help=True,
+    help=(
+        "hpfcan: communication-aware navigation with harmonic potential fields.\n\n"
+        "Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo"
+    ),
+)
+
+ConfigArg = Annotated[
+    Path | None,
+    typer.Argument(help="Scenario YAML file (default: the shipped configs/paper-cluttered.yaml)."),
+]
+SeedOpt = Annotated[
+    int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
+]
+
+
+def _fail(err: HpfcanError) -> None:
+    typer.echo(f"error: {err}", err=True)
+    raise typer.Exit(code=1)
+
+
+def _format_summary(summary) -> str:
+    columns = {
+        "method": "method",
+        "status": "status",
+        "length_m": "length [m]",
+        "mean_snr_db": "mean SNR [dB]",
+        "min_snr_db": "min SNR [dB]",
+        "dcz_fraction": "DCZ share",
+        "mean_cse_bps_hz": "mean CSE [b/s/Hz]",
+        "upsilon": "Upsilon [m/(b/s/Hz)]",
+        "rho_start": "rho on S",
+    }
+    table = summary[list(columns)].rename(columns=columns)
+    return table.to_string(index=False, float_format=lambda v: f"{v:.4g}")
+
+
+@app.command()
+def solve(
+    config: ConfigArg = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output directory (default: results/NAME-solve).")
+    ] = None,
+    seed: SeedOpt = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
+    ] = False,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the figures.")] = False,
+) -> None:
+    """Plan blind and communication-aware paths for one scenario and write results.
+
+    Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo --overwrite
+    """
+    from hpfcan.config import load_config
+    from hpfcan.solve import run_solve
+
+    try:
+        cfg = load_config(config, seed=seed)
+        out_dir = out or Path("results") / f"{cfg.name}-solve"
+        outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
+    except HpfcanError as err:
+        _fail(err)
+    ctx = outcome.context
+    typer.echo(ctx.workspace.summary())
+    typer.echo(ctx.channel.summary())
+    typer.echo(_format_summary(outcome.summary))
+    total = sum(outcome.timings_s.values())
+    typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
+
+
+@app.command()
+def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
+    """Check a scenario file (fields, geometry, reachability) without running it.
+
+    Example: hpfcan validate configs/paper-cluttered.yaml
+    """
+    from hpfcan.config import load_config
+    from hpfcan.workspace import build_workspace, check_agent
+
+    try:
+        cfg = load_config(config, seed=seed)
+        ws = build_workspace(cfg.workspace)
+        check_agent(ws, cfg)
+    except HpfcanError as err:
+        _fail(err)
+    typer.echo(f"{config or 'default scenario'}: valid scenario '{cfg.name}' (seed {cfg.seed})")
+    typer.echo(ws.summary())
+
+
+def main() -> None:
+    """Entry point of the `hpfcan` console script."""
+    app()

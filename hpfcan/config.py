@@ -1,0 +1,345 @@
+"""Scenario files: the YAML contract, its defaults and its validation.
+
+A scenario is a YAML mapping with the sections below; `workspace`, `base_station` and `agent`
+are required, every other section has the documented defaults. Unknown keys are errors, so a
+typo never passes silently. All lengths are metres (`_m`), powers dBm, frequencies Hz.
+
+`load_config(path)` turns every problem into one :class:`~hpfcan.errors.ConfigError` that
+names the file and lists one ``section.field: message`` line per problem.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from hpfcan.errors import ConfigError
+
+__all__ = [
+    "ScenarioConfig",
+    "WorkspaceConfig",
+    "RectangleObstacle",
+    "CircleObstacle",
+    "PolygonObstacle",
+    "BaseStationConfig",
+    "RadioConfig",
+    "ChannelConfig",
+    "PlannerConfig",
+    "AgentConfig",
+    "MonteCarloConfig",
+    "load_config",
+    "load_config_text",
+    "default_config_path",
+    "MAX_GRID_CELLS",
+]
+
+#: Largest grid accepted (cells). At 4 antennas the complex channel alone takes 64 B per
+#: cell, the sparse factor roughly 400 B per cell: 4e6 cells is about 2 GB of working memory.
+MAX_GRID_CELLS = 4_000_000
+
+Point = tuple[float, float]
+PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class RectangleObstacle(_Section):
+    """Axis-aligned rectangle ``min_m <= p <= max_m``; `loss_db` is its radio penetration loss."""
+
+    shape: Literal["rectangle"]
+    min_m: Point
+    max_m: Point
+    loss_db: float = Field(12.0, ge=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RectangleObstacle:
+        if not (self.min_m[0] < self.max_m[0] and self.min_m[1] < self.max_m[1]):
+            raise ValueError("min_m must be smaller than max_m in both x and y")
+        return self
+
+
+class CircleObstacle(_Section):
+    """Disc of radius `radius_m` around `center_m`."""
+
+    shape: Literal["circle"]
+    center_m: Point
+    radius_m: PositiveFloat
+    loss_db: float = Field(12.0, ge=0)
+
+
+class PolygonObstacle(_Section):
+    """Simple polygon given by its vertices (either orientation, at least 3, non-zero area)."""
+
+    shape: Literal["polygon"]
+    vertices_m: list[Point] = Field(min_length=3)
+    loss_db: float = Field(12.0, ge=0)
+
+    @model_validator(mode="after")
+    def _has_area(self) -> PolygonObstacle:
+        xs = [v[0] for v in self.vertices_m]
+        ys = [v[1] for v in self.vertices_m]
+        n = len(xs)
+        area = 0.5 * abs(sum(xs[i] * ys[(i + 1) % n] - xs[(i + 1) % n] * ys[i] for i in range(n)))
+        if area <= 1e-12:
+            raise ValueError("the polygon has zero area (collinear or repeated vertices)")
+        return self
+
+
+Obstacle = Annotated[
+    RectangleObstacle | CircleObstacle | PolygonObstacle, Field(discriminator="shape")
+]
+
+
+class WorkspaceConfig(_Section):
+    """A rectangular room ``[0, size_x] x [0, size_y]`` rasterised at `resolution_m`."""
+
+    size_m: tuple[PositiveFloat, PositiveFloat]
+    resolution_m: PositiveFloat = 0.05
+    obstacles: list[Obstacle] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _grid_fits(self) -> WorkspaceConfig:
+        for side in self.size_m:
+            cells = side / self.resolution_m
+            if abs(cells - round(cells)) > 1e-6 * max(1.0, cells):
+                raise ValueError(
+                    f"size_m {list(self.size_m)} is not a whole number of cells of "
+                    f"resolution_m={self.resolution_m}; pick a resolution that divides both sides"
+                )
+        nx, ny = self.shape_xy
+        if min(nx, ny) < 4:
+            raise ValueError(
+                f"resolution_m={self.resolution_m} gives a {nx} x {ny} grid; "
+                "use a resolution at most a quarter of the smaller side"
+            )
+        if nx * ny > MAX_GRID_CELLS:
+            raise ValueError(
+                f"resolution_m={self.resolution_m} gives {nx} x {ny} = {nx * ny:,} cells, "
+                f"more than the {MAX_GRID_CELLS:,} that fit in memory; use a coarser resolution"
+            )
+        return self
+
+    @property
+    def shape_xy(self) -> tuple[int, int]:
+        """Number of cells (nx, ny)."""
+        return round(self.size_m[0] / self.resolution_m), round(self.size_m[1] / self.resolution_m)
+
+
+class BaseStationConfig(_Section):
+    """Uniform linear array of `antennas` elements along x, centred on `position_m`."""
+
+    position_m: Point
+    antennas: int = Field(4, ge=1, le=64)
+    spacing_wavelengths: PositiveFloat = 0.5
+
+
+class RadioConfig(_Section):
+    """Link budget. SNR = tx_power_dbm + 10 log10 |h|^2 - noise_power_dbm (h for unit power).
+
+    The defaults (0 dBm into a -70 dBm noise-plus-interference floor) put line-of-sight cells of
+    the 10 m room at +10 to +30 dB and cells behind a 12 dB wall near or below 0 dB, so the
+    shadows of heavy obstacles are real dead zones. Thermal noise alone over 20 MHz with a
+    7 dB noise figure would be -94 dBm: the 24 dB margin stands for co-channel interference
+    in a busy 2.4/2.5 GHz band.
+    """
+
+    frequency_hz: PositiveFloat = 2.5e9
+    tx_power_dbm: float = 0.0
+    noise_power_dbm: float = -70.0
+
+
+class ChannelConfig(_Section):
+    """Radio channel model.
+
+    - ``free_space``: Friis path loss 20 log10(4 pi d f / c) plus the `loss_db` of every
+      obstacle the straight BS-to-cell ray crosses.
+    - ``log_distance``: WINNER II A1 path loss, LOS ``18.7 log10 d + 46.8 + 20 log10(f/5 GHz)``,
+      NLOS (the ray crosses an obstacle) ``36.8 log10 d + 43.8 + 20 log10(f/5 GHz)`` plus the
+      `loss_db` of every crossed obstacle (it replaces the table's per-wall term).
+
+    Distances below `min_distance_m` are clipped to it (the A1 fit is valid from 3 m; closer
+    cells are extrapolated down to this floor and flagged ``near_field`` in the channel map).
+    """
+
+    model: Literal["free_space", "log_distance"] = "log_distance"
+    min_distance_m: PositiveFloat = 1.0
+
+
+class PlannerConfig(_Section):
+    """Harmonic-potential planner and path sampling.
+
+    `gamma_floor_db` is the smallest SNR used as conductivity (gamma must be positive; an SNR
+    below the floor conducts as if it were at the floor). `plan_on` picks the SNR map the aware
+    planner uses: the reference antenna (``snr``, as in the paper) or ZF beamforming (``snr_zf``).
+    `step_m` (default resolution/4) is the streamline integration step; the trace stops within
+    `goal_tolerance_m` (default 1.5 x resolution) of the goal.
+    """
+
+    dcz_threshold_db: float = 0.0
+    start_radius_m: PositiveFloat = 0.1
+    start_directions: int = Field(72, ge=4, le=3600)
+    sample_spacing_m: PositiveFloat = 0.05
+    gamma_floor_db: float = -30.0
+    plan_on: Literal["snr", "snr_zf"] = "snr"
+    step_m: PositiveFloat | None = None
+    goal_tolerance_m: PositiveFloat | None = None
+    max_path_factor: float = Field(20.0, gt=1)
+
+
+class AgentConfig(_Section):
+    """Start and goal of the single `hpfcan solve` run (metres, inside the workspace)."""
+
+    start_m: Point
+    goal_m: Point
+
+
+class MonteCarloConfig(_Section):
+    """Random start/goal study (`hpfcan montecarlo`)."""
+
+    trajectories: int = Field(4000, ge=1)
+    workers: int = Field(2, ge=1)
+    min_separation_m: float = Field(1.0, ge=0)
+
+
+class ScenarioConfig(_Section):
+    """A whole scenario file; see the module docstring."""
+
+    name: str = Field("scenario", min_length=1)
+    seed: int = Field(2016, ge=0)
+    workspace: WorkspaceConfig
+    base_station: BaseStationConfig
+    radio: RadioConfig = RadioConfig()
+    channel: ChannelConfig = ChannelConfig()
+    planner: PlannerConfig = PlannerConfig()
+    agent: AgentConfig
+    montecarlo: MonteCarloConfig = MonteCarloConfig()
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, name: str) -> str:
+        if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name):
+            raise ValueError("use letters, digits, '.', '_' and '-' only")
+        return name
+
+    @model_validator(mode="after")
+    def _agent_inside(self) -> ScenarioConfig:
+        width, height = self.workspace.size_m
+        problems = []
+        for field in ("start_m", "goal_m"):
+            x, y = getattr(self.agent, field)
+            if not (0 < x < width and 0 < y < height):
+                problems.append(
+                    f"agent.{field}: ({x:g}, {y:g}) lies outside the workspace "
+                    f"[0, {width:g}] x [0, {height:g}] m"
+                )
+        if math.dist(self.agent.start_m, self.agent.goal_m) < 2 * self.workspace.resolution_m:
+            problems.append(
+                "agent.goal_m: the goal equals the start (closer than two grid cells); "
+                "move one of them"
+            )
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario (defaults filled in) as plain YAML-ready data."""
+        return self.model_dump(mode="json")
+
+
+def default_config_path() -> Path:
+    """The shipped default scenario (`configs/paper-cluttered.yaml`, also packaged)."""
+    from importlib.resources import files
+
+    return Path(str(files("hpfcan") / "data" / "paper-cluttered.yaml"))
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads ``2.5e9`` (no dot or exponent sign) as a float (YAML 1.2)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|\.[0-9_]+(?:[eE][-+]?[0-9]+)?"
+        r"|[0-9][0-9_]*[eE][-+]?[0-9]+|\.inf|\.Inf|\.INF|\.nan|\.NaN|\.NAN)$"
+    ),
+    list("-+0123456789."),
+)
+
+
+def _format_validation_error(source: str, err: ValidationError) -> str:
+    lines = [f"{source}: the scenario is not valid:"]
+    for item in err.errors():
+        loc = ".".join(
+            str(part) if not isinstance(part, int) else f"[{part}]" for part in item["loc"]
+        ).replace(".[", "[")
+        # drop the discriminator tag pydantic inserts for tagged unions (e.g. "rectangle")
+        loc = re.sub(r"\[(\d+)\]\.(rectangle|circle|polygon)", r"[\1]", loc)
+        message = item["msg"].removeprefix("Value error, ")
+        if item["type"] == "extra_forbidden":
+            message = "unknown field (check the spelling; see the documented scenario format)"
+        elif item["type"] == "missing":
+            message = "required field is missing"
+        for i, line in enumerate(message.splitlines()):
+            if ":" in line and line.startswith(("agent.", "workspace.")) and not loc:
+                lines.append(f"  {line}")
+            elif i == 0:
+                lines.append(f"  {loc or '(top level)'}: {line}")
+            else:
+                lines.append(f"  {line}")
+    return "\n".join(lines)
+
+
+def load_config_text(text: str, source: str = "<string>", seed: int | None = None):
+    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed."""
+    if not text.strip():
+        raise ConfigError(f"{source}: the file is empty; see configs/paper-cluttered.yaml")
+    try:
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err)
+        raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
+    if data is None:
+        raise ConfigError(f"{source}: the file holds no settings; see configs/paper-cluttered.yaml")
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{source}: the scenario must be a mapping of sections, got {type(data).__name__}"
+        )
+    if seed is not None:
+        if seed < 0:
+            raise ConfigError(f"--seed: must be a non-negative integer, got {seed}")
+        data = {**data, "seed": seed}
+    try:
+        return ScenarioConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_validation_error(source, err)) from None
+
+
+def load_config(path: str | Path | None = None, seed: int | None = None) -> ScenarioConfig:
+    """Read and validate a scenario file (the shipped default when `path` is None)."""
+    path = default_config_path() if path is None else Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, expected a YAML scenario file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read the file ({err})") from None
+    return load_config_text(text, source=str(path), seed=seed)

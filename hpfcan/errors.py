@@ -1,0 +1,23 @@
+"""Exceptions that reach the user as one clear message (caught only in :mod:`hpfcan.cli`)."""
+
+__all__ = ["HpfcanError", "ConfigError", "WorkspaceError", "SolverError", "ResultsError"]
+
+
+class HpfcanError(Exception):
+    """Base class: a problem with the user's input or data, never a bug."""
+
+
+class ConfigError(HpfcanError):
+    """The scenario file is missing, unreadable, malformed or inconsistent."""
+
+
+class WorkspaceError(HpfcanError):
+    """The workspace cannot be built or the agent cannot be placed in it."""
+
+
+class SolverError(HpfcanError):
+    """A numerical stage failed (singular system, maximum principle violated, ...)."""
+
+
+class ResultsError(HpfcanError):
+    """An output directory or result file is missing, foreign or inconsistent."""

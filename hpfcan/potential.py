@@ -1,0 +1,256 @@
+"""Harmonic potential fields: div(gamma grad phi) = 0 by finite volumes, factored once per map.
+
+Discretisation (cell-centred finite volumes on the workspace grid, 5-point stencil): for every
+free cell c, ``sum_f g_f (phi_nb(f) - phi_c) = 0`` over its four faces f, with the face
+conductance the harmonic mean ``g_f = 2 g_c g_nb / (g_c + g_nb)``. A face towards an obstacle,
+another free region or the outside has ``g_f = 0``: zero flux, the Neumann condition of eq. 6,
+with no special code. Positive weights make the matrix an M-matrix, so the discrete maximum
+principle holds exactly (checked after every solve).
+
+Factor once, solve per pair (`../shared/reference/hpf-vva.md` sec. 3.4): the graph Laplacian
+L depends on the map only. With one node grounded, the reduced L is symmetric positive
+definite and factored once (SuperLU, symmetric mode). For a start cell s and goal cell g,
+``L x = e_s - e_g`` injects unit current at s and extracts it at g; x is discrete-harmonic at
+every other node, so ``phi = (x - x_g) / (x_s - x_g)`` is exactly the solution with
+``phi(s) = 1``, ``phi(g) = 0``. Start and goal are single cells (point conditions): the
+streamline geometry and the argmax of rho on S converge under refinement, while the overall
+scale of grad phi drifts like 1/ln(1/h), which affects the reported rho but no path.
+
+Conductivity: communication-aware ``gamma = 10^(max(snr_db, gamma_floor_db)/10)`` (linear
+SNR, floored so that it stays positive); communication-blind ``gamma = 1``. Only ln gamma
+matters, so gamma is scaled by its maximum before assembly for conditioning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from hpfcan.errors import SolverError
+
+__all__ = [
+    "PotentialOperator",
+    "PotentialField",
+    "build_operator",
+    "aware_conductivity",
+    "MAXIMUM_PRINCIPLE_TOL",
+]
+
+#: Allowed excursion of phi outside [0, 1]: a few hundred ulps of the O(1) values, far below
+#: any violation a wrong stencil or sign would produce (those are O(1e-2) or larger).
+MAXIMUM_PRINCIPLE_TOL = 1e-9
+
+
+def aware_conductivity(snr_db: np.ndarray, gamma_floor_db: float) -> np.ndarray:
+    """Linear SNR with a floor: ``10^(max(snr_db, floor)/10)`` (ny, nx)."""
+    return 10.0 ** (np.maximum(snr_db, gamma_floor_db) / 10.0)
+
+
+def _harmonic_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where((a > 0) & (b > 0), 2 * a * b / (a + b), 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class PotentialField:
+    """phi for one start/goal pair on one operator.
+
+    Attributes
+    ----------
+    phi : (ny, nx) ndarray
+        Potential at cell centres; NaN outside the operator's region.
+    grad_x : (ny, nx + 1) ndarray
+        d phi / dx [1/m] on the vertical faces at x = ix h (0 on closed faces).
+    grad_y : (ny + 1, nx) ndarray
+        d phi / dy [1/m] on the horizontal faces at y = iy h.
+    flux : float
+        Total current ``sum_f g_f (phi_s - phi_nb)`` leaving the start cell (equal to the
+        current entering the goal); in units of the normalised conductance.
+    """
+
+    operator: PotentialOperator
+    start_cell: tuple[int, int]
+    goal_cell: tuple[int, int]
+    phi: np.ndarray
+    grad_x: np.ndarray
+    grad_y: np.ndarray
+    flux: float
+
+
+@dataclass(frozen=True, eq=False)
+class PotentialOperator:
+    """Factored finite-volume operator of one conductivity map over one free region.
+
+    Attributes
+    ----------
+    label : str
+        ``"aware"`` or ``"blind"`` (or any name the caller gives).
+    gamma : (ny, nx) ndarray
+        Conductivity (linear SNR for aware, 1 for blind), NaN outside the region.
+    in_region : (ny, nx) bool ndarray
+        Cells that are unknowns of the system.
+    weight_x, weight_y : (ny, nx - 1), (ny - 1, nx) ndarray
+        Normalised face conductances between horizontal / vertical neighbours.
+    """
+
+    label: str
+    resolution_m: float
+    gamma: np.ndarray
+    in_region: np.ndarray
+    weight_x: np.ndarray
+    weight_y: np.ndarray
+    node_of: np.ndarray = field(repr=False)
+    laplacian: sp.csc_matrix = field(repr=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape (ny, nx)."""
+        return self.in_region.shape
+
+    @property
+    def nodes(self) -> int:
+        """Number of unknowns (free cells of the region)."""
+        return self.laplacian.shape[0]
+
+    @cached_property
+    def factor(self) -> spla.SuperLU:
+        """LU of L with node 0 grounded (computed on first use, then reused)."""
+        reduced = self.laplacian[1:, 1:].tocsc()
+        try:
+            return spla.splu(
+                reduced,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as err:  # exactly singular: a disconnected region slipped through
+            raise SolverError(f"the {self.label} potential system is singular ({err})") from None
+
+    def __getstate__(self):
+        """Pickle without the factor: a worker refactors once on first use."""
+        state = self.__dict__.copy()
+        state.pop("factor", None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+
+    def solve(self, start_cell: tuple[int, int], goal_cell: tuple[int, int]) -> PotentialField:
+        """phi with phi(start) = 1, phi(goal) = 0 for cells (iy, ix) of the region."""
+        s, g = int(self.node_of[start_cell]), int(self.node_of[goal_cell])
+        if s < 0 or g < 0:
+            raise SolverError(f"start {start_cell} or goal {goal_cell} is not in the region")
+        if s == g:
+            raise SolverError("start and goal fall in the same grid cell; refine the grid")
+        rhs = np.zeros(self.nodes)
+        rhs[s] += 1.0
+        rhs[g] -= 1.0
+        x = np.empty(self.nodes)
+        x[0] = 0.0
+        x[1:] = self.factor.solve(rhs[1:])
+        span = x[s] - x[g]
+        if not np.isfinite(span) or span <= 0:
+            raise SolverError(
+                f"the {self.label} potential solve failed (phi_s - phi_g = {span}); "
+                "the conductivity map may be degenerate, raise planner.gamma_floor_db"
+            )
+        phi_nodes = (x - x[g]) / span
+        low, high = phi_nodes.min(), phi_nodes.max()
+        if low < -MAXIMUM_PRINCIPLE_TOL or high > 1 + MAXIMUM_PRINCIPLE_TOL:
+            raise SolverError(
+                f"the {self.label} potential violates the maximum principle "
+                f"(min {low:.3e}, max {high:.3e}); raise planner.gamma_floor_db"
+            )
+        return self._field(start_cell, goal_cell, phi_nodes)
+
+    def _field(self, start_cell, goal_cell, phi_nodes: np.ndarray) -> PotentialField:
+        ny, nx = self.shape
+        h = self.resolution_m
+        phi = np.full((ny, nx), np.nan)
+        phi[self.in_region] = phi_nodes[self.node_of[self.in_region]]
+        grad_x = np.zeros((ny, nx + 1))
+        grad_y = np.zeros((ny + 1, nx))
+        open_x = self.weight_x > 0
+        open_y = self.weight_y > 0
+        grad_x[:, 1:-1] = np.where(open_x, np.diff(np.nan_to_num(phi), axis=1) / h, 0.0)
+        grad_y[1:-1, :] = np.where(open_y, np.diff(np.nan_to_num(phi), axis=0) / h, 0.0)
+        flux = self.cell_outflow(phi, start_cell)
+        return PotentialField(self, start_cell, goal_cell, phi, grad_x, grad_y, flux)
+
+    def cell_outflow(self, phi: np.ndarray, cell: tuple[int, int]) -> float:
+        """Net current ``sum_f g_f (phi_c - phi_nb)`` leaving `cell` through its four faces."""
+        iy, ix = cell
+        ny, nx = self.shape
+        total = 0.0
+        if ix > 0:
+            total += self.weight_x[iy, ix - 1] * (phi[iy, ix] - np.nan_to_num(phi[iy, ix - 1]))
+        if ix < nx - 1:
+            total += self.weight_x[iy, ix] * (phi[iy, ix] - np.nan_to_num(phi[iy, ix + 1]))
+        if iy > 0:
+            total += self.weight_y[iy - 1, ix] * (phi[iy, ix] - np.nan_to_num(phi[iy - 1, ix]))
+        if iy < ny - 1:
+            total += self.weight_y[iy, ix] * (phi[iy, ix] - np.nan_to_num(phi[iy + 1, ix]))
+        return float(total)
+
+    def summary(self) -> str:
+        """One line for the CLI."""
+        return f"{self.label} operator: {self.nodes:,} unknowns, factor nnz {self.factor_nnz:,}"
+
+    @property
+    def factor_nnz(self) -> int:
+        """Non-zeros of the L and U factors."""
+        return int(self.factor.L.nnz + self.factor.U.nnz)
+
+
+def build_operator(
+    gamma: np.ndarray, in_region: np.ndarray, resolution_m: float, label: str
+) -> PotentialOperator:
+    """Assemble the finite-volume graph Laplacian of conductivity `gamma` over `in_region`.
+
+    Parameters
+    ----------
+    gamma : (ny, nx) ndarray
+        Positive conductivity (any scale).
+    in_region : (ny, nx) bool ndarray
+        The 4-connected free region that holds start and goal.
+    """
+    in_region = np.asarray(in_region, dtype=bool)
+    g = np.where(in_region, np.asarray(gamma, dtype=float), 0.0)
+    if not np.all(np.isfinite(g)) or np.any(g[in_region] <= 0):
+        raise SolverError(f"the {label} conductivity must be finite and positive on free cells")
+    g = g / g.max()
+    weight_x = _harmonic_mean(g[:, :-1], g[:, 1:])
+    weight_y = _harmonic_mean(g[:-1, :], g[1:, :])
+    node_of = np.full(in_region.shape, -1, dtype=np.int64)
+    node_of[in_region] = np.arange(int(in_region.sum()))
+    rows, cols, vals = [], [], []
+    for weights, a, b in (
+        (weight_x, node_of[:, :-1], node_of[:, 1:]),
+        (weight_y, node_of[:-1, :], node_of[1:, :]),
+    ):
+        open_face = weights > 0
+        rows.append(a[open_face])
+        cols.append(b[open_face])
+        vals.append(weights[open_face])
+    i = np.concatenate(rows)
+    j = np.concatenate(cols)
+    w = np.concatenate(vals)
+    n = int(in_region.sum())
+    off = sp.coo_matrix((-w, (i, j)), shape=(n, n))
+    off = off + off.T
+    degree = -np.asarray(off.sum(axis=1)).ravel()
+    laplacian = (off + sp.diags(degree)).tocsc()
+    return PotentialOperator(
+        label=label,
+        resolution_m=resolution_m,
+        gamma=np.where(in_region, gamma, np.nan),
+        in_region=in_region,
+        weight_x=weight_x,
+        weight_y=weight_y,
+        node_of=node_of,
+        laplacian=laplacian,
+    )
