@@ -23,12 +23,14 @@ matters, so gamma is scaled by its maximum before assembly for conditioning.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit
 
 from hpfcan.errors import SolverError
 
@@ -50,9 +52,46 @@ def aware_conductivity(snr_db: np.ndarray, gamma_floor_db: float) -> np.ndarray:
     return 10.0 ** (np.maximum(snr_db, gamma_floor_db) / 10.0)
 
 
+def _zero_if_nan(value: float) -> float:
+    """``numpy.nan_to_num`` for one finite-or-NaN scalar, without its per-call overhead."""
+    return 0.0 if math.isnan(value) else value
+
+
 def _harmonic_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where((a > 0) & (b > 0), 2 * a * b / (a + b), 0.0)
+
+
+@njit(cache=True)
+def _scatter_and_differentiate(in_region, weight_x, weight_y, phi_nodes, h):
+    """phi on the grid (NaN outside the region) and its face gradients, in one pass.
+
+    Nodes are numbered in row-major order of `in_region` (see :func:`build_operator`). On an
+    open face (weight > 0) the gradient is ``(phi_right - phi_left) / h``; every other face
+    gets 0. Same arithmetic as ``np.diff(phi) / h`` on the NaN-free phi, so bit for bit equal.
+    """
+    ny, nx = in_region.shape
+    phi = np.empty((ny, nx))
+    node = 0
+    for iy in range(ny):
+        for ix in range(nx):
+            if in_region[iy, ix]:
+                phi[iy, ix] = phi_nodes[node]
+                node += 1
+            else:
+                phi[iy, ix] = np.nan
+    grad_x = np.zeros((ny, nx + 1))
+    grad_y = np.zeros((ny + 1, nx))
+    for iy in range(ny):
+        for ix in range(nx - 1):
+            if weight_x[iy, ix] > 0:
+                grad_x[iy, ix + 1] = (phi[iy, ix + 1] - phi[iy, ix]) / h
+    for iy in range(ny - 1):
+        for ix in range(nx):
+            if weight_y[iy, ix] > 0:
+                grad_y[iy + 1, ix] = (phi[iy + 1, ix] - phi[iy, ix]) / h
+    return phi, grad_x, grad_y
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,32 +207,29 @@ class PotentialOperator:
         return self._field(start_cell, goal_cell, phi_nodes)
 
     def _field(self, start_cell, goal_cell, phi_nodes: np.ndarray) -> PotentialField:
-        ny, nx = self.shape
-        h = self.resolution_m
-        phi = np.full((ny, nx), np.nan)
-        phi[self.in_region] = phi_nodes[self.node_of[self.in_region]]
-        grad_x = np.zeros((ny, nx + 1))
-        grad_y = np.zeros((ny + 1, nx))
-        open_x = self.weight_x > 0
-        open_y = self.weight_y > 0
-        grad_x[:, 1:-1] = np.where(open_x, np.diff(np.nan_to_num(phi), axis=1) / h, 0.0)
-        grad_y[1:-1, :] = np.where(open_y, np.diff(np.nan_to_num(phi), axis=0) / h, 0.0)
+        phi, grad_x, grad_y = _scatter_and_differentiate(
+            self.in_region, self.weight_x, self.weight_y, phi_nodes, self.resolution_m
+        )
         flux = self.cell_outflow(phi, start_cell)
         return PotentialField(self, start_cell, goal_cell, phi, grad_x, grad_y, flux)
 
     def cell_outflow(self, phi: np.ndarray, cell: tuple[int, int]) -> float:
-        """Net current ``sum_f g_f (phi_c - phi_nb)`` leaving `cell` through its four faces."""
+        """Net current ``sum_f g_f (phi_c - phi_nb)`` leaving `cell` through its four faces.
+
+        NaN neighbours (outside the region) count as 0; their faces are closed anyway.
+        """
         iy, ix = cell
         ny, nx = self.shape
+        centre = phi[iy, ix]
         total = 0.0
         if ix > 0:
-            total += self.weight_x[iy, ix - 1] * (phi[iy, ix] - np.nan_to_num(phi[iy, ix - 1]))
+            total += self.weight_x[iy, ix - 1] * (centre - _zero_if_nan(phi[iy, ix - 1]))
         if ix < nx - 1:
-            total += self.weight_x[iy, ix] * (phi[iy, ix] - np.nan_to_num(phi[iy, ix + 1]))
+            total += self.weight_x[iy, ix] * (centre - _zero_if_nan(phi[iy, ix + 1]))
         if iy > 0:
-            total += self.weight_y[iy - 1, ix] * (phi[iy, ix] - np.nan_to_num(phi[iy - 1, ix]))
+            total += self.weight_y[iy - 1, ix] * (centre - _zero_if_nan(phi[iy - 1, ix]))
         if iy < ny - 1:
-            total += self.weight_y[iy, ix] * (phi[iy, ix] - np.nan_to_num(phi[iy + 1, ix]))
+            total += self.weight_y[iy, ix] * (centre - _zero_if_nan(phi[iy + 1, ix]))
         return float(total)
 
     def summary(self) -> str:

@@ -36,7 +36,9 @@ __all__ = [
     "SUMMARY_COLUMNS",
     "provenance",
     "samples_frame",
+    "sample_columns",
     "summary_frame",
+    "summary_rows",
     "candidates_frame",
     "write_table",
     "read_table_metadata",
@@ -90,30 +92,35 @@ def provenance(cfg: ScenarioConfig) -> dict[str, Any]:
     }
 
 
+def sample_columns(pair, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The columns of :func:`samples_frame` as arrays (the `extra` values stay scalars)."""
+    results = list(pair.methods.values())
+    xy = np.concatenate([result.xy_m for result in results])
+    columns: dict[str, Any] = dict(extra or {})
+    columns.update(
+        {
+            "method": np.repeat([result.method for result in results],
+                                [len(result.s_m) for result in results]),
+            "s_m": np.concatenate([result.s_m for result in results]),
+            "x_m": xy[:, 0],
+            "y_m": xy[:, 1],
+            "snr_db": np.concatenate([result.snr_db for result in results]),
+            "in_dcz": np.concatenate([result.in_dcz for result in results]),
+        }
+    )
+    return columns
+
+
 def samples_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
-    """One row per SNR sample of every method of a :class:`~hpfcan.pipeline.PairResult`."""
-    parts = []
-    for result in pair.methods.values():
-        parts.append(
-            pd.DataFrame(
-                {
-                    "method": result.method,
-                    "s_m": result.s_m,
-                    "x_m": result.xy_m[:, 0],
-                    "y_m": result.xy_m[:, 1],
-                    "snr_db": result.snr_db,
-                    "in_dcz": result.in_dcz,
-                }
-            )
-        )
-    frame = pd.concat(parts, ignore_index=True)
-    for key, value in (extra or {}).items():
-        frame.insert(0, key, value)
-    return frame
+    """One row per SNR sample of every method of a :class:`~hpfcan.pipeline.PairResult`.
+
+    Columns: the `extra` keys (constants, in their order), then :data:`SAMPLE_COLUMNS`.
+    """
+    return pd.DataFrame(sample_columns(pair, extra))
 
 
-def summary_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
-    """One row per method: status, metrics and the chosen point of S."""
+def summary_rows(pair, extra: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """The rows of :func:`summary_frame` as dicts."""
     rows = []
     for result in pair.methods.values():
         rows.append(
@@ -129,7 +136,12 @@ def summary_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
                 "n_samples": len(result.s_m),
             }
         )
-    return pd.DataFrame(rows)
+    return rows
+
+
+def summary_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
+    """One row per method: status, metrics and the chosen point of S."""
+    return pd.DataFrame(summary_rows(pair, extra))
 
 
 def candidates_frame(ctx, pair) -> pd.DataFrame:
