@@ -3,8 +3,32 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["bilinear"]
+
+
+@njit(cache=True)
+def _bilinear_2d(field, resolution_m, points):
+    """:func:`bilinear` for a 2-D field at points (K, 2): the same operations in the same order."""
+    ny, nx = field.shape
+    out = np.empty(points.shape[0])
+    for k in range(points.shape[0]):
+        fx = min(max(points[k, 0] / resolution_m - 0.5, 0.0), nx - 1.0)
+        fy = min(max(points[k, 1] / resolution_m - 0.5, 0.0), ny - 1.0)
+        ix = min(int(fx), max(nx - 2, 0))
+        iy = min(int(fy), max(ny - 2, 0))
+        tx = fx - ix
+        ty = fy - iy
+        ix1 = min(ix + 1, nx - 1)
+        iy1 = min(iy + 1, ny - 1)
+        out[k] = (
+            field[iy, ix] * (1 - tx) * (1 - ty)
+            + field[iy, ix1] * tx * (1 - ty)
+            + field[iy1, ix] * (1 - tx) * ty
+            + field[iy1, ix1] * tx * ty
+        )
+    return out
 
 
 def bilinear(field: np.ndarray, resolution_m: float, xy_m: np.ndarray) -> np.ndarray:
@@ -14,6 +38,8 @@ def bilinear(field: np.ndarray, resolution_m: float, xy_m: np.ndarray) -> np.nda
     closer to the border than half a cell take the value of the nearest centre line.
     """
     xy = np.asarray(xy_m, dtype=float)
+    if field.ndim == 2 and xy.ndim == 2 and field.dtype == np.float64:
+        return _bilinear_2d(field, float(resolution_m), np.ascontiguousarray(xy))
     ny, nx = field.shape[:2]
     fx = np.clip(xy[..., 0] / resolution_m - 0.5, 0.0, nx - 1.0)
     fy = np.clip(xy[..., 1] / resolution_m - 0.5, 0.0, ny - 1.0)
