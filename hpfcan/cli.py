@@ -103,6 +103,120 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
     typer.echo(ws.summary())
 
 
+def _montecarlo_overrides(cfg, **values):
+    """`cfg` with the non-None CLI values laid over its montecarlo section (validated)."""
+    from pydantic import ValidationError
+
+    from hpfcan.config import ScenarioConfig
+    from hpfcan.errors import ConfigError
+
+    given = {key: value for key, value in values.items() if value is not None}
+    if "scheduler" in given and "backend" not in given:
+        given["backend"] = "dask"  # --scheduler alone means the Dask backend
+    data = cfg.to_dict()
+    data["montecarlo"] = {**data["montecarlo"], **given}
+    try:
+        return ScenarioConfig.model_validate(data)
+    except ValidationError as err:
+        problems = "; ".join(
+            f"--{'.'.join(str(p) for p in e['loc'][1:]) or 'option'}: "
+            f"{e['msg'].removeprefix('Value error, ')}"
+            for e in err.errors()
+        )
+        raise ConfigError(problems) from None
+
+
+@app.command()
+def montecarlo(
+    config: ConfigArg = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output directory (default: results/NAME-montecarlo)."),
+    ] = None,
+    trajectories: Annotated[
+        int | None, typer.Option("--trajectories", min=1, help="Number of start/goal pairs.")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Parallel worker processes.")
+    ] = None,
+    backend: Annotated[
+        str | None, typer.Option("--backend", help="loky (local processes) or dask.")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", metavar="ADDRESS",
+                     help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies --backend dask)."),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Continue the interrupted run stored in --out.")
+    ] = False,
+    seed: SeedOpt = None,
+) -> None:
+    """Random start/goal study: every pair through the solve pipeline, results in --out.
+
+    Defaults come from the scenario's `montecarlo:` section.
+    Example: hpfcan montecarlo configs/paper-cluttered.yaml --out results/mc --workers 2
+    """
+    from hpfcan.config import load_config
+    from hpfcan.montecarlo import run_montecarlo
+    from hpfcan.report import pooled_from_trajectories
+
+    try:
+        cfg = load_config(config, seed=seed)
+        cfg = _montecarlo_overrides(
+            cfg, trajectories=trajectories, workers=workers, backend=backend, scheduler=scheduler
+        )
+        out_dir = out or Path("results") / f"{cfg.name}-montecarlo"
+        outcome = run_montecarlo(cfg, out_dir, resume=resume)
+    except HpfcanError as err:
+        _fail(err)
+    except KeyboardInterrupt:
+        typer.echo(
+            f"interrupted: the finished chunks are saved in {out_dir}; continue with the same "
+            "command and --resume",
+            err=True,
+        )
+        raise typer.Exit(code=130) from None
+    manifest = outcome.manifest
+    timings = manifest["timings_s"]
+    table = outcome.trajectories
+    typer.echo(
+        f"{manifest['trajectories']} trajectories x {len(manifest['methods'])} methods "
+        f"({', '.join(manifest['methods'])}) on {manifest['backend']}, "
+        f"{manifest['workers']} worker(s): computed {manifest['computed_trajectories']}, "
+        f"reused {manifest['reused_trajectories']}, {timings['total_s']:.1f} s"
+    )
+    counts = table.pivot_table(index="method", columns="status", values="trajectory_id",
+                               aggfunc="count", fill_value=0, sort=False)
+    counts["DCZ share"] = pooled_from_trajectories(table).map(lambda v: f"{100 * v:.1f} %")
+    typer.echo(counts.to_string())
+    typer.echo(f"wrote {outcome.out_dir}/; figures and report: hpfcan plot {outcome.out_dir}")
+
+
+@app.command()
+def plot(
+    directory: Annotated[
+        Path, typer.Argument(metavar="DIR", help="Output directory of solve or montecarlo.")
+    ],
+) -> None:
+    """Figures (PDF and CDF of the SNR, Fig. 5) and report.md for a result directory.
+
+    Example: hpfcan plot results/paper-cluttered-montecarlo
+    """
+    from hpfcan.report import run_plot
+
+    try:
+        outcome = run_plot(directory)
+    except HpfcanError as err:
+        _fail(err)
+    typer.echo(outcome.table)
+    typer.echo("DCZ share, paper vs this run:")
+    for line in outcome.comparison:
+        typer.echo(f"  {line.removeprefix('- ')}")
+    for path in [*outcome.figures, outcome.report_path]:
+        typer.echo(f"wrote {path}")
+
+
 def main() -> None:
     """Entry point of the `hpfcan` console script."""
     app()

@@ -208,11 +208,28 @@ class AgentConfig(_Section):
 
 
 class MonteCarloConfig(_Section):
-    """Random start/goal study (`hpfcan montecarlo`)."""
+    """Random start/goal study (`hpfcan montecarlo`, see :mod:`hpfcan.montecarlo`).
+
+    `trajectories` start/goal pairs are drawn uniformly over the free region that holds
+    ``agent.start_m``, at least `min_separation_m` apart. Execution settings (they never change
+    the numbers): `workers` parallel processes; `chunk_size` pairs per task and per saved chunk
+    (at most; smaller when needed to give every worker four chunks); `backend` ``loky`` (local
+    processes) or ``dask`` (a Dask cluster at `scheduler`, e.g. ``tcp://10.0.0.5:8786``, or a
+    local one of `workers` processes when `scheduler` is not set).
+    """
 
     trajectories: int = Field(4000, ge=1)
     workers: int = Field(2, ge=1)
     min_separation_m: float = Field(1.0, ge=0)
+    chunk_size: int = Field(100, ge=1)
+    backend: Literal["loky", "dask"] = "loky"
+    scheduler: str | None = Field(None, min_length=1)
+
+    @model_validator(mode="after")
+    def _scheduler_needs_dask(self) -> MonteCarloConfig:
+        if self.scheduler is not None and self.backend != "dask":
+            raise ValueError("scheduler is only used by backend: dask; set backend: dask")
+        return self
 
 
 class ScenarioConfig(_Section):

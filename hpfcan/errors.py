@@ -1,6 +1,13 @@
 """Exceptions that reach the user as one clear message (caught only in :mod:`hpfcan.cli`)."""
 
-__all__ = ["HpfcanError", "ConfigError", "WorkspaceError", "SolverError", "ResultsError"]
+__all__ = [
+    "HpfcanError",
+    "ConfigError",
+    "WorkspaceError",
+    "SolverError",
+    "ResultsError",
+    "BackendError",
+]
 
 
 class HpfcanError(Exception):
@@ -21,3 +28,7 @@ class SolverError(HpfcanError):
 
 class ResultsError(HpfcanError):
     """An output directory or result file is missing, foreign or inconsistent."""
+
+
+class BackendError(HpfcanError):
+    """The parallel backend (e.g. a Dask scheduler) cannot be started or reached."""

@@ -8,7 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["save_figure", "solve_figure", "channel_figure", "draw_obstacles", "draw_snr_map"]
+__all__ = [
+    "save_figure",
+    "solve_figure",
+    "channel_figure",
+    "draw_obstacles",
+    "draw_snr_map",
+    "snr_distribution_figure",
+]
 
 SNR_LIMITS_DB = (-30.0, 30.0)
 COLORS = {"aware": "#d62728", "blind": "#1f77b4", "aware_zf": "#ff7f0e", "blind_zf": "#17becf"}
@@ -170,4 +177,59 @@ def channel_figure(ctx):
     axes[2].set_title("obstacles crossed by the BS ray (0 = LOS)")
     fig.colorbar(wall_image, ax=axes[2], label="crossed obstacles", ticks=range(top + 1),
                  shrink=0.85)
+    return fig
+
+
+#: Histogram bin width of the SNR PDF [dB] and the number of points the CDF is drawn at.
+PDF_BIN_DB = 0.5
+CDF_POINTS = 1500
+
+
+def snr_distribution_figure(
+    snr_by_method: dict[str, np.ndarray],
+    threshold_db: float,
+    dcz_share: dict[str, float],
+    title: str,
+):
+    """PDF and CDF of the instantaneous SNR [dB] per method, DCZ threshold marked (Fig. 5).
+
+    The PDF is a density histogram with `PDF_BIN_DB` bins shared by all methods; the CDF is
+    the empirical one, evaluated exactly at `CDF_POINTS` SNR values.
+    """
+    plt = _pyplot()
+    fig = plt.figure(figsize=(12, 4.6), layout="constrained")
+    ax_pdf, ax_cdf = fig.subplots(1, 2, sharex=True)
+    values = [v[np.isfinite(v)] for v in snr_by_method.values() if np.any(np.isfinite(v))]
+    low = np.floor(min(np.min(v) for v in values) / PDF_BIN_DB) * PDF_BIN_DB
+    high = np.ceil(max(np.max(v) for v in values) / PDF_BIN_DB) * PDF_BIN_DB
+    bins = np.arange(low, high + PDF_BIN_DB, PDF_BIN_DB)
+    grid = np.linspace(low, high, CDF_POINTS)
+    for method, snr in snr_by_method.items():
+        snr = np.sort(snr[np.isfinite(snr)])
+        if snr.size == 0:
+            continue
+        style = {
+            "color": COLORS.get(method),
+            "linestyle": "--" if method.endswith("_zf") else "-",
+            "linewidth": 1.6,
+            "label": f"{LABELS.get(method, method)}: DCZ {100 * dcz_share[method]:.1f} %",
+        }
+        density, edges = np.histogram(snr, bins=bins, density=True)
+        ax_pdf.stairs(density, edges, **style)
+        ax_cdf.plot(grid, np.searchsorted(snr, grid, side="right") / snr.size, **style)
+    for ax in (ax_pdf, ax_cdf):
+        ax.axvspan(low, threshold_db, color="0.85", zorder=0)
+        ax.axvline(threshold_db, color="green", linestyle=":", linewidth=1.5,
+                   label=f"DCZ threshold {threshold_db:g} dB")
+        ax.set_xlabel("instantaneous SNR along the paths [dB]")
+        ax.grid(alpha=0.3)
+        ax.set_xlim(low, high)
+    ax_pdf.set_ylabel("probability density [1/dB]")
+    ax_pdf.set_title("PDF of the SNR")
+    ax_cdf.set_ylabel("cumulative probability")
+    ax_cdf.set_ylim(0, 1)
+    ax_cdf.set_title("CDF of the SNR (shaded: DCZ)")
+    handles, labels = ax_cdf.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle(title)
     return fig

@@ -1,0 +1,110 @@
+"""Resume: a run killed at any moment and restarted with --resume ends with the same tables."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+from montecarlo_scenarios import tiny_config, write_tiny_config
+
+from hpfcan.chunkstore import ChunkStore
+from hpfcan.montecarlo import run_montecarlo
+
+#: The killed run: enough chunks that the kill lands mid-run, small enough to stay quick.
+KILL_TRAJECTORIES = 800
+KILL_CHUNK = 20
+#: Give up waiting for the subprocess to write its first chunks after this long [s].
+START_TIMEOUT_S = 90.0
+
+
+def _tables(out_dir):
+    return (
+        pd.read_parquet(out_dir / "trajectories.parquet"),
+        pd.read_parquet(out_dir / "samples.parquet"),
+    )
+
+
+def _assert_same_tables(a, b):
+    for left, right in zip(_tables(a), _tables(b), strict=True):
+        pd.testing.assert_frame_equal(left, right, check_exact=True)
+
+
+def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
+    config = write_tiny_config(
+        tmp_path / "tiny.yaml", trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=1
+    )
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hpfcan", "montecarlo", str(config), "--out", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    store = ChunkStore(killed)
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while len(store.done_chunks()) < 2:
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended before it was killed: {proc.stderr.read().decode()}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail("the run wrote no chunks in time")
+        time.sleep(0.002)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    assert not store.is_complete() and store.has_plan()
+    done_at_kill = store.done_chunks()
+    chunks = KILL_TRAJECTORIES // KILL_CHUNK
+    assert 2 <= len(done_at_kill) < chunks
+
+    cfg = tiny_config(trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=2)
+    resumed = run_montecarlo(cfg, killed, resume=True, progress=False)
+    assert resumed.reused_chunks >= len(done_at_kill)
+    assert resumed.computed_chunks + resumed.reused_chunks == chunks
+    assert resumed.manifest["reused_trajectories"] == resumed.reused_chunks * KILL_CHUNK
+    assert [s["resumed"] for s in resumed.manifest["plan"]["sessions"]] == [False, True]
+
+    reference = tmp_path / "reference"
+    run_montecarlo(tiny_config(trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK), reference,
+                   progress=False)
+    _assert_same_tables(killed, reference)
+    assert sorted(p.name for p in killed.iterdir()) == sorted(p.name for p in reference.iterdir())
+    assert not list(killed.rglob(".*"))
+
+
+class _KilledError(Exception):
+    """Stands for the process dying at a chosen point of a chunk write."""
+
+
+def test_kill_between_the_two_renames_of_a_chunk(tmp_path, monkeypatch):
+    """Samples part renamed, trajectories part not yet (plus a stray temp file): resume fixes it."""
+    cfg = tiny_config(trajectories=40, chunk_size=8)
+    out = tmp_path / "mc"
+    original = ChunkStore.write_chunk
+    calls = []
+
+    def dying_write(self, plan, chunk, trajectories, samples, meta):
+        calls.append(chunk)
+        if len(calls) == 3:
+            (self.samples_dir / f".part-{chunk:05d}.parquet.x.tmp").write_bytes(b"half a file")
+            samples.iloc[:0].to_parquet(self.samples_dir / f"part-{chunk:05d}.parquet")
+            raise _KilledError
+        original(self, plan, chunk, trajectories, samples, meta)
+
+    monkeypatch.setattr(ChunkStore, "write_chunk", dying_write)
+    with pytest.raises(_KilledError):
+        run_montecarlo(cfg, out, progress=False)
+    monkeypatch.setattr(ChunkStore, "write_chunk", original)
+    assert ChunkStore(out).done_chunks() == set(calls[:2])
+
+    resumed = run_montecarlo(cfg, out, resume=True, progress=False)
+    assert resumed.computed_chunks == 3
+    reference = tmp_path / "reference"
+    run_montecarlo(cfg, reference, progress=False)
+    _assert_same_tables(out, reference)
+    assert not list(out.rglob(".*"))
