@@ -1,0 +1,238 @@
+"""Monte-Carlo speed (`make bench`): the engine end to end against a naive per-pair solve.
+
+Measured in one pytest session, in this order, and written to ``bench/out/montecarlo.json``
+and ``bench/out/montecarlo.md`` (also printed):
+
+1. ``hpfcan montecarlo`` on the default scenario, 4000 trajectories, 2 workers, as a
+   subprocess: wall time end to end (interpreter start, imports, worker start-up, factoring,
+   every pair, every file written) and peak memory of the process tree (sampled RSS).
+2. The naive baseline (:mod:`.naive_baseline`): a fresh ``spsolve`` of the Dirichlet problem
+   for every pair, everything else the same ``solve_pair``. A sample of the study's first
+   pairs is timed on one core and extrapolated to 4000 pairs on 2 workers assuming perfect
+   parallel scaling (generous to the baseline). The engine's own per-pair time on the same
+   pairs, same core, is measured next to it.
+3. Time per trajectory against the grid (0.1, 0.05, 0.025, 0.0125 m): map set-up (channel,
+   assembly, two factors) and per-pair time on one core.
+4. Wall time per trajectory against N (250, 1000 and the 4000 of step 1), 2 workers.
+
+The machine is shared, so every wall time comes with the CPU time the workers reported.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hpfcan.config import ScenarioConfig, load_config
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.study import draw_pair
+
+from .naive_baseline import naive_context
+
+OUT_DIR = Path(__file__).resolve().parents[2] / "bench" / "out"
+TRAJECTORIES = 4000
+WORKERS = 2
+#: Pairs timed with the naive baseline (each takes ~0.3 s on the default grid).
+NAIVE_PAIRS = 24
+#: Pairs timed per grid; fewer on fine grids, where one pair takes longer.
+GRID_PAIRS = {0.1: 200, 0.05: 100, 0.025: 30, 0.0125: 10}
+N_SCALING = (250, 1000)
+#: Memory sampling period of the process tree [s].
+MEMORY_PERIOD_S = 0.1
+
+RESULTS: dict = {}
+
+
+def _run_measured(args: list[str]) -> dict:
+    """Run a command; return its wall time and the peak RSS of its process tree."""
+    import psutil
+
+    t0 = time.perf_counter()
+    proc = psutil.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    peak_total = peak_single = 0
+    while proc.poll() is None:
+        try:
+            rss = [p.memory_info().rss for p in [proc, *proc.children(recursive=True)]]
+        except psutil.Error:
+            continue
+        peak_total = max(peak_total, sum(rss))
+        peak_single = max(peak_single, max(rss))
+        time.sleep(MEMORY_PERIOD_S)
+    wall = time.perf_counter() - t0
+    out, err = proc.communicate()
+    assert proc.returncode == 0, err.decode()
+    return {"wall_s": wall, "peak_rss_tree_mb": peak_total / 2**20,
+            "peak_rss_process_mb": peak_single / 2**20, "stdout": out.decode()}
+
+
+def _montecarlo_cli(out: Path, trajectories: int) -> dict:
+    run = _run_measured([sys.executable, "-m", "hpfcan", "montecarlo", "--out", str(out),
+                         "--trajectories", str(trajectories), "--workers", str(WORKERS)])
+    manifest = json.loads((out / "manifest.json").read_text())
+    timings = manifest["timings_s"]
+    return {
+        "trajectories": trajectories,
+        "workers": WORKERS,
+        "wall_s": run["wall_s"],
+        "ms_per_trajectory_wall": 1e3 * run["wall_s"] / trajectories,
+        "worker_cpu_ms_per_trajectory": timings["worker_cpu_ms_per_trajectory"],
+        "worker_context_s": timings["worker_context_s"],
+        "inside_run_s": timings["total_s"],
+        "peak_rss_tree_mb": run["peak_rss_tree_mb"],
+        "peak_rss_process_mb": run["peak_rss_process_mb"],
+        "methods": manifest["methods"],
+        "counts_by_status": manifest["counts_by_status"],
+    }
+
+
+def _study_pairs(ctx, cfg, count: int):
+    ws = ctx.workspace
+    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
+    return [
+        draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, i, cfg.montecarlo.min_separation_m)
+        for i in range(count)
+    ]
+
+
+def _time_pairs(ctx, pairs) -> tuple[float, float]:
+    """Mean wall and CPU seconds per solve_pair over `pairs` (one core)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    for start, goal in pairs:
+        solve_pair(ctx, start, goal)
+    return (time.perf_counter() - t0) / len(pairs), (time.process_time() - c0) / len(pairs)
+
+
+def test_bench_montecarlo_default_4000(benchmark, tmp_path):
+    result = benchmark.pedantic(
+        _montecarlo_cli, args=(tmp_path / "mc", TRAJECTORIES), rounds=1, iterations=1
+    )
+    benchmark.extra_info.update({k: v for k, v in result.items() if k != "counts_by_status"})
+    RESULTS["montecarlo"] = result
+
+
+def test_bench_naive_spsolve_baseline(benchmark):
+    cfg = load_config()
+    ctx = build_context(cfg)
+    for op in ctx.operators.values():
+        op.factor  # noqa: B018 - factored before timing the engine's per-pair path
+    pairs = _study_pairs(ctx, cfg, NAIVE_PAIRS)
+    naive = naive_context(ctx)
+    wall, cpu = benchmark.pedantic(_time_pairs, args=(naive, pairs), rounds=1, iterations=1)
+    fast_wall, fast_cpu = _time_pairs(ctx, pairs * 4)
+    result = {
+        "sample_pairs": NAIVE_PAIRS,
+        "naive_s_per_pair": wall,
+        "naive_cpu_s_per_pair": cpu,
+        "engine_s_per_pair_same_pairs": fast_wall,
+        "engine_cpu_s_per_pair_same_pairs": fast_cpu,
+        "per_pair_ratio": wall / fast_wall,
+        "naive_extrapolated_4000_on_2_workers_s": TRAJECTORIES * wall / WORKERS,
+    }
+    benchmark.extra_info.update(result)
+    RESULTS["naive"] = result
+
+
+@pytest.mark.parametrize("resolution_m", sorted(GRID_PAIRS, reverse=True))
+def test_bench_time_per_trajectory_vs_grid(benchmark, resolution_m):
+    data = load_config().to_dict()
+    data["workspace"]["resolution_m"] = resolution_m
+    cfg = ScenarioConfig.model_validate(data)
+
+    def setup_map():
+        t0 = time.perf_counter()
+        ctx = build_context(cfg)
+        for op in ctx.operators.values():
+            op.factor  # noqa: B018 - the factor is part of the map set-up being timed
+        return ctx, time.perf_counter() - t0
+
+    ctx, setup_s = setup_map()
+    pairs = _study_pairs(ctx, cfg, GRID_PAIRS[resolution_m])
+    wall, cpu = benchmark.pedantic(_time_pairs, args=(ctx, pairs), rounds=1, iterations=1)
+    ny, nx = ctx.workspace.shape
+    result = {
+        "resolution_m": resolution_m,
+        "cells": nx * ny,
+        "unknowns": ctx.operators["aware"].nodes,
+        "factor_nnz": ctx.operators["aware"].factor_nnz,
+        "map_setup_s": setup_s,
+        "pairs": len(pairs),
+        "ms_per_trajectory": 1e3 * wall,
+        "cpu_ms_per_trajectory": 1e3 * cpu,
+    }
+    benchmark.extra_info.update(result)
+    RESULTS.setdefault("grid", []).append(result)
+
+
+@pytest.mark.parametrize("trajectories", N_SCALING)
+def test_bench_wall_vs_trajectories(benchmark, tmp_path, trajectories):
+    result = benchmark.pedantic(
+        _montecarlo_cli, args=(tmp_path / "mc", trajectories), rounds=1, iterations=1
+    )
+    benchmark.extra_info.update({k: v for k, v in result.items() if k != "counts_by_status"})
+    RESULTS.setdefault("n_scaling", []).append(result)
+
+
+def _markdown(results: dict) -> str:
+    mc, naive = results["montecarlo"], results["naive"]
+    ratio = naive["naive_extrapolated_4000_on_2_workers_s"] / mc["wall_s"]
+    lines = [
+        "# Monte-Carlo benchmark (default scenario, 200 x 200 cells at 0.05 m)",
+        "",
+        f"- engine: `hpfcan montecarlo`, {mc['trajectories']} trajectories x "
+        f"{len(mc['methods'])} methods ({', '.join(mc['methods'])}), {mc['workers']} workers: "
+        f"**{mc['wall_s']:.1f} s wall end to end** ({mc['ms_per_trajectory_wall']:.2f} ms per "
+        f"trajectory; workers' CPU {mc['worker_cpu_ms_per_trajectory']:.2f} ms per trajectory)",
+        f"- peak memory: {mc['peak_rss_tree_mb']:.0f} MiB RSS summed over the process tree "
+        f"(shared libraries counted once per process), largest process "
+        f"{mc['peak_rss_process_mb']:.0f} MiB",
+        f"- naive baseline (spsolve per pair, {naive['sample_pairs']} pairs timed): "
+        f"{1e3 * naive['naive_s_per_pair']:.0f} ms per pair, extrapolated to "
+        f"{TRAJECTORIES} pairs on {WORKERS} workers: "
+        f"**{naive['naive_extrapolated_4000_on_2_workers_s']:.0f} s**",
+        f"- **ratio naive / engine (end to end): {ratio:.1f}x**; per pair on one core, same "
+        f"pairs: {1e3 * naive['naive_s_per_pair']:.0f} ms vs "
+        f"{1e3 * naive['engine_s_per_pair_same_pairs']:.2f} ms ({naive['per_pair_ratio']:.0f}x)",
+        "",
+        "## Time per trajectory against the grid (one core)",
+        "",
+        "| resolution [m] | cells | unknowns | factor nnz | map set-up [s] | pairs "
+        "| ms per trajectory | CPU ms per trajectory |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in results.get("grid", []):
+        lines.append(
+            f"| {row['resolution_m']:g} | {row['cells']:,} | {row['unknowns']:,} | "
+            f"{row['factor_nnz']:,} | {row['map_setup_s']:.2f} | {row['pairs']} | "
+            f"{row['ms_per_trajectory']:.2f} | {row['cpu_ms_per_trajectory']:.2f} |"
+        )
+    lines += [
+        "",
+        f"## Wall time against N ({WORKERS} workers, end to end)",
+        "",
+        "| trajectories | wall [s] | ms per trajectory | workers' CPU ms per trajectory |",
+        "|---|---|---|---|",
+    ]
+    for row in sorted([*results.get("n_scaling", []), mc], key=lambda r: r["trajectories"]):
+        lines.append(
+            f"| {row['trajectories']} | {row['wall_s']:.2f} | {row['ms_per_trajectory_wall']:.2f}"
+            f" | {row['worker_cpu_ms_per_trajectory']:.2f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def test_bench_write_report(benchmark, capsys):
+    """Write bench/out/montecarlo.{json,md} and print the summary (needs the tests above)."""
+    if "montecarlo" not in RESULTS or "naive" not in RESULTS:
+        pytest.skip("run the whole module: the report needs the engine and the naive timings")
+    text = benchmark.pedantic(_markdown, args=(RESULTS,), rounds=1, iterations=1)
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    (OUT_DIR / "montecarlo.json").write_text(json.dumps(RESULTS, indent=2) + "\n")
+    (OUT_DIR / "montecarlo.md").write_text(text)
+    with capsys.disabled():
+        print("\n" + text)
