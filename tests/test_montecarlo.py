@@ -241,3 +241,27 @@ def test_a_second_run_on_the_same_dir_is_refused(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == [
         "config.yaml", "manifest.json", "samples.parquet", "trajectories.parquet",
     ]
+
+
+def test_a_failed_solve_is_a_row_not_a_crash(tmp_path, monkeypatch):
+    from hpfcan import study
+    from hpfcan.errors import SolverError
+
+    real = study.solve_pair
+
+    def failing_for_odd_starts(ctx, start, goal):
+        if int(start[0] * 1e6) % 2:
+            raise SolverError("the aware potential violates the maximum principle")
+        return real(ctx, start, goal)
+
+    monkeypatch.setattr(study, "solve_pair", failing_for_odd_starts)
+    outcome = run_montecarlo(tiny_config(trajectories=12), tmp_path / "mc", progress=False)
+    table = outcome.trajectories
+    failed = table[table["status"] == study.SOLVER_ERROR]
+    assert 0 < failed["trajectory_id"].nunique() < 12
+    assert (failed["error"] == "the aware potential violates the maximum principle").all()
+    assert failed["n_samples"].eq(0).all() and failed["length_m"].isna().all()
+    assert len(failed) == 4 * failed["trajectory_id"].nunique()
+    samples = pd.read_parquet(tmp_path / "mc" / "samples.parquet")
+    assert not samples["trajectory_id"].isin(failed["trajectory_id"]).any()
+    assert outcome.manifest["counts_by_status"][study.SOLVER_ERROR] == len(failed)
