@@ -102,8 +102,10 @@ def test_kill_between_the_two_renames_of_a_chunk(tmp_path, monkeypatch):
     monkeypatch.setattr(ChunkStore, "write_chunk", original)
     assert ChunkStore(out).done_chunks() == set(calls[:2])
 
-    resumed = run_montecarlo(cfg, out, resume=True, progress=False)
-    assert resumed.computed_chunks == 3
+    # the resumed session asks for another chunk size: the stored plan's layout is kept
+    resumed = run_montecarlo(tiny_config(trajectories=40, chunk_size=5, workers=2), out,
+                             resume=True, progress=False)
+    assert resumed.computed_chunks == 3 and resumed.manifest["plan"]["chunk_size"] == 8
     reference = tmp_path / "reference"
     run_montecarlo(cfg, reference, progress=False)
     _assert_same_tables(out, reference)

@@ -5,7 +5,8 @@ and ``bench/out/montecarlo.md`` (also printed):
 
 1. ``hpfcan montecarlo`` on the default scenario, 4000 trajectories, 2 workers, as a
    subprocess: wall time end to end (interpreter start, imports, worker start-up, factoring,
-   every pair, every file written) and peak memory of the process tree (sampled RSS).
+   every pair, every file written; best of :data:`MAIN_ROUNDS`) and peak memory of the
+   process tree (sampled RSS).
 2. The naive baseline (:mod:`.naive_baseline`): a fresh ``spsolve`` of the Dirichlet problem
    for every pair, everything else the same ``solve_pair``. A sample of the study's first
    pairs is timed on one core and extrapolated to 4000 pairs on 2 workers assuming perfect
@@ -43,6 +44,8 @@ NAIVE_PAIRS = 24
 #: Pairs timed per grid; fewer on fine grids, where one pair takes longer.
 GRID_PAIRS = {0.1: 200, 0.05: 100, 0.025: 30, 0.0125: 10}
 N_SCALING = (250, 1000)
+#: Rounds of the main 4000-trajectory run; the best is reported (the machine is shared).
+MAIN_ROUNDS = 2
 #: Memory sampling period of the process tree [s].
 MEMORY_PERIOD_S = 0.1
 
@@ -109,9 +112,14 @@ def _time_pairs(ctx, pairs) -> tuple[float, float]:
 
 
 def test_bench_montecarlo_default_4000(benchmark, tmp_path):
-    result = benchmark.pedantic(
-        _montecarlo_cli, args=(tmp_path / "mc", TRAJECTORIES), rounds=1, iterations=1
-    )
+    runs = []
+
+    def one_round():
+        runs.append(_montecarlo_cli(tmp_path / f"mc{len(runs)}", TRAJECTORIES))
+
+    benchmark.pedantic(one_round, rounds=MAIN_ROUNDS, iterations=1)
+    result = min(runs, key=lambda r: r["wall_s"])
+    result["rounds_wall_s"] = [r["wall_s"] for r in runs]
     benchmark.extra_info.update({k: v for k, v in result.items() if k != "counts_by_status"})
     RESULTS["montecarlo"] = result
 
@@ -181,13 +189,15 @@ def test_bench_wall_vs_trajectories(benchmark, tmp_path, trajectories):
 def _markdown(results: dict) -> str:
     mc, naive = results["montecarlo"], results["naive"]
     ratio = naive["naive_extrapolated_4000_on_2_workers_s"] / mc["wall_s"]
+    rounds = ", ".join(f"{t:.1f}" for t in mc["rounds_wall_s"])
     lines = [
         "# Monte-Carlo benchmark (default scenario, 200 x 200 cells at 0.05 m)",
         "",
         f"- engine: `hpfcan montecarlo`, {mc['trajectories']} trajectories x "
         f"{len(mc['methods'])} methods ({', '.join(mc['methods'])}), {mc['workers']} workers: "
-        f"**{mc['wall_s']:.1f} s wall end to end** ({mc['ms_per_trajectory_wall']:.2f} ms per "
-        f"trajectory; workers' CPU {mc['worker_cpu_ms_per_trajectory']:.2f} ms per trajectory)",
+        f"**{mc['wall_s']:.1f} s wall end to end** (best of {rounds} s; "
+        f"{mc['ms_per_trajectory_wall']:.2f} ms per trajectory; workers' CPU "
+        f"{mc['worker_cpu_ms_per_trajectory']:.2f} ms per trajectory)",
         f"- peak memory: {mc['peak_rss_tree_mb']:.0f} MiB RSS summed over the process tree "
         f"(shared libraries counted once per process), largest process "
         f"{mc['peak_rss_process_mb']:.0f} MiB",
