@@ -63,23 +63,40 @@ def _harmonic_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _scatter_and_differentiate(in_region, weight_x, weight_y, phi_nodes, h):
-    """phi on the grid (NaN outside the region) and its face gradients, in one pass.
+def _potential_on_grid(in_region, weight_x, weight_y, values, grounded, x_goal, span, h):
+    """Normalised phi on the grid, its face gradients and its range, in one pass.
 
-    Nodes are numbered in row-major order of `in_region` (see :func:`build_operator`). On an
-    open face (weight > 0) the gradient is ``(phi_right - phi_left) / h``; every other face
-    gets 0. Same arithmetic as ``np.diff(phi) / h`` on the NaN-free phi, so bit for bit equal.
+    Node k (nodes are numbered in row-major order of `in_region`, see
+    :func:`build_operator`) has the raw potential ``x_k = values[k]``, or with `grounded`
+    ``x_0 = 0`` and ``x_k = values[k - 1]`` (the reduced solve's unknowns); its cell gets
+    ``phi = (x_k - x_goal) / span`` (NaN outside the region). On an open face (weight > 0)
+    the gradient is ``(phi_right - phi_left) / h``; every other face gets 0. Returns
+    ``(phi, grad_x, grad_y, min phi, max phi)`` (min and max NaN if any phi is NaN). These
+    are exactly numpy's elementwise operations, so the results are the same bit for bit.
     """
     ny, nx = in_region.shape
     phi = np.empty((ny, nx))
+    low = np.inf
+    high = -np.inf
+    has_nan = False
     node = 0
     for iy in range(ny):
         for ix in range(nx):
             if in_region[iy, ix]:
-                phi[iy, ix] = phi_nodes[node]
+                k = node - 1 if grounded else node  # k = -1: the grounded node
+                raw = values[k] if k >= 0 else 0.0
+                value = (raw - x_goal) / span
+                phi[iy, ix] = value
+                if value != value:
+                    has_nan = True
+                else:
+                    low = min(low, value)
+                    high = max(high, value)
                 node += 1
             else:
                 phi[iy, ix] = np.nan
+    if has_nan:
+        low = high = np.nan
     grad_x = np.zeros((ny, nx + 1))
     grad_y = np.zeros((ny + 1, nx))
     for iy in range(ny):
@@ -90,8 +107,7 @@ def _scatter_and_differentiate(in_region, weight_x, weight_y, phi_nodes, h):
         for ix in range(nx):
             if weight_y[iy, ix] > 0:
                 grad_y[iy + 1, ix] = (phi[iy + 1, ix] - phi[iy, ix]) / h
-    return phi, grad_x, grad_y
-
+    return phi, grad_x, grad_y, low, high
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,31 +201,39 @@ class PotentialOperator:
             raise SolverError(f"start {start_cell} or goal {goal_cell} is not in the region")
         if s == g:
             raise SolverError("start and goal fall in the same grid cell; refine the grid")
-        rhs = np.zeros(self.nodes)
-        rhs[s] += 1.0
-        rhs[g] -= 1.0
-        x = np.empty(self.nodes)
-        x[0] = 0.0
-        x[1:] = self.factor.solve(rhs[1:])
-        span = x[s] - x[g]
+        rhs = np.zeros(self.nodes - 1)  # node 0 is grounded (x_0 = 0) and not an unknown
+        if s > 0:
+            rhs[s - 1] += 1.0
+        if g > 0:
+            rhs[g - 1] -= 1.0
+        x = self.factor.solve(rhs)  # x[k - 1] is the potential of node k >= 1
+        x_s = x[s - 1] if s > 0 else 0.0
+        x_g = x[g - 1] if g > 0 else 0.0
+        span = x_s - x_g
         if not np.isfinite(span) or span <= 0:
             raise SolverError(
                 f"the {self.label} potential solve failed (phi_s - phi_g = {span}); "
                 "the conductivity map may be degenerate, raise planner.gamma_floor_db"
             )
-        phi_nodes = (x - x[g]) / span
-        low, high = phi_nodes.min(), phi_nodes.max()
+        phi, grad_x, grad_y, low, high = _potential_on_grid(
+            self.in_region, self.weight_x, self.weight_y, x, True, x_g, span, self.resolution_m
+        )
         if low < -MAXIMUM_PRINCIPLE_TOL or high > 1 + MAXIMUM_PRINCIPLE_TOL:
             raise SolverError(
                 f"the {self.label} potential violates the maximum principle "
                 f"(min {low:.3e}, max {high:.3e}); raise planner.gamma_floor_db"
             )
-        return self._field(start_cell, goal_cell, phi_nodes)
+        return self._assemble_field(start_cell, goal_cell, phi, grad_x, grad_y)
 
     def _field(self, start_cell, goal_cell, phi_nodes: np.ndarray) -> PotentialField:
-        phi, grad_x, grad_y = _scatter_and_differentiate(
-            self.in_region, self.weight_x, self.weight_y, phi_nodes, self.resolution_m
+        """The field of given node potentials `phi_nodes` (nodes), already normalised."""
+        phi, grad_x, grad_y, _, _ = _potential_on_grid(
+            self.in_region, self.weight_x, self.weight_y, phi_nodes, False, 0.0, 1.0,
+            self.resolution_m,
         )
+        return self._assemble_field(start_cell, goal_cell, phi, grad_x, grad_y)
+
+    def _assemble_field(self, start_cell, goal_cell, phi, grad_x, grad_y) -> PotentialField:
         flux = self.cell_outflow(phi, start_cell)
         return PotentialField(self, start_cell, goal_cell, phi, grad_x, grad_y, flux)
 
