@@ -30,7 +30,7 @@ def element_offsets_m(antennas: int, spacing_wavelengths: float, frequency_hz: f
 def steering_vector(
     ux: np.ndarray, antennas: int, spacing_wavelengths: float, frequency_hz: float
 ) -> np.ndarray:
-    """Array response ``a_s = exp(j k x_s u_x)`` (..., n_T) for direction cosines `ux` along the array."""
+    """Array response ``a_s = exp(j k x_s u_x)`` (..., n_T) for direction cosines `ux` along x."""
     k = 2 * np.pi / wavelength_m(frequency_hz)
     offsets = element_offsets_m(antennas, spacing_wavelengths, frequency_hz)
     return np.exp(1j * k * np.asarray(ux)[..., None] * offsets)

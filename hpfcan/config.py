@@ -41,6 +41,7 @@ __all__ = [
     "MonteCarloConfig",
     "load_config",
     "load_config_text",
+    "parse_config",
     "default_config_path",
     "MAX_GRID_CELLS",
 ]
@@ -294,6 +295,12 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
             message = "unknown field (check the spelling; see the documented scenario format)"
         elif item["type"] == "missing":
             message = "required field is missing"
+        elif item["type"] == "union_tag_invalid":
+            message = (
+                f"unknown shape {item['input'].get('shape')!r}; use rectangle, circle or polygon"
+            )
+        elif item["type"] == "union_tag_not_found":
+            message = "missing 'shape' (rectangle, circle or polygon)"
         for i, line in enumerate(message.splitlines()):
             if ":" in line and line.startswith(("agent.", "workspace.")) and not loc:
                 lines.append(f"  {line}")
@@ -317,6 +324,11 @@ def load_config_text(text: str, source: str = "<string>", seed: int | None = Non
         raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
     if data is None:
         raise ConfigError(f"{source}: the file holds no settings; see configs/paper-cluttered.yaml")
+    return parse_config(data, source=source, seed=seed)
+
+
+def parse_config(data: Any, source: str = "<dict>", seed: int | None = None) -> ScenarioConfig:
+    """Validate already-parsed scenario data (a mapping); errors as for :func:`load_config`."""
     if not isinstance(data, dict):
         raise ConfigError(
             f"{source}: the scenario must be a mapping of sections, got {type(data).__name__}"

@@ -26,7 +26,7 @@ def polygon_vertices(shape: RectangleObstacle | PolygonObstacle) -> np.ndarray:
 
 
 def _inside_polygon(vertices: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Even-odd rule: a point is inside when a ray to +x crosses the boundary an odd number of times."""
+    """Even-odd rule: inside when a ray to +x crosses the boundary an odd number of times."""
     inside = np.zeros(np.broadcast(x, y).shape, dtype=bool)
     for (xa, ya), (xb, yb) in zip(vertices, np.roll(vertices, -1, axis=0), strict=True):
         straddles = (ya > y) != (yb > y)

@@ -165,9 +165,7 @@ def evaluate_path(
     return s_m, xy, snr_db, path_metrics(s_m, snr_db, ctx.cfg.planner.dcz_threshold_db)
 
 
-def solve_pair(
-    ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False
-) -> PairResult:
+def solve_pair(ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False) -> PairResult:
     """Plan both paths between `start_m` and `goal_m` and evaluate every method.
 
     With `with_candidates`, also trace the path from every point of S (for figures and the
@@ -178,7 +176,9 @@ def solve_pair(
     goal = np.asarray(goal_m, dtype=float)
     for name, point in (("start", start), ("goal", goal)):
         if ws.region_of(point) != ctx.region_label or not ws.is_free(point):
-            raise WorkspaceError(f"{name} ({point[0]:g}, {point[1]:g}) is not in the planning region")
+            raise WorkspaceError(
+                f"{name} ({point[0]:g}, {point[1]:g}) is not in the planning region"
+            )
     start_cell = tuple(int(i) for i in ws.cell_of(start))
     goal_cell = tuple(int(i) for i in ws.cell_of(goal))
     planner_cfg = ctx.cfg.planner

@@ -83,8 +83,17 @@ def draw_snr_map(ax, ctx, snr_db: np.ndarray, title: str, dcz_contour: bool = Tr
         )
     draw_obstacles(ax, ctx.cfg)
     bs = ctx.cfg.base_station.position_m
-    ax.plot(*bs, marker="^", color="white", markeredgecolor="black", markersize=10, zorder=5,
-            clip_on=False, linestyle="none", label="base station")
+    ax.plot(
+        *bs,
+        marker="^",
+        color="white",
+        markeredgecolor="black",
+        markersize=10,
+        zorder=5,
+        clip_on=False,
+        linestyle="none",
+        label="base station",
+    )
     ax.set_xlim(0, width)
     ax.set_ylim(0, height)
     ax.set_aspect("equal")
@@ -95,10 +104,26 @@ def draw_snr_map(ax, ctx, snr_db: np.ndarray, title: str, dcz_contour: bool = Tr
 
 
 def _mark_start_goal(ax, pair) -> None:
-    ax.plot(*pair.start_m, "o", color="white", markeredgecolor="black", markersize=8, zorder=6,
-            linestyle="none", label="start")
-    ax.plot(*pair.goal_m, "*", color="yellow", markeredgecolor="black", markersize=13, zorder=6,
-            linestyle="none", label="goal")
+    ax.plot(
+        *pair.start_m,
+        "o",
+        color="white",
+        markeredgecolor="black",
+        markersize=8,
+        zorder=6,
+        linestyle="none",
+        label="start",
+    )
+    ax.plot(
+        *pair.goal_m,
+        "*",
+        color="yellow",
+        markeredgecolor="black",
+        markersize=13,
+        zorder=6,
+        linestyle="none",
+        label="goal",
+    )
 
 
 def solve_figure(ctx, pair):
@@ -111,8 +136,13 @@ def solve_figure(ctx, pair):
     image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "SNR map and planned paths")
     for planner in ("blind", "aware"):
         path = pair.planners[planner].trajectory
-        ax_map.plot(*path.xy_m.T, color=COLORS[planner], linewidth=2.2, zorder=4,
-                    label=f"{planner} path ({path.status})")
+        ax_map.plot(
+            *path.xy_m.T,
+            color=COLORS[planner],
+            linewidth=2.2,
+            zorder=4,
+            label=f"{planner} path ({path.status})",
+        )
     _mark_start_goal(ax_map, pair)
     ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
     fig.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.85)
@@ -120,16 +150,27 @@ def solve_figure(ctx, pair):
     for method, result in pair.methods.items():
         style = "--" if result.snr_kind == "zf" else "-"
         mean = result.metrics["mean_snr_db"]
-        ax_snr.plot(result.s_m, result.snr_db, style, color=COLORS[result.planner], linewidth=1.6,
-                    label=f"{LABELS[method]}: mean {mean:.1f} dB, "
-                    f"DCZ {100 * result.metrics['dcz_fraction']:.0f} %")
-    ax_snr.axhline(threshold, color="green", linestyle=":", linewidth=1.5,
-                   label=f"DCZ threshold {threshold:g} dB")
+        ax_snr.plot(
+            result.s_m,
+            result.snr_db,
+            style,
+            color=COLORS[result.planner],
+            linewidth=1.6,
+            label=f"{LABELS[method]}: mean {mean:.1f} dB, "
+            f"DCZ {100 * result.metrics['dcz_fraction']:.0f} %",
+        )
+    ax_snr.axhline(
+        threshold,
+        color="green",
+        linestyle=":",
+        linewidth=1.5,
+        label=f"DCZ threshold {threshold:g} dB",
+    )
     ax_snr.set_xlabel("arc length along the path s [m]")
     ax_snr.set_ylabel("instantaneous SNR [dB]")
     ax_snr.set_title("SNR along the paths")
     ax_snr.grid(alpha=0.3)
-    ax_snr.legend(loc="lower right")
+    ax_snr.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
 
     draw_snr_map(ax_s, ctx, ctx.channel.snr_db, "aware paths from points of S", dcz_contour=False)
     aware = pair.planners["aware"]
@@ -139,12 +180,16 @@ def solve_figure(ctx, pair):
         path = candidates[index]
         if path.status != "start_blocked":
             ax_s.plot(*path.xy_m.T, color="white", linewidth=0.9, alpha=0.85, zorder=4)
-    ax_s.plot(*aware.trajectory.xy_m.T, color=COLORS["aware"], linewidth=2.2, zorder=4,
-              label="chosen (max rho)")
+    ax_s.plot(
+        *aware.trajectory.xy_m.T,
+        color=COLORS["aware"],
+        linewidth=2.2,
+        zorder=4,
+        label="chosen (max rho)",
+    )
     ax_s.plot([], [], color="white", linewidth=0.9, label="started from other points of S")
     _mark_start_goal(ax_s, pair)
-    ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False,
-                facecolor="0.8")
+    ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, facecolor="0.72")
     return fig
 
 
@@ -160,14 +205,21 @@ def channel_figure(ctx):
     width, height = ctx.workspace.size_m
     walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))
     top = max(1, int(np.nanmax(walls)))
-    wall_image = axes[2].imshow(walls, origin="lower", extent=(0, width, 0, height),
-                                cmap=plt.get_cmap("magma_r", top + 1), vmin=-0.5, vmax=top + 0.5,
-                                interpolation="nearest")
+    wall_image = axes[2].imshow(
+        walls,
+        origin="lower",
+        extent=(0, width, 0, height),
+        cmap=plt.get_cmap("magma_r", top + 1),
+        vmin=-0.5,
+        vmax=top + 0.5,
+        interpolation="nearest",
+    )
     draw_obstacles(axes[2], ctx.cfg)
     axes[2].set_aspect("equal")
     axes[2].set_xlabel("x [m]")
     axes[2].set_ylabel("y [m]")
     axes[2].set_title("obstacles crossed by the BS ray (0 = LOS)")
-    fig.colorbar(wall_image, ax=axes[2], label="crossed obstacles", ticks=range(top + 1),
-                 shrink=0.85)
+    fig.colorbar(
+        wall_image, ax=axes[2], label="crossed obstacles", ticks=range(top + 1), shrink=0.85
+    )
     return fig

@@ -79,10 +79,15 @@ def run_solve(
         manifest = {
             **meta,
             "job": "solve",
-            "grid": {"nx": ctx.workspace.shape[1], "ny": ctx.workspace.shape[0],
-                     "resolution_m": ctx.workspace.resolution_m},
-            "operators": {name: {"unknowns": op.nodes, "factor_nnz": op.factor_nnz}
-                          for name, op in ctx.operators.items()},
+            "grid": {
+                "nx": ctx.workspace.shape[1],
+                "ny": ctx.workspace.shape[0],
+                "resolution_m": ctx.workspace.resolution_m,
+            },
+            "operators": {
+                name: {"unknowns": op.nodes, "factor_nnz": op.factor_nnz}
+                for name, op in ctx.operators.items()
+            },
             "timings_s": timings,
             "status": dict(zip(summary["method"], summary["status"], strict=True)),
         }

@@ -4,7 +4,7 @@ Gradient interpolation: d phi/dx lives on vertical faces and d phi/dy on horizon
 (a staggered, MAC-style layout, see :class:`~hpfcan.potential.PotentialField`); each component
 is interpolated bilinearly on its own staggered grid. A closed face (obstacle, other region or
 room border) carries a zero normal derivative, so the interpolated normal velocity vanishes on
-every wall: a streamline cannot be carried through an obstacle by the interpolant.
+every wall face (except within half a cell of a convex corner, where the tracer slides).
 
 Start point (eqs. 7-9): `start_directions` points ``p_k = p_S + r (cos a_k, sin a_k)`` on the
 circle S of radius `start_radius_m`; ``rho_k = gamma(p_k) |grad phi(p_k)|`` (gamma of the cell
@@ -12,8 +12,9 @@ holding p_k); the path starts at the free point with the largest rho.
 
 Streamline (eq. 10): ``dp/ds = -grad phi / |grad phi|`` in arc length s, classical RK4 with a
 fixed step (`step_m`, default h/4, so a step never skips a cell). A step whose end, or whose
-straight segment, would touch a blocked cell is halved (up to 8 times); the trace stops with a
-status:
+straight segment, would touch a blocked cell first slides along the wall (the component that
+enters the blocked cell is dropped: near a convex corner the interpolated field is not exactly
+wall-tangent), then is halved (up to 8 times); the trace stops with a status:
 
 - ``reached``: within `goal_tolerance_m` of the goal (the goal is then appended),
 - ``stagnated``: |grad phi| vanished, or the path made no net progress over 256 steps,
@@ -185,7 +186,7 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
     n = 1
     x, y = x0, y0
     for it in range(max_steps):
-        if math.hypot(x - xg, y - yg) <= tol:
+        if math.hypot(x - xg, y - yg) <= tol and _segment_free(blocked, h, x, y, xg, yg):
             out[n, 0] = xg
             out[n, 1] = yg
             return n + 1, 0
@@ -211,9 +212,25 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
             if _segment_free(blocked, h, x, y, xn, yn):
                 moved = True
                 break
+            # slide along the wall: drop the component of the step that enters the blocked
+            # cell (within half a cell of a convex corner the interpolant is not wall-tangent)
+            if abs(xn - x) >= abs(yn - y):
+                first_x, first_y, second_x, second_y = xn, y, x, yn
+            else:
+                first_x, first_y, second_x, second_y = x, yn, xn, y
+            if _segment_free(blocked, h, x, y, first_x, first_y):
+                xn, yn = first_x, first_y
+                moved = True
+                break
+            if _segment_free(blocked, h, x, y, second_x, second_y):
+                xn, yn = second_x, second_y
+                moved = True
+                break
             ds *= 0.5
         if not moved:
             return n, 3
+        if xn == x and yn == y:  # pressed straight into a wall: a stagnation point
+            return n, 1
         x, y = xn, yn
         out[n, 0] = x
         out[n, 1] = y
@@ -235,7 +252,9 @@ def sample_start_circle(
     op = field.operator
     angles = np.arange(directions) * 360.0 / directions
     rad = np.deg2rad(angles)
-    points = np.asarray(start_m, dtype=float) + radius_m * np.column_stack([np.cos(rad), np.sin(rad)])
+    points = np.asarray(start_m, dtype=float) + radius_m * np.column_stack(
+        [np.cos(rad), np.sin(rad)]
+    )
     h = op.resolution_m
     ny, nx = op.shape
     ix = np.clip((points[:, 0] // h).astype(int), 0, nx - 1)
@@ -309,7 +328,7 @@ def trace_from_best_start(
 
 
 def resample_by_arc_length(xy_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points every `spacing_m` of arc length (the end point always included): (s (K,), xy (K, 2))."""
+    """Points every `spacing_m` of arc length, end point included: (s (K,), xy (K, 2))."""
     seg = np.hypot(*np.diff(xy_m, axis=0).T)
     s_vertices = np.concatenate([[0.0], np.cumsum(seg)])
     total = s_vertices[-1]
@@ -319,6 +338,9 @@ def resample_by_arc_length(xy_m: np.ndarray, spacing_m: float) -> tuple[np.ndarr
         s = np.append(s, total)
     keep = np.concatenate([[True], seg > 0])
     xy = np.column_stack(
-        [np.interp(s, s_vertices[keep], xy_m[keep, 0]), np.interp(s, s_vertices[keep], xy_m[keep, 1])]
+        [
+            np.interp(s, s_vertices[keep], xy_m[keep, 0]),
+            np.interp(s, s_vertices[keep], xy_m[keep, 1]),
+        ]
     )
     return s, xy

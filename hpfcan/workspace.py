@@ -59,7 +59,7 @@ class Workspace:
         return nx * self.resolution_m, ny * self.resolution_m
 
     def cell_of(self, xy_m) -> tuple[np.ndarray, np.ndarray]:
-        """Indices (iy, ix) of the cells that hold the points `xy_m` (..., 2), clipped to the grid."""
+        """Indices (iy, ix) of the cells holding the points `xy_m` (..., 2), clipped to the grid."""
         xy = np.asarray(xy_m, dtype=float)
         ny, nx = self.shape
         ix = np.clip(np.floor(xy[..., 0] / self.resolution_m).astype(int), 0, nx - 1)
@@ -70,7 +70,9 @@ class Workspace:
         """True for points inside the room and in a free cell."""
         xy = np.asarray(xy_m, dtype=float)
         width, height = self.size_m
-        inside = (xy[..., 0] >= 0) & (xy[..., 0] < width) & (xy[..., 1] >= 0) & (xy[..., 1] < height)
+        inside = (
+            (xy[..., 0] >= 0) & (xy[..., 0] < width) & (xy[..., 1] >= 0) & (xy[..., 1] < height)
+        )
         iy, ix = self.cell_of(xy)
         return inside & ~self.blocked[iy, ix]
 
