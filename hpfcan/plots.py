@@ -144,7 +144,7 @@ def solve_figure(ctx, pair):
             label=f"{planner} path ({path.status})",
         )
     _mark_start_goal(ax_map, pair)
-    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
+    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
     fig.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.85)
 
     for method, result in pair.methods.items():
@@ -170,7 +170,7 @@ def solve_figure(ctx, pair):
     ax_snr.set_ylabel("instantaneous SNR [dB]")
     ax_snr.set_title("SNR along the paths")
     ax_snr.grid(alpha=0.3)
-    ax_snr.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
+    ax_snr.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
 
     draw_snr_map(ax_s, ctx, ctx.channel.snr_db, "aware paths from points of S", dcz_contour=False)
     aware = pair.planners["aware"]
@@ -189,7 +189,7 @@ def solve_figure(ctx, pair):
     )
     ax_s.plot([], [], color="white", linewidth=0.9, label="started from other points of S")
     _mark_start_goal(ax_s, pair)
-    ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, facecolor="0.72")
+    ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, facecolor="0.72")
     return fig
 
 
