@@ -51,7 +51,7 @@ def draw_obstacles(ax, cfg) -> None:
     from hpfcan.geometry import polygon_vertices
 
     for shape in cfg.workspace.obstacles:
-        style = {"facecolor": "#3a4a8c", "edgecolor": "black", "linewidth": 0.6, "zorder": 3}
+        style = {"facecolor": "#c9c9c9", "edgecolor": "black", "linewidth": 0.7, "zorder": 3}
         if isinstance(shape, CircleObstacle):
             ax.add_patch(Circle(shape.center_m, shape.radius_m, **style))
         else:
