@@ -1,0 +1,77 @@
+"""Measurements behind the paper's propositions (`hpfcan.analysis`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hpfcan.analysis import dcz_exit, hausdorff_m, rho_variation, upsilon_phi_integral
+from hpfcan.config import load_config
+from hpfcan.gallery import scenario
+from hpfcan.pipeline import build_context, solve_pair
+from tests.conftest import CONFIGS
+
+#: integral ds/gamma and integral dphi/rho are equal in the continuum; on the traced polyline
+#: with bilinear phi they agree to the trapezoid error, measured at 2e-3 relative here.
+UPSILON_IDENTITY_RTOL = 5e-3
+
+
+@pytest.fixture(scope="module")
+def paper_pair():
+    cfg = load_config(CONFIGS / "paper-cluttered.yaml")
+    ctx = build_context(cfg)
+    return solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m)
+
+
+@pytest.mark.parametrize("planner", ["blind", "aware"])
+def test_upsilon_identity_along_streamlines(paper_pair, planner):
+    result = paper_pair.planners[planner]
+    by_length, by_potential = upsilon_phi_integral(result.field, result.trajectory.xy_m)
+    assert by_potential == pytest.approx(by_length, rel=UPSILON_IDENTITY_RTOL)
+
+
+def test_rho_is_not_constant_on_the_paper_paths(paper_pair):
+    """Proposition 1 fails: rho varies by more than a factor of 10 along both paths."""
+    for result in paper_pair.planners.values():
+        variation = rho_variation(result.field, result.trajectory.xy_m)
+        assert variation.ratio_max_min > 10
+
+
+def test_rho_is_constant_in_a_one_cell_corridor():
+    """A 1-D current: all flux passes every cross-section, so rho = gamma |grad phi| = Q."""
+    walls = [
+        {"shape": "rectangle", "min_m": [0.0, 0.0], "max_m": [4.0, 0.2], "loss_db": 0},
+        {"shape": "rectangle", "min_m": [0.0, 0.3], "max_m": [4.0, 0.4], "loss_db": 0},
+    ]
+    cfg = scenario(
+        size_m=(4.0, 0.4),
+        resolution_m=0.1,
+        obstacles=walls,
+        start_m=(0.25, 0.25),
+        goal_m=(3.75, 0.25),
+        bs_m=(2.0, -3.0),
+        planner={"start_radius_m": 0.1},
+    )
+    ctx = build_context(cfg)
+    pair = solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m)
+    for result in pair.planners.values():
+        assert result.trajectory.status == "reached"
+        variation = rho_variation(result.field, result.trajectory.xy_m, 0.1, 0.9)
+        # gamma varies along the corridor (distance to the BS); the cell-centre gamma against
+        # the harmonic-mean face conductance differs by O(h) only
+        assert variation.ratio_max_min < 1.05
+
+
+def test_dcz_exit_and_hausdorff():
+    s = np.arange(8) * 0.5
+    exits = dcz_exit(s, np.array([1, 1, 0, 1, 0, 0, 0, 0], dtype=bool))
+    assert exits == {
+        "starts_in_dcz": True,
+        "first_exit_m": 1.0,
+        "final_exit_m": 2.0,
+        "reentries": 1,
+    }
+    assert np.isnan(dcz_exit(s, np.ones(8, dtype=bool))["final_exit_m"])
+    assert dcz_exit(s, np.zeros(8, dtype=bool))["final_exit_m"] == 0.0
+    a = np.array([[0.0, 0.0], [1.0, 0.0]])
+    assert hausdorff_m(a, a + [0.0, 0.3]) == pytest.approx(0.3)
