@@ -39,6 +39,8 @@ __all__ = [
     "PlannerConfig",
     "AgentConfig",
     "MonteCarloConfig",
+    "RobotConfig",
+    "GeodesicConfig",
     "load_config",
     "load_config_text",
     "default_config_path",
@@ -215,6 +217,70 @@ class MonteCarloConfig(_Section):
     min_separation_m: float = Field(1.0, ge=0)
 
 
+class RobotConfig(_Section):
+    """Differential-drive robot of eq. 21 that tracks the aware guidance field (`hpfcan.robot`).
+
+    Limits: speed ``0 <= v <= max_speed_m_s``, ``|a| <= max_accel_m_s2``,
+    ``|u| <= max_turn_rate_rad_s``. Gains of Law A: ``u = thetadot_d - heading_gain_1_s sin e``,
+    ``a = vdot_d - speed_gain_1_s (v - v_d)``. The desired speed tapers linearly inside
+    `slow_radius_m` of the goal and is capped in bends so that following the bend takes at most
+    `bend_turn_fraction` of the turn-rate limit. The controller runs every `control_period_s`
+    (shortened to a quarter cell of travel at full speed if the grid is finer). `radius_m` = 0 is
+    a point robot like the planner's agent; a positive radius is kept clear of obstacles as body
+    clearance (the planner does not inflate obstacles, so where its path passes closer the
+    robot ends ``stalled``).
+    `goal_tolerance_m` defaults to the planner's, `max_time_s` to the planner's longest path at
+    full speed.
+    """
+
+    radius_m: float = Field(0.0, ge=0)
+    max_speed_m_s: PositiveFloat = 0.5
+    max_accel_m_s2: PositiveFloat = 0.5
+    max_turn_rate_rad_s: PositiveFloat = 2.0
+    heading_gain_1_s: PositiveFloat = 4.0
+    speed_gain_1_s: PositiveFloat = 2.0
+    slow_radius_m: PositiveFloat = 0.75
+    bend_turn_fraction: float = Field(0.7, gt=0, lt=1)
+    control_period_s: PositiveFloat = 0.02
+    goal_tolerance_m: PositiveFloat | None = None
+    max_time_s: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _feasible(self) -> RobotConfig:
+        problems = []
+        for gain in ("heading_gain_1_s", "speed_gain_1_s"):
+            product = getattr(self, gain) * self.control_period_s
+            if product > 0.5:
+                problems.append(
+                    f"{gain} x control_period_s = {product:g} exceeds 0.5: the sampled loop "
+                    "would no longer follow the continuous design; lower the gain or the period"
+                )
+        least = self.max_speed_m_s**2 / self.max_accel_m_s2
+        if self.slow_radius_m < least:
+            problems.append(
+                f"slow_radius_m = {self.slow_radius_m:g} m is shorter than max_speed_m_s^2 / "
+                f"max_accel_m_s2 = {least:g} m, so the goal taper would need more than "
+                "max_accel_m_s2 to follow; raise slow_radius_m"
+            )
+        if problems:
+            # the error formatter prefixes the first line with "robot:", so name the section
+            # on every further line
+            raise ValueError("\n".join([problems[0], *(f"robot.{p}" for p in problems[1:])]))
+        return self
+
+
+class GeodesicConfig(_Section):
+    """Optimal-Upsilon baseline (`hpfcan.geodesic`, needs the ``hpfcan[geodesic]`` extra).
+
+    `metric` ``eta`` minimises ``integral ds / eta`` (the summary's ``upsilon``), ``gamma``
+    minimises ``integral ds / gamma`` (``upsilon_gamma``), both on the SNR map the aware planner
+    uses. `fmm_order` is the order of the fast-marching finite differences.
+    """
+
+    metric: Literal["eta", "gamma"] = "eta"
+    fmm_order: Literal[1, 2] = 2
+
+
 class ScenarioConfig(_Section):
     """A whole scenario file; see the module docstring."""
 
@@ -227,6 +293,8 @@ class ScenarioConfig(_Section):
     planner: PlannerConfig = PlannerConfig()
     agent: AgentConfig
     montecarlo: MonteCarloConfig = MonteCarloConfig()
+    robot: RobotConfig = RobotConfig()
+    geodesic: GeodesicConfig = GeodesicConfig()
 
     @field_validator("name")
     @classmethod
