@@ -80,6 +80,9 @@ def solve(
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
     typer.echo(_format_summary(outcome.summary))
+    typer.echo(outcome.pair.extras["aware_robot"].summary())
+    for note in outcome.notes:
+        typer.echo(f"note: {note}")
     total = sum(outcome.timings_s.values())
     typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
 

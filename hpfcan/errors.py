@@ -1,6 +1,13 @@
 """Exceptions that reach the user as one clear message (caught only in :mod:`hpfcan.cli`)."""
 
-__all__ = ["HpfcanError", "ConfigError", "WorkspaceError", "SolverError", "ResultsError"]
+__all__ = [
+    "HpfcanError",
+    "ConfigError",
+    "WorkspaceError",
+    "SolverError",
+    "ResultsError",
+    "MissingDependencyError",
+]
 
 
 class HpfcanError(Exception):
@@ -21,3 +28,7 @@ class SolverError(HpfcanError):
 
 class ResultsError(HpfcanError):
     """An output directory or result file is missing, foreign or inconsistent."""
+
+
+class MissingDependencyError(HpfcanError):
+    """An optional dependency that the requested feature needs is not installed."""

@@ -15,6 +15,10 @@ blind_zf   blind    ZF beamforming (eq. 20)
 aware      aware    reference antenna
 aware_zf   aware    ZF beamforming
 =========  =======  ============================================
+
+Opt-in extra methods (``solve_pair(..., extra_methods=...)``, see :mod:`hpfcan.extra_methods`):
+``aware_robot`` (the differential-drive robot's realised path on the aware field) and
+``geodesic`` (the optimal-Upsilon path from a fast-marching solve).
 """
 
 from __future__ import annotations
@@ -154,6 +158,8 @@ class PairResult:
     goal_m: tuple[float, float]
     planners: dict[str, PlannerResult]
     methods: dict[str, MethodResult]
+    #: raw result of each extra method (RobotRun for aware_robot, GeodesicPath for geodesic)
+    extras: dict[str, object] = field(default_factory=dict)
 
 
 def evaluate_path(
@@ -166,12 +172,13 @@ def evaluate_path(
 
 
 def solve_pair(
-    ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False
+    ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False, extra_methods=()
 ) -> PairResult:
     """Plan both paths between `start_m` and `goal_m` and evaluate every method.
 
     With `with_candidates`, also trace the path from every point of S (for figures and the
     rho-versus-Upsilon study); the chosen path is always the rho maximum (eq. 8).
+    `extra_methods` adds methods of :mod:`hpfcan.extra_methods` (``aware_robot``, ``geodesic``).
     """
     ws = ctx.workspace
     start = np.asarray(start_m, dtype=float)
@@ -222,4 +229,10 @@ def solve_pair(
             rho_start=path.rho_start,
             start_angle_deg=path.start_angle_deg,
         )
-    return PairResult(tuple(start), tuple(goal), planners, methods)
+    extras: dict[str, object] = {}
+    if extra_methods:
+        from hpfcan.extra_methods import solve_extra_methods  # imports this module
+
+        extra, extras = solve_extra_methods(ctx, planners, start, goal, extra_methods)
+        methods.update(extra)
+    return PairResult(tuple(start), tuple(goal), planners, methods, extras)

@@ -8,15 +8,32 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["save_figure", "solve_figure", "channel_figure", "draw_obstacles", "draw_snr_map"]
+__all__ = [
+    "save_figure",
+    "solve_figure",
+    "channel_figure",
+    "robot_figure",
+    "geodesic_figure",
+    "draw_obstacles",
+    "draw_snr_map",
+]
 
 SNR_LIMITS_DB = (-30.0, 30.0)
-COLORS = {"aware": "#d62728", "blind": "#1f77b4", "aware_zf": "#ff7f0e", "blind_zf": "#17becf"}
+COLORS = {
+    "aware": "#d62728",
+    "blind": "#1f77b4",
+    "aware_zf": "#ff7f0e",
+    "blind_zf": "#17becf",
+    "aware_robot": "#ff00ff",
+    "geodesic": "black",
+}
 LABELS = {
     "aware": "aware (reference antenna)",
     "aware_zf": "aware + ZF",
     "blind": "blind (reference antenna)",
     "blind_zf": "blind + ZF",
+    "aware_robot": "aware, robot (realised)",
+    "geodesic": "geodesic (optimal Upsilon)",
 }
 
 
@@ -113,6 +130,11 @@ def solve_figure(ctx, pair):
         path = pair.planners[planner].trajectory
         ax_map.plot(*path.xy_m.T, color=COLORS[planner], linewidth=2.2, zorder=4,
                     label=f"{planner} path ({path.status})")
+    for method in ("aware_robot", "geodesic"):
+        if method in pair.methods:
+            result = pair.methods[method]
+            ax_map.plot(*result.xy_m.T, color=COLORS[method], linewidth=1.4, linestyle="--",
+                        zorder=4, label=f"{method} ({result.status})")
     _mark_start_goal(ax_map, pair)
     ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
     fig.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.85)
@@ -120,7 +142,8 @@ def solve_figure(ctx, pair):
     for method, result in pair.methods.items():
         style = "--" if result.snr_kind == "zf" else "-"
         mean = result.metrics["mean_snr_db"]
-        ax_snr.plot(result.s_m, result.snr_db, style, color=COLORS[result.planner], linewidth=1.6,
+        color = COLORS.get(method, COLORS.get(result.planner))
+        ax_snr.plot(result.s_m, result.snr_db, style, color=color, linewidth=1.6,
                     label=f"{LABELS[method]}: mean {mean:.1f} dB, "
                     f"DCZ {100 * result.metrics['dcz_fraction']:.0f} %")
     ax_snr.axhline(threshold, color="green", linestyle=":", linewidth=1.5,
@@ -170,4 +193,100 @@ def channel_figure(ctx):
     axes[2].set_title("obstacles crossed by the BS ray (0 = LOS)")
     fig.colorbar(wall_image, ax=axes[2], label="crossed obstacles", ticks=range(top + 1),
                  shrink=0.85)
+    return fig
+
+
+def robot_figure(ctx, pair):
+    """Fig. 8 of the paper: the robot's realised trajectory over the map and its signals."""
+    plt = _pyplot()
+    from matplotlib.collections import LineCollection
+
+    run = pair.extras["aware_robot"]
+    limits = ctx.cfg.robot
+    fig = plt.figure(figsize=(14, 6.4), layout="constrained")
+    left, right = fig.subfigures(1, 2, width_ratios=[1, 1.15])
+    ax_map = left.subplots()
+    image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "robot on the aware field")
+    planned = pair.planners["aware"].trajectory
+    ax_map.plot(*planned.xy_m.T, color="black", linewidth=0.9, linestyle="--", zorder=4,
+                label="planned streamline (eq. 10)")
+    xy = run.xy_m
+    segments = np.stack([xy[:-1], xy[1:]], axis=1)
+    trail = LineCollection(segments, cmap="plasma", linewidths=2.4, zorder=5)
+    trail.set_array(run.column("v_m_s")[:-1])
+    trail.set_clim(0.0, limits.max_speed_m_s)
+    ax_map.add_collection(trail)
+    ax_map.plot([], [], color=plt.get_cmap("plasma")(0.7), linewidth=2.4,
+                label=f"realised trajectory ({run.status}, {run.duration_s:.1f} s)")
+    _mark_start_goal(ax_map, pair)
+    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2, frameon=False)
+    left.colorbar(trail, ax=ax_map, label="speed v [m/s]", shrink=0.8, location="right")
+    left.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.8,
+                  location="left")
+
+    axes = right.subplots(4, 1, sharex=True)
+    t = run.t_s
+    signals = (
+        ("u_rad_s", "turn rate u [rad/s]", limits.max_turn_rate_rad_s),
+        ("a_m_s2", "acceleration a [m/s$^2$]", limits.max_accel_m_s2),
+        ("v_m_s", "speed v [m/s]", limits.max_speed_m_s),
+        ("theta_rad", "heading $\\theta$ [rad]", None),
+    )
+    for ax, (column, label, bound) in zip(axes, signals, strict=True):
+        drawstyle = "steps-post" if column in ("u_rad_s", "a_m_s2") else "default"
+        ax.plot(t, run.column(column), color="#6a3d9a", linewidth=1.1, drawstyle=drawstyle,
+                label=label.split(" [")[0])
+        if column == "v_m_s":
+            ax.plot(t, run.column("v_desired_m_s"), color="#ff7f00", linewidth=0.9,
+                    linestyle=":", label="desired speed $v_d$")
+        if bound is not None:
+            low = 0.0 if column == "v_m_s" else -bound
+            for level in (low, bound):
+                ax.axhline(level, color="grey", linestyle="--", linewidth=0.8)
+            ax.plot([], [], color="grey", linestyle="--", linewidth=0.8, label="limit")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7.5, ncol=3)
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(f"control signals (Law A, dt = {run.control_period_s:g} s)")
+    return fig
+
+
+def geodesic_figure(ctx, pair):
+    """The optimal-Upsilon geodesic against the HPF paths: map and Upsilon along the path."""
+    plt = _pyplot()
+    geodesic = pair.extras["geodesic"]
+    fig = plt.figure(figsize=(12.5, 5.2), layout="constrained")
+    ax_map, ax_ups = fig.subplots(1, 2, width_ratios=[1, 1.2])
+    image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "geodesic of the metric 1/" +
+                         ("eta" if geodesic.metric == "eta" else "gamma"), dcz_contour=False)
+    finite = np.isfinite(geodesic.T)
+    ax_map.contour(ctx.workspace.x_m, ctx.workspace.y_m, np.where(finite, geodesic.T, np.nan),
+                   levels=12, colors="white", linewidths=0.5, alpha=0.7)
+    shown = [m for m in ("blind", "aware", "geodesic") if m in pair.methods]
+    for method in shown:
+        result = pair.methods[method]
+        ax_map.plot(*result.xy_m.T, color=COLORS[method], linewidth=2.0, zorder=4,
+                    label=f"{LABELS[method]} ({result.status})")
+    _mark_start_goal(ax_map, pair)
+    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False,
+                  facecolor="0.8")
+    fig.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.85)
+    column = "upsilon" if geodesic.metric == "eta" else "upsilon_gamma"
+    for method in shown:
+        result = pair.methods[method]
+        gamma = 10.0 ** (result.snr_db / 10.0)
+        cost = 1.0 / np.log2(1.0 + gamma) if geodesic.metric == "eta" else 1.0 / gamma
+        steps = 0.5 * (cost[1:] + cost[:-1]) * np.diff(result.s_m)
+        running = np.concatenate([[0.0], np.cumsum(steps)])
+        ax_ups.plot(result.s_m, running, color=COLORS[method], linewidth=1.8,
+                    label=f"{LABELS[method]}: {result.metrics[column]:.4g}")
+    unit = "m/(bit/s/Hz)" if geodesic.metric == "eta" else "m"
+    ax_ups.set_xlabel("arc length along the path s [m]")
+    ax_ups.set_ylabel(f"running Upsilon [{unit}]")
+    ax_ups.set_yscale("symlog", linthresh=1.0)
+    ax_ups.set_title(f"Upsilon accumulated along each path (fast marching: "
+                     f"{geodesic.travel_time:.4g})")
+    ax_ups.grid(alpha=0.3)
+    ax_ups.legend(loc="lower right")
     return fig

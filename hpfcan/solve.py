@@ -5,8 +5,12 @@ Files written into the output directory (atomically, see :func:`hpfcan.results.s
 - ``samples.parquet``: ``method, s_m, x_m, y_m, snr_db, in_dcz``,
 - ``summary.parquet``: one row per method (:data:`hpfcan.results.SUMMARY_COLUMNS`),
 - ``candidates.parquet``: rho and path metrics for every point of S, both planners,
+- ``robot.parquet``: the robot run of method ``aware_robot``
+  (:data:`hpfcan.robot.ROBOT_COLUMNS`: ``t_s, x_m, y_m, theta_rad, v_m_s, u_rad_s, a_m_s2``,
+  ``heading_error_rad, v_desired_m_s``),
 - ``channel.npz``: the channel map (:class:`hpfcan.channel.ChannelMap`),
-- ``figures/solve.{pdf,png}`` and ``figures/channel.{pdf,png}``,
+- ``figures/solve.{pdf,png}``, ``figures/channel.{pdf,png}``, ``figures/robot.{pdf,png}``
+  (the paper's Fig. 8) and ``figures/geodesic.{pdf,png}``,
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, timings).
 """
 
@@ -19,6 +23,7 @@ from pathlib import Path
 import pandas as pd
 
 from hpfcan.config import ScenarioConfig
+from hpfcan.extra_methods import available_extra_methods
 from hpfcan.pipeline import PairResult, PlanningContext, build_context, solve_pair
 from hpfcan.results import (
     candidates_frame,
@@ -43,6 +48,7 @@ class SolveOutcome:
     summary: pd.DataFrame
     out_dir: Path
     timings_s: dict[str, float]
+    notes: tuple[str, ...] = ()
 
 
 def run_solve(
@@ -56,8 +62,16 @@ def run_solve(
         for op in ctx.operators.values():
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
         timings["context_s"] = time.perf_counter() - t0
+        extra = available_extra_methods()
+        notes = tuple(
+            f"method {m} skipped: {why}"
+            for m, why in (("geodesic", "scikit-fmm is not installed "
+                            "(pip install 'hpfcan[geodesic]')"),)
+            if m not in extra
+        )
         t0 = time.perf_counter()
-        pair = solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True)
+        pair = solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True,
+                          extra_methods=extra)
         timings["solve_pair_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -66,15 +80,26 @@ def run_solve(
         write_table(samples_frame(pair), stage / "samples.parquet", meta)
         write_table(summary, stage / "summary.parquet", meta)
         write_table(candidates_frame(ctx, pair), stage / "candidates.parquet", meta)
+        robot = pair.extras["aware_robot"]
+        write_table(robot.frame(), stage / "robot.parquet", meta)
         ctx.channel.save(stage / "channel.npz")
         write_config(cfg, stage / "config.yaml")
         timings["write_s"] = time.perf_counter() - t0
         if figures:
-            from hpfcan.plots import channel_figure, save_figure, solve_figure
+            from hpfcan.plots import (
+                channel_figure,
+                geodesic_figure,
+                robot_figure,
+                save_figure,
+                solve_figure,
+            )
 
             t0 = time.perf_counter()
             save_figure(solve_figure(ctx, pair), stage / "figures" / "solve")
             save_figure(channel_figure(ctx), stage / "figures" / "channel")
+            save_figure(robot_figure(ctx, pair), stage / "figures" / "robot")
+            if "geodesic" in pair.extras:
+                save_figure(geodesic_figure(ctx, pair), stage / "figures" / "geodesic")
             timings["figures_s"] = time.perf_counter() - t0
         manifest = {
             **meta,
@@ -85,6 +110,17 @@ def run_solve(
                           for name, op in ctx.operators.items()},
             "timings_s": timings,
             "status": dict(zip(summary["method"], summary["status"], strict=True)),
+            "robot": {
+                "control_period_s": robot.control_period_s,
+                "duration_s": robot.duration_s,
+                "min_clearance_m": robot.min_clearance_m,
+                "final_goal_distance_m": robot.final_goal_distance_m,
+            },
+            "notes": list(notes),
         }
+        if "geodesic" in pair.extras:
+            geodesic = pair.extras["geodesic"]
+            manifest["geodesic"] = {"metric": geodesic.metric,
+                                    "fmm_travel_time": geodesic.travel_time}
         write_json_atomic(manifest, stage / "manifest.json")
-    return SolveOutcome(ctx, pair, summary, Path(out_dir), timings)
+    return SolveOutcome(ctx, pair, summary, Path(out_dir), timings, notes)
