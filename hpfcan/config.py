@@ -274,10 +274,12 @@ class GeodesicConfig(_Section):
 
     `metric` ``eta`` minimises ``integral ds / eta`` (the summary's ``upsilon``), ``gamma``
     minimises ``integral ds / gamma`` (``upsilon_gamma``), both on the SNR map the aware planner
-    uses. `fmm_order` is the order of the fast-marching finite differences.
+    uses. The eikonal is solved on a grid `refinement` times finer than the workspace (cost
+    about refinement^2); `fmm_order` is the order of the fast-marching finite differences.
     """
 
     metric: Literal["eta", "gamma"] = "eta"
+    refinement: int = Field(2, ge=1, le=8)
     fmm_order: Literal[1, 2] = 2
 
 

@@ -8,10 +8,17 @@ conductivity floor, because the summary integrates the raw SNR too.
 
 Eikonal. The value function ``T(p) = min_q U[q]`` over paths from the start to p inside the
 planner's free region solves ``|grad T| = c`` with ``T = 0`` at the start. It is computed by
-fast marching (scikit-fmm ``travel_time``, speed ``1 / c``, second order by default) on the
-cell centres, with every cell outside the region masked, so no path crosses an obstacle. The
-zero level is the circle of radius one cell h around the start (a point has no zero level on a
-grid); inside it T is set to minus the marched distance, so T keeps decreasing into the start.
+fast marching (scikit-fmm ``travel_time``, speed ``1 / c``, second order by default) on a grid
+`refinement` times finer than the workspace (default 2), with every fine cell of a cell outside
+the region masked, so no path crosses an obstacle. The speed at the fine cell centres is the
+SNR sampled exactly as the path metrics sample it (bilinear in dB,
+:meth:`~hpfcan.channel.ChannelMap.sample_snr_db`): on the workspace grid itself the march
+would see only cell-centre values and put the geodesic along shadow edges and walls, where the
+metrics' interpolation blends in the dark side, so that the reported ``upsilon`` of the
+"optimum" exceeded the HPF path's in about 2 % of random pairs; at refinement 2 the march and
+the metric agree. The zero level is the circle of one (fine) cell around the start (a point has
+no zero level on a grid); inside it T is set to minus the marched distance, so T keeps
+decreasing into the start.
 
 Backtracking. The minimiser ends at the goal and is recovered by descending T from the goal,
 ``dp/ds = -grad T / |grad T|``, until it is within the goal tolerance of the start. The face
@@ -71,8 +78,9 @@ class GeodesicPath:
     travel_time : float
         The fast-marching value ``T(goal)`` plus the cost of the first cell around the start:
         the eikonal's estimate of the minimum cost [m / (bit/s/Hz)] or [m].
-    T : (ny, nx) ndarray
-        The value function at cell centres (NaN outside the region).
+    T : (ny r, nx r) ndarray
+        The value function at the centres of the refined cells (refinement r; NaN outside the
+        region).
     """
 
     xy_m: np.ndarray
@@ -233,21 +241,28 @@ def geodesic_path(ctx, start_m, goal_m) -> GeodesicPath:
     """The geodesic of the scenario's ``geodesic`` section for one pair of a planning context.
 
     `ctx` is the :class:`~hpfcan.pipeline.PlanningContext`; the free region is the aware
-    operator's and the SNR map the aware planner's.
+    operator's and the SNR map the aware planner's, sampled on the refined grid exactly as the
+    path metrics sample it.
     """
     cfg = ctx.cfg
     metric = cfg.geodesic.metric
+    refinement = cfg.geodesic.refinement
     kind = "zf" if cfg.planner.plan_on == "snr_zf" else "reference"
-    speed = eikonal_speed(ctx.channel.snr_field_db(kind), metric)
-    in_region = ctx.operators["aware"].in_region
-    h = ctx.workspace.resolution_m
+    ny, nx = ctx.workspace.shape
+    h = ctx.workspace.resolution_m / refinement
+    xx, yy = np.meshgrid((np.arange(nx * refinement) + 0.5) * h,
+                         (np.arange(ny * refinement) + 0.5) * h)
+    speed = eikonal_speed(ctx.channel.sample_snr_db(np.stack([xx, yy], axis=-1), kind), metric)
+    in_region = np.repeat(np.repeat(ctx.operators["aware"].in_region, refinement, axis=0),
+                          refinement, axis=1)
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
     T = solve_travel_time(speed, in_region, h, start, order=cfg.geodesic.fmm_order)
-    iy, ix = ctx.workspace.cell_of(goal)
-    jy, jx = ctx.workspace.cell_of(start)
+    fine = (ny * refinement, nx * refinement)
+    iy, ix = (min(int(c / h), n - 1) for c, n in zip(goal[::-1], fine, strict=True))
+    jy, jx = (min(int(c / h), n - 1) for c, n in zip(start[::-1], fine, strict=True))
     travel_time = float(T[iy, ix] + h / speed[jy, jx])
     xy, status = trace_geodesic(
-        T, h, start, goal, ctx.step_m, ctx.goal_tolerance_m, ctx.max_length_m
+        T, h, start, goal, ctx.step_m / refinement, ctx.goal_tolerance_m, ctx.max_length_m
     )
     return GeodesicPath(xy, status, metric, travel_time, T)

@@ -260,9 +260,10 @@ def geodesic_figure(ctx, pair):
     ax_map, ax_ups = fig.subplots(1, 2, width_ratios=[1, 1.2])
     image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "geodesic of the metric 1/" +
                          ("eta" if geodesic.metric == "eta" else "gamma"), dcz_contour=False)
-    finite = np.isfinite(geodesic.T)
-    ax_map.contour(ctx.workspace.x_m, ctx.workspace.y_m, np.where(finite, geodesic.T, np.nan),
-                   levels=12, colors="white", linewidths=0.5, alpha=0.7)
+    width, height = ctx.workspace.size_m
+    rows, cols = geodesic.T.shape  # the march's (refined) grid
+    ax_map.contour((np.arange(cols) + 0.5) * width / cols, (np.arange(rows) + 0.5) * height / rows,
+                   geodesic.T, levels=12, colors="white", linewidths=0.5, alpha=0.7)
     shown = [m for m in ("blind", "aware", "geodesic") if m in pair.methods]
     for method in shown:
         result = pair.methods[method]

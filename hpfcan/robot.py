@@ -141,8 +141,11 @@ SAFETY_TARGET_SHARE = 0.8
 #: ``_FALLBACK_U[k] u + _FALLBACK_UMAX[k] u_max`` (u/2, 0, +-u_max/2, +-u_max).
 _FALLBACK_U = (0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
 _FALLBACK_UMAX = (0.0, 0.0, 0.5, -0.5, 1.0, -1.0)
+#: Preview steps per bend-measuring base.
 _STEPS_PER_BASE = 4
+#: Share of max_accel_m_s2 the bend preview plans to brake with.
 _BRAKE_SHARE = 0.5
+#: Below this turn per step |u tau| [rad] the exact arc is replaced by its chord.
 _STRAIGHT_ARC = 1e-4
 
 
@@ -441,8 +444,8 @@ def _simulate(gx, gy, blocked, h, sx, sy, theta0, r_launch, xg, yg, tol, dt, rad
                 n += 1
                 xn, yn, theta, _ = zoh_step(x, y, theta, v, 0.0, -a_max, tau)
                 if not _body_free(blocked, h, x, y, xn, yn, radius):
-                    _record(out, n, t, x, y, theta, 0.0, 0.0, 0.0, 0.0, 0.0)
-                    return n + 1, 1
+                    out[n - 1, 6] = 0.0
+                    return n, 1
                 x, y, v, t = xn, yn, max(v - a_max * tau, 0.0), t + tau
                 if v <= 1e-12:
                     v = 0.0
