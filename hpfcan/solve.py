@@ -63,11 +63,9 @@ def run_solve(
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
         timings["context_s"] = time.perf_counter() - t0
         extra = available_extra_methods()
-        notes = tuple(
-            f"method {m} skipped: {why}"
-            for m, why in (("geodesic", "scikit-fmm is not installed "
-                            "(pip install 'hpfcan[geodesic]')"),)
-            if m not in extra
+        notes = () if "geodesic" in extra else (
+            "method geodesic skipped: scikit-fmm is not installed "
+            "(pip install 'hpfcan[geodesic]')",
         )
         t0 = time.perf_counter()
         pair = solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True,
