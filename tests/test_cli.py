@@ -132,7 +132,14 @@ def test_solve_writes_every_output(runner, tmp_path):
     assert list(summary.columns[:3]) == ["method", "status", "length_m"]
     for column in ("mean_snr_db", "min_snr_db", "dcz_fraction", "upsilon"):
         assert column in summary.columns
-    assert set(summary["method"]) == {"blind", "blind_zf", "aware", "aware_zf"}
+    assert set(summary["method"]) == {
+        "blind",
+        "blind_zf",
+        "aware",
+        "aware_zf",
+        "aware_robot",
+        "geodesic",
+    }
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["seed"] == 11
     assert manifest["versions"]["hpfcan"]
