@@ -16,7 +16,16 @@ Saved as ``channel.npz`` (:meth:`ChannelMap.save`): ``x_m`` (nx,), ``y_m`` (ny,)
 indexed ``[iy, ix]``: ``h`` (ny, nx, n_T) complex128, ``snr_db``, ``snr_zf_db``,
 ``path_loss_db``, ``shadow_fading_db``, ``los`` (bool), ``walls`` (int), ``near_field``
 (bool: distance below the model's validity and clipped), plus scalars ``model``,
-``tx_power_dbm``, ``noise_power_dbm``, ``frequency_hz``, ``resolution_m``.
+``tx_power_dbm``, ``noise_power_dbm``, ``frequency_hz``, ``resolution_m``, ``plan_map`` and
+``sampling``; with ``plan_map = "local_mean"`` also ``snr_mean_db`` and ``snr_zf_mean_db``.
+
+What the aware planner plans on is :meth:`ChannelMap.planning_snr_db`: the SNR map itself
+(``plan_map = "instantaneous"``) or its local mean (``"local_mean"``, ``winner2_a1`` only).
+How the SNR is read off at points of a path (:meth:`ChannelMap.sample_snr_db`) is
+``sampling``: ``"bilinear"`` interpolation of the dB map (the deterministic models, whose maps
+are smooth), ``"nearest"`` (the cell's own value: spatially white fading), or ``"exact"``
+(h evaluated at the points by the model's `evaluator`, for fading varying within a cell; an
+evaluator is not saved, so a loaded map samples bilinearly).
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -51,6 +61,17 @@ A1_NLOS = (36.8, 43.8, 20.0)
 A1_MIN_VALID_DISTANCE_M = 3.0
 
 
+class ChannelEvaluator(Protocol):
+    """A channel model that can evaluate h exactly at arbitrary points."""
+
+    def channel_at(self, xy_m: np.ndarray) -> np.ndarray:
+        """h (..., n_T) for unit transmit power at points `xy_m` (..., 2) [m]."""
+
+
+#: Fields of :class:`ChannelMap` that are optional in a saved ``channel.npz``.
+_OPTIONAL_FIELDS = ("plan_map", "sampling", "snr_mean_db", "snr_zf_mean_db")
+
+
 @dataclass(frozen=True, eq=False)
 class ChannelMap:
     """Channel and SNR over the grid; see the module docstring for every array."""
@@ -70,6 +91,11 @@ class ChannelMap:
     noise_power_dbm: float
     frequency_hz: float
     resolution_m: float
+    plan_map: str = "instantaneous"
+    sampling: str = "bilinear"
+    snr_mean_db: np.ndarray | None = None
+    snr_zf_mean_db: np.ndarray | None = None
+    evaluator: ChannelEvaluator | None = None
 
     @property
     def has_zf(self) -> bool:
@@ -80,8 +106,24 @@ class ChannelMap:
         """The SNR map (ny, nx) [dB] of `kind` ``"reference"`` or ``"zf"``."""
         return {"reference": self.snr_db, "zf": self.snr_zf_db}[kind]
 
+    def planning_snr_db(self, kind: str) -> np.ndarray:
+        """The map (ny, nx) [dB] the aware planner uses for `kind`: see ``plan_map``."""
+        if self.plan_map == "local_mean":
+            return {"reference": self.snr_mean_db, "zf": self.snr_zf_mean_db}[kind]
+        return self.snr_field_db(kind)
+
     def sample_snr_db(self, xy_m: np.ndarray, kind: str = "reference") -> np.ndarray:
-        """SNR [dB] at arbitrary points (..., 2): bilinear interpolation of the dB map."""
+        """SNR [dB] at arbitrary points (..., 2), read off as ``sampling`` says."""
+        if self.sampling == "exact" and self.evaluator is not None:
+            h = self.evaluator.channel_at(xy_m)
+            gain = reference_gain(h) if kind == "reference" else zf_gain(h)
+            return gain_to_snr_db(gain, self.tx_power_dbm, self.noise_power_dbm)
+        if self.sampling == "nearest":
+            xy = np.asarray(xy_m, dtype=float)
+            ny, nx = self.snr_db.shape
+            ix = np.clip(np.floor(xy[..., 0] / self.resolution_m).astype(int), 0, nx - 1)
+            iy = np.clip(np.floor(xy[..., 1] / self.resolution_m).astype(int), 0, ny - 1)
+            return self.snr_field_db(kind)[iy, ix]
         return bilinear(self.snr_field_db(kind), self.resolution_m, xy_m)
 
     def summary(self) -> str:
@@ -95,18 +137,31 @@ class ChannelMap:
 
     def save(self, path: str | Path) -> None:
         """Write the map as a compressed ``.npz`` (documented in the module docstring)."""
-        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)})
+        values = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name != "evaluator" and getattr(self, f.name) is not None
+        }
+        np.savez_compressed(path, **values)
 
     @classmethod
     def load(cls, path: str | Path) -> ChannelMap:
-        """Read a map written by :meth:`save`."""
+        """Read a map written by :meth:`save` (``exact`` sampling becomes ``bilinear``)."""
+        names = [f.name for f in fields(cls) if f.name != "evaluator"]
         try:
             with np.load(path, allow_pickle=False) as data:
-                values = {f.name: data[f.name] for f in fields(cls)}
+                values = {
+                    name: data[name]
+                    for name in names
+                    if name not in _OPTIONAL_FIELDS or name in data.files
+                }
         except (OSError, KeyError, ValueError) as err:
             raise ResultsError(f"{path}: not a channel map written by hpfcan ({err})") from None
-        for name in ("model",):
-            values[name] = str(values[name])
+        for name in ("model", "plan_map", "sampling"):
+            if name in values:
+                values[name] = str(values[name])
+        if values.get("sampling") == "exact":
+            values["sampling"] = "bilinear"
         for name in ("tx_power_dbm", "noise_power_dbm", "frequency_hz", "resolution_m"):
             values[name] = float(values[name])
         return cls(**values)
@@ -169,11 +224,26 @@ def _geometric_channel(cfg: ScenarioConfig, ws: Workspace, model: str) -> dict:
     }
 
 
+def _winner2_a1(cfg: ScenarioConfig, ws: Workspace) -> dict:
+    from hpfcan.winner import winner_a1_channel
+
+    return winner_a1_channel(cfg, ws)
+
+
+def _file(cfg: ScenarioConfig, ws: Workspace) -> dict:
+    from hpfcan.channel_file import file_channel
+
+    return file_channel(cfg, ws)
+
+
 #: Channel model name -> function(cfg, ws) returning the arrays h, path_loss_db,
-#: shadow_fading_db, los, walls, near_field over the grid.
+#: shadow_fading_db, los, walls, near_field over the grid, and optionally any other
+#: :class:`ChannelMap` field (``snr_db``/``snr_zf_db`` replace the maps derived from h).
 CHANNEL_MODELS: dict[str, Callable[[ScenarioConfig, Workspace], dict]] = {
     "free_space": lambda cfg, ws: _geometric_channel(cfg, ws, "free_space"),
     "log_distance": lambda cfg, ws: _geometric_channel(cfg, ws, "log_distance"),
+    "winner2_a1": _winner2_a1,
+    "file": _file,
 }
 
 
@@ -182,15 +252,17 @@ def compute_channel_map(cfg: ScenarioConfig, ws: Workspace) -> ChannelMap:
     arrays = CHANNEL_MODELS[cfg.channel.model](cfg, ws)
     h = arrays["h"]
     radio = cfg.radio
+    derived = {
+        "snr_db": gain_to_snr_db(reference_gain(h), radio.tx_power_dbm, radio.noise_power_dbm),
+        "snr_zf_db": gain_to_snr_db(zf_gain(h), radio.tx_power_dbm, radio.noise_power_dbm),
+    }
     return ChannelMap(
         x_m=ws.x_m,
         y_m=ws.y_m,
-        snr_db=gain_to_snr_db(reference_gain(h), radio.tx_power_dbm, radio.noise_power_dbm),
-        snr_zf_db=gain_to_snr_db(zf_gain(h), radio.tx_power_dbm, radio.noise_power_dbm),
         model=cfg.channel.model,
         tx_power_dbm=radio.tx_power_dbm,
         noise_power_dbm=radio.noise_power_dbm,
         frequency_hz=radio.frequency_hz,
         resolution_m=ws.resolution_m,
-        **arrays,
+        **{**derived, **arrays},
     )

@@ -103,6 +103,37 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
     typer.echo(ws.summary())
 
 
+@app.command()
+def calibrate(
+    condition: Annotated[
+        str, typer.Option("--condition", help="Propagation condition: los or nlos.")
+    ],
+    drops: Annotated[int, typer.Option("--drops", min=1, help="Number of independent drops.")],
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the drops.")] = 2016,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
+    ] = False,
+) -> None:
+    """Draw independent WINNER II A1 drops and compare their statistics with the tables.
+
+    Writes OUT/calibration.parquet, OUT/calibration.md and OUT/figures/calibration-cdf.{pdf,png}.
+
+    Example: hpfcan calibrate --condition nlos --drops 2000 --out results/calibration-nlos
+    """
+    from hpfcan.calibration import run_calibration
+
+    if condition not in ("los", "nlos"):
+        typer.echo(f"error: --condition: use los or nlos, got '{condition}'", err=True)
+        raise typer.Exit(code=2)
+    try:
+        outcome = run_calibration(condition, drops, seed, out, overwrite=overwrite)
+    except HpfcanError as err:
+        _fail(err)
+    typer.echo(f"wrote {outcome.out_dir}/ ({drops} {condition.upper()} drops) in "
+               f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}")
+
+
 def main() -> None:
     """Entry point of the `hpfcan` console script."""
     app()

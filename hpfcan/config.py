@@ -171,12 +171,59 @@ class ChannelConfig(_Section):
       NLOS (the ray crosses an obstacle) ``36.8 log10 d + 43.8 + 20 log10(f/5 GHz)`` plus the
       `loss_db` of every crossed obstacle (it replaces the table's per-wall term).
 
+    - ``winner2_a1``: the WINNER II A1 model with small-scale fading (:mod:`hpfcan.winner`,
+      which documents every option below and its limits).
+    - ``file``: a map from outside, read from `path` (:mod:`hpfcan.channel_file`): a
+      ``channel.npz`` written by hpfcan or a CSV/parquet table ``x_m, y_m, snr_db`` with
+      optional per-antenna columns ``h{s}_re, h{s}_im``. A relative `path` is resolved against
+      the folder of the scenario file.
+
     Distances below `min_distance_m` are clipped to it (the A1 fit is valid from 3 m; closer
     cells are extrapolated down to this floor and flagged ``near_field`` in the channel map).
+
+    Options of ``winner2_a1`` only (setting them with another model is an error):
+    `los_mode` (``geometry``: NLOS when the BS ray crosses an obstacle; ``probability``: the
+    A1 P_LOS(d)), `consistency` (``spatial``: drops on a lattice of `drop_spacing_m`,
+    cross-faded, smooth in space; ``independent``: one WINNER drop per cell, white fading),
+    `los_decorrelation_m` (correlation distance of the drawn LOS state, probability mode),
+    `plan_map` (``instantaneous`` SNR, as in the paper, or its ``local_mean`` over a disc of
+    `local_mean_radius_m`; the SNR along paths is the instantaneous one either way).
     """
 
-    model: Literal["free_space", "log_distance"] = "log_distance"
+    model: Literal["free_space", "log_distance", "winner2_a1", "file"] = "log_distance"
     min_distance_m: PositiveFloat = 1.0
+    los_mode: Literal["geometry", "probability"] = "geometry"
+    consistency: Literal["spatial", "independent"] = "spatial"
+    drop_spacing_m: PositiveFloat = 1.0
+    los_decorrelation_m: PositiveFloat = 10.0
+    plan_map: Literal["instantaneous", "local_mean"] = "instantaneous"
+    local_mean_radius_m: PositiveFloat = 0.3
+    path: str | None = None
+
+    @model_validator(mode="after")
+    def _options_match_model(self) -> ChannelConfig:
+        winner_only = ("los_mode", "consistency", "drop_spacing_m", "los_decorrelation_m",
+                       "plan_map", "local_mean_radius_m")
+        problems = []
+        if self.model != "winner2_a1":
+            stray = [name for name in winner_only if name in self.model_fields_set]
+            if stray:
+                problems.append(
+                    f"{', '.join(stray)}: only used with model: winner2_a1 (model is {self.model})"
+                )
+        if self.model == "file" and not self.path:
+            problems.append("path: model: file needs the path of a channel.npz, CSV or parquet map")
+        if self.model != "file" and self.path is not None:
+            problems.append(f"path: only used with model: file (model is {self.model})")
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    def with_base_dir(self, base_dir: Path) -> ChannelConfig:
+        """This section with a relative `path` resolved against `base_dir`."""
+        if self.path is None or Path(self.path).is_absolute():
+            return self
+        return self.model_copy(update={"path": str(Path(base_dir) / self.path)})
 
 
 class PlannerConfig(_Section):
@@ -304,8 +351,14 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def load_config_text(text: str, source: str = "<string>", seed: int | None = None):
-    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed."""
+def load_config_text(
+    text: str, source: str = "<string>", seed: int | None = None, base_dir: Path | None = None
+):
+    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed.
+
+    A relative ``channel.path`` is resolved against `base_dir` (the scenario file's folder
+    when called by :func:`load_config`) and must exist; without `base_dir` it is left as is.
+    """
     if not text.strip():
         raise ConfigError(f"{source}: the file is empty; see configs/paper-cluttered.yaml")
     try:
@@ -326,9 +379,17 @@ def load_config_text(text: str, source: str = "<string>", seed: int | None = Non
             raise ConfigError(f"--seed: must be a non-negative integer, got {seed}")
         data = {**data, "seed": seed}
     try:
-        return ScenarioConfig.model_validate(data)
+        cfg = ScenarioConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format_validation_error(source, err)) from None
+    if base_dir is not None and cfg.channel.path is not None:
+        cfg = cfg.model_copy(update={"channel": cfg.channel.with_base_dir(base_dir)})
+        if not Path(cfg.channel.path).is_file():
+            raise ConfigError(
+                f"{source}: channel.path: {cfg.channel.path}: no such file (a relative path is "
+                f"resolved against the scenario's folder {base_dir})"
+            )
+    return cfg
 
 
 def load_config(path: str | Path | None = None, seed: int | None = None) -> ScenarioConfig:
@@ -342,4 +403,4 @@ def load_config(path: str | Path | None = None, seed: int | None = None) -> Scen
         raise ConfigError(f"{path}: is a directory, expected a YAML scenario file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: cannot read the file ({err})") from None
-    return load_config_text(text, source=str(path), seed=seed)
+    return load_config_text(text, source=str(path), seed=seed, base_dir=path.parent)

@@ -105,7 +105,8 @@ def build_context(
         region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
     channel = compute_channel_map(cfg, ws) if channel is None else channel
     in_region = ws.region == region_label
-    snr_for_planning = channel.snr_zf_db if cfg.planner.plan_on == "snr_zf" else channel.snr_db
+    plan_kind = "zf" if cfg.planner.plan_on == "snr_zf" else "reference"
+    snr_for_planning = channel.planning_snr_db(plan_kind)
     operators = {
         "aware": build_operator(
             aware_conductivity(snr_for_planning, cfg.planner.gamma_floor_db),

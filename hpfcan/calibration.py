@@ -1,0 +1,385 @@
+"""`hpfcan calibrate`: independent A1 drops, measured against the tables they were drawn from.
+
+Each of N drops (one condition) draws xi ~ N(0, I_5) and a uniform LOS bearing, then the
+large-scale parameters (Step 4) and the clusters and rays (Steps 5-10) of
+:mod:`hpfcan.winner_drop`. From the generated drop it measures:
+
+- ``ds_s``: rms delay spread of the power-delay profile ``P_n / (K + 1)`` at the output
+  delays plus ``K / (K + 1)`` at delay 0 (LOS),
+- ``asd_deg``, ``asa_deg``: circular angle spread of 3GPP TR 25.996 Annex A over all rays
+  (power ``P_n / (M (K + 1))``) and the LOS ray: ``min over Delta of sqrt(sum P_i
+  theta_i,mu(Delta)^2 / sum P_i)`` with the bearings shifted by Delta, wrapped to
+  [-180, 180), and centred (wrapped again) on their power-weighted mean. The spread is
+  constant while no bearing crosses the wrap, so the minimum is taken exactly over one shift
+  per gap between neighbouring bearings,
+- ``k_db``: the K-factor measured from the powers by the moment method (Greenstein et al.
+  1999): ``K = sqrt(1 - g) / (1 - sqrt(1 - g))`` with ``g = Var|h_0|^2 / (E|h_0|^2)^2`` the
+  normalised variance of the received power over the random ray phases, which the generated
+  ray powers p_i give exactly: ``E|h_0|^2 = sum p_i``, ``E|h_0|^4 = 2 (sum p_i)^2 - sum p_i^2``.
+  It equals K when the LOS ray is the only strong path; in NLOS it measures how far the
+  finite set of N M rays is from Rayleigh (about -10 dB).
+
+Outputs in the folder: ``calibration.parquet`` (one row per drop: :data:`INPUT_COLUMNS` and
+:data:`MEASURED_COLUMNS`), ``calibration.md`` (measured statistics next to the table values
+and to the reference behaviour of sec. 7 of the spec), ``figures/calibration-cdf.{pdf,png}``
+(CDFs against the table log-normals) and ``manifest.json``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numba import njit
+
+from hpfcan import __version__
+from hpfcan.winner_drop import Drops, draw_small_scale, lsp_from_normals
+from hpfcan.winner_tables import A1_TABLES, LSP_NAMES, A1Table
+
+__all__ = [
+    "INPUT_COLUMNS",
+    "MEASURED_COLUMNS",
+    "CalibrationOutcome",
+    "draw_calibration",
+    "rms_delay_spread_s",
+    "circular_angle_spread_deg",
+    "moment_k_factor",
+    "run_calibration",
+]
+
+INPUT_COLUMNS = ("ds_s_input", "asd_deg_input", "asa_deg_input", "sf_db_input", "k_db_input")
+MEASURED_COLUMNS = ("ds_s", "asd_deg", "asa_deg", "k_db")
+#: Reference behaviour of the drop-level outputs ([SIM] in sec. 7.6 of the spec): mean and std
+#: of log10 output, and the input-output correlation.
+_REFERENCE_OUTPUT = {
+    "nlos": {
+        "ds": "mean -7.62, std 0.21, corr about 0.9",
+        "asd": "mean 1.71, std 0.19, corr about 0.9",
+        "asa": "mean 1.70, std 0.14, corr about 0.9",
+    },
+    "los": {
+        "ds": "mean -7.42, std 0.32 (reproduced by the D scaling)",
+        "asd": "[SIM] mean 1.42, median 1.45, corr about 0.4, drawn with K independent of the "
+        "spreads; with the table's ASD-K = -0.6 about 1.50, median 1.53, corr 0.7",
+        "asa": "[SIM] mean 1.44, median 1.48, corr about 0.4, drawn with K independent of the "
+        "spreads; with the table's ASA-K = -0.6 about 1.52, median 1.55, corr 0.7",
+    },
+}
+
+
+def rms_delay_spread_s(drops: Drops) -> np.ndarray:
+    """rms delay spread (B,) [s] of the clusters plus the LOS ray at delay 0."""
+    k = drops.k_linear[:, None]
+    power = np.concatenate([drops.power / (1.0 + k), k / (1.0 + k)], axis=1)
+    delay = np.concatenate([drops.delay_s, np.zeros_like(k)], axis=1)
+    total = power.sum(axis=1)
+    mean = (power * delay).sum(axis=1) / total
+    return np.sqrt(np.maximum((power * delay**2).sum(axis=1) / total - mean**2, 0.0))
+
+
+@njit(cache=True)
+def _wrap(angle: float) -> float:
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+@njit(cache=True)
+def _min_circular_spread(angle_deg: np.ndarray, power: np.ndarray) -> np.ndarray:
+    b, r = angle_deg.shape
+    out = np.empty(b)
+    for row in range(b):
+        ordered = np.sort(angle_deg[row] % 360.0)
+        total = power[row].sum()
+        best = np.inf
+        for g in range(r):
+            upper = ordered[g + 1] if g + 1 < r else ordered[0] + 360.0
+            if upper == ordered[g]:
+                continue
+            shift = 180.0 - 0.5 * (ordered[g] + upper)
+            mu = 0.0
+            for i in range(r):
+                mu += power[row, i] * _wrap(angle_deg[row, i] + shift)
+            mu /= total
+            acc = 0.0
+            for i in range(r):
+                centred = _wrap(_wrap(angle_deg[row, i] + shift) - mu)
+                acc += power[row, i] * centred * centred
+            best = min(best, acc / total)
+        out[row] = np.sqrt(best) if np.isfinite(best) else 0.0
+    return out
+
+
+def circular_angle_spread_deg(angle_deg: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """TR 25.996 Annex A circular angle spread (B,) [deg] of bearings (B, R), powers (B, R)."""
+    return _min_circular_spread(
+        np.ascontiguousarray(angle_deg, dtype=float), np.ascontiguousarray(power, dtype=float)
+    )
+
+
+def moment_k_factor(power: np.ndarray) -> np.ndarray:
+    """Moment-method K (linear) of a sum of random-phase paths with powers (..., R)."""
+    total = power.sum(axis=-1)
+    root = np.sqrt((power**2).sum(axis=-1)) / total
+    with np.errstate(divide="ignore"):
+        return root / (1.0 - root)
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationOutcome:
+    """The drops' table and where it was written."""
+
+    frame: pd.DataFrame
+    out_dir: Path
+    elapsed_s: float
+
+
+def draw_calibration(condition: str, drops: int, seed: int) -> pd.DataFrame:
+    """N independent drops of `condition`: drawn inputs and measured spreads, one row per drop.
+
+    Drop i uses ``SeedSequence(seed).spawn(drops)[i]`` alone, so any subset or batching of
+    the drops gives the same rows.
+    """
+    table: A1Table = A1_TABLES[condition]
+    children = np.random.SeedSequence(seed).spawn(drops)
+    rows = []
+    batches = []
+    for child in children:
+        rng = np.random.default_rng(child)
+        xi = rng.standard_normal((1, len(LSP_NAMES)))
+        bearing = rng.uniform(-180.0, 180.0, size=1)
+        lsp = lsp_from_normals(table, xi)
+        batches.append(draw_small_scale(table, lsp, bearing, rng))
+        rows.append(lsp)
+    ds = np.concatenate([rms_delay_spread_s(d) for d in batches])
+    aod = np.concatenate([_rays_with_los(d, departure=True) for d in batches])
+    aoa = np.concatenate([_rays_with_los(d, departure=False) for d in batches])
+    power = np.concatenate([_ray_powers_with_los(d) for d in batches])
+    with np.errstate(divide="ignore"):
+        k_db = 10.0 * np.log10(moment_k_factor(power))
+    frame = pd.DataFrame(
+        {
+            "ds_s_input": np.concatenate([lsp.ds_s for lsp in rows]),
+            "asd_deg_input": np.concatenate([lsp.asd_deg for lsp in rows]),
+            "asa_deg_input": np.concatenate([lsp.asa_deg for lsp in rows]),
+            "sf_db_input": np.concatenate([lsp.sf_db for lsp in rows]),
+            "k_db_input": np.concatenate([lsp.k_db for lsp in rows]),
+            "ds_s": ds,
+            "asd_deg": circular_angle_spread_deg(aod, power),
+            "asa_deg": circular_angle_spread_deg(aoa, power),
+            "k_db": k_db,
+        }
+    )
+    if not table.is_los:
+        frame = frame.drop(columns="k_db_input")
+    return frame
+
+
+def _rays_with_los(drops: Drops, departure: bool) -> np.ndarray:
+    angles = drops.aod_deg if departure else drops.aoa_deg
+    los = drops.los_aod_deg if departure else drops.los_aoa_deg
+    return np.concatenate([angles.reshape(len(angles), -1), los[:, None]], axis=1)
+
+
+def _ray_powers_with_los(drops: Drops) -> np.ndarray:
+    return np.concatenate(
+        [drops.ray_power.reshape(len(drops.power), -1), drops.los_power[:, None]], axis=1
+    )
+
+
+def _statistics_markdown(frame: pd.DataFrame, condition: str, drops: int, seed: int) -> str:
+    table = A1_TABLES[condition]
+    lines = [
+        f"# WINNER II A1 {condition.upper()} calibration: {drops} drops, seed {seed}",
+        "",
+        f"Command: `hpfcan calibrate --condition {condition} --drops {drops} --seed {seed}`. "
+        "Table values: D1.1.2 Table 4-5 (`../shared/reference/winner2-a1.md` sec. 2.1); "
+        "reference behaviour of the outputs: sec. 7.6 of the same spec. Methods: "
+        "`hpfcan/calibration.py`.",
+        "",
+        "## Drawn large-scale parameters against the table",
+        "",
+        "| quantity | table mean | measured mean | table std | measured std |",
+        "|---|---|---|---|---|",
+    ]
+    inputs = {
+        "ds": ("log10 DS/s", np.log10(frame["ds_s_input"])),
+        "asd": ("log10 ASD/deg", np.log10(frame["asd_deg_input"])),
+        "asa": ("log10 ASA/deg", np.log10(frame["asa_deg_input"])),
+        "sf": ("SF [dB]", frame["sf_db_input"]),
+    }
+    if table.is_los:
+        inputs["k"] = ("K [dB]", frame["k_db_input"])
+    for index, key in enumerate(LSP_NAMES):
+        if key not in inputs:
+            continue
+        label, values = inputs[key]
+        lines.append(
+            f"| {label} | {table.lsp_mu[index]:.2f} | {values.mean():.3f} | "
+            f"{table.lsp_sigma[index]:.2f} | {values.std(ddof=1):.3f} |"
+        )
+    lines += [
+        "",
+        "## Cross-correlation of the drawn inputs (normalised, log10/dB)",
+        "",
+        "| pair | table | measured |",
+        "|---|---|---|",
+    ]
+    keys = [k for k in LSP_NAMES if k in inputs]
+    for i, a in enumerate(keys):
+        for b in keys[i + 1 :]:
+            measured = np.corrcoef(inputs[a][1], inputs[b][1])[0, 1]
+            expected = table.correlation[LSP_NAMES.index(a), LSP_NAMES.index(b)]
+            lines.append(f"| {a.upper()}-{b.upper()} | {expected:+.2f} | {measured:+.3f} |")
+    lines += [
+        "",
+        "## Spreads measured from the generated clusters and rays",
+        "",
+        "| quantity | input mean | output mean | output median | output std | corr(input, output) "
+        "| reference behaviour |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, column, label in (
+        ("ds", "ds_s", "log10 DS/s"),
+        ("asd", "asd_deg", "log10 ASD/deg"),
+        ("asa", "asa_deg", "log10 ASA/deg"),
+    ):
+        output = np.log10(frame[column])
+        source = inputs[key][1]
+        corr = np.corrcoef(source, output)[0, 1]
+        lines.append(
+            f"| {label} | {source.mean():.3f} | {output.mean():.3f} | {np.median(output):.3f} | "
+            f"{output.std(ddof=1):.3f} | {corr:.2f} | {_REFERENCE_OUTPUT[condition][key]} |"
+        )
+    k_out = frame["k_db"].to_numpy()
+    finite = np.isfinite(k_out)
+    lines += ["", "## K-factor measured from the powers (moment method)", ""]
+    if table.is_los:
+        k_in = frame["k_db_input"].to_numpy()
+        error = k_out[finite] - k_in[finite]
+        lines.append(
+            f"Input K: mean {k_in.mean():.2f} dB, std {k_in.std(ddof=1):.2f} dB (table 7, 6). "
+            f"Measured K: mean {k_out[finite].mean():.2f} dB, "
+            f"std {k_out[finite].std(ddof=1):.2f} dB; "
+            f"measured minus input: median {np.median(error):+.2f} dB, "
+            f"90 % within {np.quantile(np.abs(error), 0.9):.2f} dB; "
+            f"{100 * (1 - finite.mean()):.1f} % of the drops measured K = 0 (-inf dB)."
+        )
+    else:
+        lines.append(
+            f"NLOS has no LOS ray (table: n/a), so |h| should be Rayleigh and K near 0: "
+            f"median measured K {np.median(np.where(finite, k_out, -np.inf)):.1f} dB, "
+            f"{100 * np.mean(k_out < -10):.1f} % of the drops below -10 dB."
+        )
+    lines += ["", "![CDFs against the table log-normals](figures/calibration-cdf.png)", ""]
+    return "\n".join(lines)
+
+
+def calibration_figure(frame: pd.DataFrame, condition: str):
+    """CDFs of every drawn and measured quantity against the table's (log-)normal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+    from scipy.stats import norm
+
+    table = A1_TABLES[condition]
+    panels = [
+        ("ds", "delay spread DS [s]", "ds_s_input", "ds_s", True),
+        ("asd", "departure angle spread ASD [deg]", "asd_deg_input", "asd_deg", True),
+        ("asa", "arrival angle spread ASA [deg]", "asa_deg_input", "asa_deg", True),
+        ("sf", "shadow fading SF [dB]", "sf_db_input", None, False),
+        ("k", "K-factor [dB]", "k_db_input" if table.is_los else None, "k_db", False),
+    ]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.8), layout="constrained")
+    for ax, (key, label, input_column, output_column, logarithmic) in zip(
+        axes.flat, panels, strict=False
+    ):
+        index = LSP_NAMES.index(key)
+        for column, style, name in (
+            (input_column, "-", "drawn input"),
+            (output_column, "--", "measured from the drop"),
+        ):
+            if column is None:
+                continue
+            values = np.sort(frame[column].to_numpy())
+            values = values[np.isfinite(values)]
+            ax.step(
+                values,
+                np.arange(1, len(values) + 1) / len(frame),
+                style,
+                where="post",
+                linewidth=1.6,
+                label=name,
+            )
+        if key == "k" and not table.is_los:
+            ax.set_title("K: table n/a in NLOS (no LOS ray)")
+        else:
+            mu, sigma = table.lsp_mu[index], table.lsp_sigma[index]
+            grid = np.linspace(mu - 4 * sigma, mu + 4 * sigma, 400)
+            x = 10.0**grid if logarithmic else grid
+            ax.plot(
+                x,
+                norm.cdf(grid, mu, sigma),
+                ":",
+                color="black",
+                linewidth=1.8,
+                label="table (log-)normal",
+            )
+        if logarithmic:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(label)
+        ax.set_ylabel("CDF")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left")
+    scatter = axes.flat[-1]
+    for column, name in (("asd_deg", "ASD"), ("asa_deg", "ASA")):
+        scatter.loglog(
+            frame[f"{column}_input"], frame[column], ".", markersize=2.5, alpha=0.5, label=name
+        )
+    limits = [
+        frame[["asd_deg", "asa_deg"]].to_numpy().min(),
+        frame[["asd_deg_input", "asa_deg_input"]].to_numpy().max(),
+    ]
+    scatter.loglog(limits, limits, "k:", linewidth=1.2, label="output = input")
+    scatter.set_xlabel("drawn angle spread [deg]")
+    scatter.set_ylabel("measured angle spread [deg]")
+    scatter.grid(alpha=0.3)
+    scatter.legend(loc="upper left", markerscale=4)
+    fig.suptitle(f"WINNER II A1 {condition.upper()}: {len(frame)} drops")
+    return fig
+
+
+def run_calibration(
+    condition: str, drops: int, seed: int, out_dir: str | Path, overwrite: bool = False
+) -> CalibrationOutcome:
+    """Draw, measure and write every output of `hpfcan calibrate` into `out_dir`."""
+    from hpfcan.plots import save_figure
+    from hpfcan.results import staged_output, write_json_atomic, write_table
+
+    start = time.perf_counter()
+    frame = draw_calibration(condition, drops, seed)
+    meta = {
+        "job": "calibrate",
+        "condition": condition,
+        "drops": drops,
+        "seed": seed,
+        "hpfcan": __version__,
+        "numpy": np.__version__,
+        "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+    with staged_output(out_dir, overwrite=overwrite) as stage:
+        write_table(frame, stage / "calibration.parquet", meta)
+        (stage / "calibration.md").write_text(
+            _statistics_markdown(frame, condition, drops, seed), encoding="utf-8"
+        )
+        save_figure(calibration_figure(frame, condition), stage / "figures" / "calibration-cdf")
+        elapsed = time.perf_counter() - start
+        write_json_atomic({**meta, "elapsed_s": elapsed}, stage / "manifest.json")
+    return CalibrationOutcome(frame, Path(out_dir), elapsed)
