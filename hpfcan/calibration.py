@@ -83,33 +83,56 @@ def rms_delay_spread_s(drops: Drops) -> np.ndarray:
 
 
 @njit(cache=True)
-def _wrap(angle: float) -> float:
-    return (angle + 180.0) % 360.0 - 180.0
+def _range_moment(s0, s1, s2, lo, hi, centre):
+    """sum p (a - centre)^2 over sorted indices [lo, hi) from prefix sums of p, p a, p a^2."""
+    p = s0[hi] - s0[lo]
+    m1 = s1[hi] - s1[lo]
+    m2 = s2[hi] - s2[lo]
+    return m2 - 2.0 * centre * m1 + centre * centre * p
 
 
 @njit(cache=True)
 def _min_circular_spread(angle_deg: np.ndarray, power: np.ndarray) -> np.ndarray:
-    b, r = angle_deg.shape
-    out = np.empty(b)
-    for row in range(b):
-        ordered = np.sort(angle_deg[row] % 360.0)
-        total = power[row].sum()
+    """Exact minimum over shifts, O(R log R) per row.
+
+    With the bearings sorted on [0, 360) and doubled (a, a + 360), cutting the circle in the
+    gap after sorted bearing g makes the shifted bearings ``y_j = a2_j - (c + 180)`` for
+    j = g+1 .. g+R (c = the gap's midpoint). Their wrapped deviations from the mean mu are
+    ``a2_j - T + s_j`` with ``T = c + 180 + mu`` and s_j = +360, 0 or -360 on three contiguous
+    index ranges (a2 < mu + c, and a2 >= mu + c + 360), so prefix sums give each cut in O(log R).
+    """
+    rows, r = angle_deg.shape
+    out = np.empty(rows)
+    for row in range(rows):
+        a = angle_deg[row] % 360.0
+        order = np.argsort(a)
+        a2 = np.concatenate((a[order], a[order] + 360.0))
+        p2 = np.concatenate((power[row][order], power[row][order]))
+        s0 = np.zeros(2 * r + 1)
+        s1 = np.zeros(2 * r + 1)
+        s2 = np.zeros(2 * r + 1)
+        for j in range(2 * r):
+            s0[j + 1] = s0[j] + p2[j]
+            s1[j + 1] = s1[j] + p2[j] * a2[j]
+            s2[j + 1] = s2[j] + p2[j] * a2[j] * a2[j]
+        total = s0[r]
         best = np.inf
         for g in range(r):
-            upper = ordered[g + 1] if g + 1 < r else ordered[0] + 360.0
-            if upper == ordered[g]:
+            if a2[g + 1] == a2[g] and r > 1:
                 continue
-            shift = 180.0 - 0.5 * (ordered[g] + upper)
-            mu = 0.0
-            for i in range(r):
-                mu += power[row, i] * _wrap(angle_deg[row, i] + shift)
-            mu /= total
-            acc = 0.0
-            for i in range(r):
-                centred = _wrap(_wrap(angle_deg[row, i] + shift) - mu)
-                acc += power[row, i] * centred * centred
+            c = 0.5 * (a2[g] + a2[g + 1])
+            lo, hi = g + 1, g + 1 + r
+            mu = (s1[hi] - s1[lo]) / total - (c + 180.0)
+            t = c + 180.0 + mu
+            low_end = min(max(np.searchsorted(a2, mu + c), lo), hi)
+            high_start = min(max(np.searchsorted(a2, mu + c + 360.0), low_end), hi)
+            acc = (
+                _range_moment(s0, s1, s2, lo, low_end, t - 360.0)
+                + _range_moment(s0, s1, s2, low_end, high_start, t)
+                + _range_moment(s0, s1, s2, high_start, hi, t + 360.0)
+            )
             best = min(best, acc / total)
-        out[row] = np.sqrt(best) if np.isfinite(best) else 0.0
+        out[row] = np.sqrt(max(best, 0.0)) if r > 1 else 0.0
     return out
 
 

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -28,6 +29,13 @@ ConfigArg = Annotated[
 SeedOpt = Annotated[
     int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
 ]
+
+
+class Condition(StrEnum):
+    """WINNER II A1 propagation condition of `hpfcan calibrate`."""
+
+    los = "los"
+    nlos = "nlos"
 
 
 def _fail(err: HpfcanError) -> None:
@@ -106,7 +114,7 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
 @app.command()
 def calibrate(
     condition: Annotated[
-        str, typer.Option("--condition", help="Propagation condition: los or nlos.")
+        Condition, typer.Option("--condition", help="Propagation condition.")
     ],
     drops: Annotated[int, typer.Option("--drops", min=1, help="Number of independent drops.")],
     out: Annotated[Path, typer.Option("--out", help="Output directory.")],
@@ -123,14 +131,11 @@ def calibrate(
     """
     from hpfcan.calibration import run_calibration
 
-    if condition not in ("los", "nlos"):
-        typer.echo(f"error: --condition: use los or nlos, got '{condition}'", err=True)
-        raise typer.Exit(code=2)
     try:
-        outcome = run_calibration(condition, drops, seed, out, overwrite=overwrite)
+        outcome = run_calibration(condition.value, drops, seed, out, overwrite=overwrite)
     except HpfcanError as err:
         _fail(err)
-    typer.echo(f"wrote {outcome.out_dir}/ ({drops} {condition.upper()} drops) in "
+    typer.echo(f"wrote {outcome.out_dir}/ ({drops} {condition.value.upper()} drops) in "
                f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}")
 
 

@@ -155,7 +155,9 @@ def channel_figure(ctx):
     axes = fig.subplots(1, 3)
     channel = ctx.channel
     image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna")
-    draw_snr_map(axes[1], ctx, channel.snr_zf_db, "SNR, ZF beamforming (eq. 20)")
+    zf_title = "SNR, ZF beamforming (eq. 20)" if channel.has_zf else (
+        "ZF unavailable: no per-antenna channel")
+    draw_snr_map(axes[1], ctx, channel.snr_zf_db, zf_title, dcz_contour=channel.has_zf)
     fig.colorbar(image, ax=axes[:2], label="SNR [dB]", shrink=0.85)
     width, height = ctx.workspace.size_m
     walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))

@@ -26,6 +26,7 @@ same seed gives the same value at a point for any grid resolution or evaluation 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -101,13 +102,16 @@ class LatticeField:
         return mixed / np.sqrt(variance)
 
 
+@lru_cache(maxsize=32)
 def _embedding_eigenvalues(m1: int, m2: int, lag_cells: float) -> np.ndarray:
-    """DFT of exp(-r / lag_cells) wrapped on an m1 x m2 torus (r in lattice cells)."""
+    """DFT of exp(-r / lag_cells) wrapped on an m1 x m2 torus (r in lattice cells); read-only."""
     i = np.arange(m1)
     j = np.arange(m2)
     ri = np.minimum(i, m1 - i)[:, None]
     rj = np.minimum(j, m2 - j)[None, :]
-    return np.fft.fft2(np.exp(-np.hypot(ri, rj) / lag_cells)).real
+    eigenvalues = np.fft.fft2(np.exp(-np.hypot(ri, rj) / lag_cells)).real
+    eigenvalues.flags.writeable = False
+    return eigenvalues
 
 
 def draw_exponential_field(

@@ -24,7 +24,10 @@ Per cell (or any point p), as in WINNER II:
   Euclidean exponential auto-correlation at the tabulated decorrelation distances
   (:mod:`hpfcan.random_field`), mixed by the symmetric square root of the table's
   cross-correlation matrix; one set of fields per condition, as WINNER handles LOS and NLOS
-  links separately. The shadow fading is a gain: ``E|h_s|^2 = 10^((-PL + SF) / 10)``.
+  links separately. The shadow fading is a gain: ``E|h_s|^2 = 10^((-PL + SF) / 10)``. As in
+  the WINNER code (each layer filtered, then mixed), parameter i then has the auto-correlation
+  ``sum_l (A^(1/2))_il^2 exp(-d / lambda_l)``, close to exp(-d / lambda_i): for the LOS SF at
+  its 6 m decorrelation distance 0.361 instead of 1/e = 0.368.
 
 Small-scale fading, ``consistency``:
 
@@ -82,9 +85,10 @@ from hpfcan.random_field import LatticeField, draw_exponential_field
 from hpfcan.winner_drop import (
     LargeScale,
     bearing_deg,
+    blended_scatter_sum,
     draw_small_scale,
     lsp_from_normals,
-    scatter_sum,
+    scatter_at_origin,
     scatter_weights,
     unit_vector,
 )
@@ -182,17 +186,19 @@ class _AnchorDrops:
         nx = self.shape[1]
         i0, bx0, bx1 = self._axis_weights(points_m[:, 0], 0)
         j0, by0, by1 = self._axis_weights(points_m[:, 1], 1)
-        out = np.zeros((len(points_m), self.weights.shape[-1]), dtype=complex)
-        for di, bx in ((0, bx0), (1, bx1)):
-            for dj, by in ((0, by0), (1, by1)):
-                anchor = (j0 + dj) * nx + (i0 + di)
-                weight = bx * by
-                for a in np.unique(anchor):
-                    sel = np.flatnonzero(anchor == a)
-                    dr = points_m[sel] - self.positions_m[a]
-                    part = scatter_sum(self.weights[a], self.arrival_unit[a], dr, wavenumber)
-                    out[sel] += weight[sel, None] * part
-        return out
+        anchor = np.stack(
+            [j0 * nx + i0, j0 * nx + i0 + 1, (j0 + 1) * nx + i0, (j0 + 1) * nx + i0 + 1], axis=1
+        )
+        amplitude = np.stack([bx0 * by0, bx1 * by0, bx0 * by1, bx1 * by1], axis=1)
+        return blended_scatter_sum(
+            points_m,
+            anchor,
+            amplitude,
+            self.positions_m,
+            self.weights,
+            self.arrival_unit,
+            wavenumber,
+        )
 
     def scatter_on_grid(
         self, x_m: np.ndarray, y_m: np.ndarray, mask: np.ndarray, wavenumber: float
@@ -202,8 +208,8 @@ class _AnchorDrops:
         ``exp(j k dr.u) = exp(j k dx u_x) exp(j k dy u_y)`` turns each anchor's tile into
         one matrix product.
 
-        Only anchors whose support holds a cell of `mask` are evaluated; cells outside `mask`
-        may hold partial sums and must not be used.
+        Each anchor is evaluated only over the bounding box of the `mask` cells in its
+        support; cells outside `mask` may hold partial sums and must not be used.
         """
         n_ay, n_ax = self.shape
         n_t = self.weights.shape[-1]
@@ -215,13 +221,18 @@ class _AnchorDrops:
             rows = np.flatnonzero(wy)
             if rows.size == 0:
                 continue
-            ys = slice(rows[0], rows[-1] + 1)
             for i in range(n_ax):
                 wx = np.where(i0 == i, bx0, 0.0) + np.where(i0 == i - 1, bx1, 0.0)
                 cols = np.flatnonzero(wx)
-                if cols.size == 0 or not mask[ys, cols[0] : cols[-1] + 1].any():
+                if cols.size == 0:
                     continue
-                xs = slice(cols[0], cols[-1] + 1)
+                support = mask[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+                used_rows = np.flatnonzero(support.any(axis=1))
+                if used_rows.size == 0:
+                    continue
+                used_cols = np.flatnonzero(support.any(axis=0))
+                ys = slice(rows[0] + used_rows[0], rows[0] + used_rows[-1] + 1)
+                xs = slice(cols[0] + used_cols[0], cols[0] + used_cols[-1] + 1)
                 a = j * n_ax + i
                 unit = self.arrival_unit[a]
                 ex = np.exp(
@@ -316,6 +327,11 @@ class WinnerA1Field:
             ux = np.where(distance_m > 0, (points_m[:, 0] - bs.position_m[0]) / distance_m, 0.0)
         a = steering_vector(ux, bs.antennas, bs.spacing_wavelengths, self.cfg.radio.frequency_hz)
         return np.exp(1j * (self.los_phase_rad - self.wavenumber * distance_m))[:, None] * a
+
+    def large_scale_at(self, xy_m: np.ndarray) -> PointLargeScale:
+        """Path loss, shadow fading, LOS state and LSPs at points `xy_m` (..., 2), flattened."""
+        points = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+        return self.large_scale.at(points[:, 0], points[:, 1])
 
     def channel_at(self, xy_m: np.ndarray) -> np.ndarray:
         """h (..., n_T) for unit transmit power at points `xy_m` (..., 2) [m]."""
@@ -443,8 +459,7 @@ def _independent_grid(cfg: ScenarioConfig, x_m: np.ndarray, y_m: np.ndarray) -> 
                 continue
             chosen = ls.lsp[cond].select(selected)
             drop = draw_small_scale(A1_TABLES[cond], chosen, bearings[selected], rng, arrival=False)
-            weights = scatter_weights(drop, bs.antennas, bs.spacing_wavelengths, freq)
-            scattered[selected] = weights.sum(axis=1)
+            scattered[selected] = scatter_at_origin(drop, bs.antennas, bs.spacing_wavelengths, freq)
             los_array = steering_vector(
                 np.sin(np.radians(drop.los_aod_deg)), bs.antennas, bs.spacing_wavelengths, freq
             )

@@ -44,8 +44,9 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit
 
-from hpfcan.antenna import steering_vector, wavelength_m
+from hpfcan.antenna import element_offsets_m, steering_vector, wavelength_m
 from hpfcan.winner_tables import RAY_OFFSETS_DEG, A1Table
 
 __all__ = [
@@ -57,7 +58,9 @@ __all__ = [
     "bearing_deg",
     "unit_vector",
     "scatter_weights",
+    "scatter_at_origin",
     "scatter_sum",
+    "blended_scatter_sum",
     "drop_channel",
     "K_POLYNOMIAL_RANGE_DB",
 ]
@@ -261,12 +264,93 @@ def scatter_weights(
     return (amplitude[..., None] * a).reshape(b, -1, antennas)
 
 
+def scatter_at_origin(
+    drops: Drops, antennas: int, spacing_wavelengths: float, frequency_hz: float
+) -> np.ndarray:
+    """``sum_r G_rs`` (B, n_T): the scattered part at the drop's own position (dr = 0).
+
+    Equal to ``scatter_weights(...).sum(axis=1)`` but without forming G: the ULA phases are a
+    geometric series, ``a_s(phi) = a_0(phi) z^s`` with ``z = exp(j k d sin phi)``, so each ray
+    costs two complex exponentials instead of n_T + 1.
+    """
+    b = len(drops.power)
+    k = 2.0 * np.pi / wavelength_m(frequency_hz)
+    offsets = element_offsets_m(antennas, spacing_wavelengths, frequency_hz)
+    ux = np.sin(np.radians(drops.aod_deg)).reshape(b, -1)
+    amplitude = np.repeat(np.sqrt(drops.power / drops.table.rays), drops.table.rays, axis=1)
+    term = amplitude * np.exp(1j * (drops.phase_rad.reshape(b, -1) + k * offsets[0] * ux))
+    step = np.exp(1j * k * (offsets[1] - offsets[0]) * ux) if antennas > 1 else None
+    out = np.empty((b, antennas), dtype=complex)
+    for s in range(antennas):
+        out[:, s] = term.sum(axis=1)
+        if s + 1 < antennas:
+            term = term * step
+    return out
+
+
+@njit(cache=True)
+def _blended_scatter_sum(points, anchor, amplitude, origins, weights, arrival_unit, wavenumber):
+    count, corners = anchor.shape
+    rays, antennas = weights.shape[1], weights.shape[2]
+    out = np.zeros((count, antennas), dtype=np.complex128)
+    for p in range(count):
+        for c in range(corners):
+            a = anchor[p, c]
+            w = amplitude[p, c]
+            if w == 0.0:
+                continue
+            dx = points[p, 0] - origins[a, 0]
+            dy = points[p, 1] - origins[a, 1]
+            for r in range(rays):
+                phase = wavenumber * (dx * arrival_unit[a, r, 0] + dy * arrival_unit[a, r, 1])
+                rotation = w * complex(np.cos(phase), np.sin(phase))
+                for s in range(antennas):
+                    out[p, s] += rotation * weights[a, r, s]
+    return out
+
+
+def blended_scatter_sum(
+    points_m: np.ndarray,
+    anchor: np.ndarray,
+    amplitude: np.ndarray,
+    origins_m: np.ndarray,
+    weights: np.ndarray,
+    arrival_unit: np.ndarray,
+    wavenumber: float,
+) -> np.ndarray:
+    """``sum_c b_pc sum_r G_{a_pc,r,s} exp(j k (p - o_{a_pc}).u_{a_pc,r})`` (P, n_T).
+
+    Points (P, 2) mix the drops ``anchor`` (P, C) with amplitudes (P, C); drop a has origin
+    ``origins_m[a]``, ray weights ``weights[a]`` (R, n_T) and arrival unit vectors
+    ``arrival_unit[a]`` (R, 2). Summed in a fixed order (a compiled loop, no BLAS), so a
+    point's value does not depend on which other points share the call.
+    """
+    return _blended_scatter_sum(
+        np.ascontiguousarray(points_m, dtype=float).reshape(-1, 2),
+        np.ascontiguousarray(anchor, dtype=np.int64),
+        np.ascontiguousarray(amplitude, dtype=float),
+        np.ascontiguousarray(origins_m, dtype=float).reshape(-1, 2),
+        np.ascontiguousarray(weights, dtype=np.complex128),
+        np.ascontiguousarray(arrival_unit, dtype=float),
+        float(wavenumber),
+    )
+
+
 def scatter_sum(
     weights: np.ndarray, arrival_unit: np.ndarray, dr_m: np.ndarray, wavenumber: float
 ) -> np.ndarray:
     """``sum_r G_rs exp(j k dr.u_r)`` of one drop: G (R, n_T), u (R, 2), dr (P, 2) -> (P, n_T)."""
-    phase = wavenumber * (dr_m @ arrival_unit.T)
-    return np.exp(1j * phase) @ weights
+    dr = np.asarray(dr_m, dtype=float).reshape(-1, 2)
+    one = np.zeros((len(dr), 1), dtype=np.int64)
+    return blended_scatter_sum(
+        dr,
+        one,
+        np.ones((len(dr), 1)),
+        np.zeros((1, 2)),
+        weights[None],
+        arrival_unit[None],
+        wavenumber,
+    )
 
 
 def drop_channel(
