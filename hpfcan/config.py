@@ -186,8 +186,10 @@ class ChannelConfig(_Section):
     A1 P_LOS(d)), `consistency` (``spatial``: drops on a lattice of `drop_spacing_m`,
     cross-faded, smooth in space; ``independent``: one WINNER drop per cell, white fading),
     `los_decorrelation_m` (correlation distance of the drawn LOS state, probability mode),
-    `plan_map` (``instantaneous`` SNR, as in the paper, or its ``local_mean`` over a disc of
-    `local_mean_radius_m`; the SNR along paths is the instantaneous one either way).
+    `plan_map` (``local_mean``: the instantaneous power averaged over a disc of
+    `local_mean_radius_m`, the default; ``instantaneous``: the SNR at each cell, as in the
+    paper, which needs resolution_m <= lambda/4; the SNR along paths is the instantaneous one
+    either way).
     """
 
     model: Literal["free_space", "log_distance", "winner2_a1", "file"] = "log_distance"
@@ -196,7 +198,7 @@ class ChannelConfig(_Section):
     consistency: Literal["spatial", "independent"] = "spatial"
     drop_spacing_m: PositiveFloat = 1.0
     los_decorrelation_m: PositiveFloat = 10.0
-    plan_map: Literal["instantaneous", "local_mean"] = "instantaneous"
+    plan_map: Literal["instantaneous", "local_mean"] = "local_mean"
     local_mean_radius_m: PositiveFloat = 0.3
     path: str | None = None
 

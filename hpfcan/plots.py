@@ -108,7 +108,10 @@ def solve_figure(ctx, pair):
     ax_map, ax_snr, ax_s = fig.subplots(1, 3, width_ratios=[1, 1.25, 1])
     threshold = ctx.cfg.planner.dcz_threshold_db
 
-    image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "SNR map and planned paths")
+    planning_map = ctx.channel.planning_snr_db("reference")
+    local_mean = ctx.channel.plan_map == "local_mean"
+    map_title = "local-mean SNR (planning map), paths" if local_mean else "SNR map and planned paths"
+    image = draw_snr_map(ax_map, ctx, planning_map, map_title)
     for planner in ("blind", "aware"):
         path = pair.planners[planner].trajectory
         ax_map.plot(*path.xy_m.T, color=COLORS[planner], linewidth=2.2, zorder=4,
@@ -131,7 +134,7 @@ def solve_figure(ctx, pair):
     ax_snr.grid(alpha=0.3)
     ax_snr.legend(loc="lower right")
 
-    draw_snr_map(ax_s, ctx, ctx.channel.snr_db, "aware paths from points of S", dcz_contour=False)
+    draw_snr_map(ax_s, ctx, planning_map, "aware paths from points of S", dcz_contour=False)
     aware = pair.planners["aware"]
     candidates = aware.candidates
     step = max(1, len(candidates) // 12)

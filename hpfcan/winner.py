@@ -53,15 +53,22 @@ Small-scale fading, ``consistency``:
 
 What the planner plans on, ``plan_map``:
 
-- ``instantaneous`` (default, as in the paper): the SNR of the realised channel at each cell.
-  At 2.5 GHz the power pattern varies over lambda/4 = 3 cm; a grid coarser than lambda/4
-  aliases it, and a :class:`ChannelAliasingWarning` is issued (spatial mode).
-- ``local_mean``: the instantaneous power averaged over a disc of radius
+- ``local_mean`` (default): the instantaneous power averaged over a disc of radius
   ``local_mean_radius_m`` (default 0.3 m, about 2.5 lambda: some 80 independent fading
   samples, a 0.5 dB estimation spread). Only the small-scale part is averaged,
   ``G_mean(p) = G_ls(p) <|h|^2 / G_ls>_disc`` with ``G_ls = 10^((-PL + SF) / 10)``, so shadow
-  edges stay sharp. Either way the SNR *along a path* (spatial mode) is evaluated exactly from
-  h at the path's points (:meth:`WinnerA1Field.channel_at`), never interpolated in dB.
+  edges stay sharp; any grid resolving the disc will do.
+- ``instantaneous`` (as in the paper): the SNR of the realised channel at each cell. At
+  2.5 GHz the power pattern varies over lambda/4 = 3 cm; a grid coarser than lambda/4 aliases
+  it, and a :class:`ChannelAliasingWarning` is issued (spatial mode).
+
+Why the local mean is the default: a path cannot be held to within a centimetre of a fading
+peak, and the harmonic potential on a conductivity that swings by 30-40 dB over 3 cm is so
+rough that the streamline tracer of :mod:`hpfcan.trajectory` stops as ``blocked`` against an
+obstacle for several seeds of the paper's room, while it reaches the goal on the local mean.
+Either way the SNR *along a path* (spatial mode) is evaluated exactly from h at the path's
+points (:meth:`WinnerA1Field.channel_at`), never interpolated in dB: the evaluated
+trajectories see the full instantaneous fading.
 
 Reproducibility: every draw comes from ``SeedSequence(seed, spawn_key=(STREAM, ...))`` keyed
 by what it is for (a field layer, an anchor, a grid row), so the map and h(p) at any point do

@@ -86,7 +86,7 @@ def test_nlos_loss_never_below_los_and_walls_add_their_loss():
         {"shape": "rectangle", "min_m": [4.0, 0.3], "max_m": [6.0, 0.5], "loss_db": 7},
         {"shape": "rectangle", "min_m": [4.0, 2.0], "max_m": [6.0, 2.2], "loss_db": 12},
     ]
-    cfg = scenario(obstacles=two_walls, resolution=0.05, plan_map="local_mean")
+    cfg = scenario(obstacles=two_walls, resolution=0.05)
     field = build_winner_field(cfg)
     ls = field.large_scale_at(np.array([[5.0, 0.6], [5.0, 4.0]]))
     assert list(ls.walls) == [1, 2]
@@ -107,7 +107,6 @@ def test_total_loss_regression_and_shadow_fading_spread():
             bs=(30.0, 0.0),
             seed=seed,
             drop_spacing_m=30.0,
-            plan_map="local_mean",
         )
         field = build_winner_field(cfg)
         angle = rng.uniform(0.1, np.pi - 0.1, 400)
@@ -141,7 +140,6 @@ def test_shadow_fading_autocorrelation_at_the_decorrelation_distance():
             bs=(24.0, -30.0),
             seed=seed,
             drop_spacing_m=24.0,
-            plan_map="local_mean",
         )
         field = build_winner_field(cfg)
         a.append(field.large_scale_at(starts).lsp["los"].sf_db)
@@ -171,7 +169,6 @@ def test_los_fraction_follows_the_los_probability(consistency):
             los_mode="probability",
             consistency=consistency,
             drop_spacing_m=15.0,
-            plan_map="local_mean",
         )
         points = np.stack([rng.uniform(1, 29, count), rng.uniform(0.5, 14.5, count)], -1)
         field = build_winner_field(cfg)
@@ -252,24 +249,22 @@ def test_exact_evaluation_equals_the_grid_for_any_batching(walled_map):
 
 
 def test_same_seed_same_map_other_seed_other_map():
-    cfg = scenario(obstacles=[WALL], resolution=0.1, plan_map="local_mean")
+    cfg = scenario(obstacles=[WALL], resolution=0.1)
     first, second = channel_map(cfg), channel_map(cfg)
     np.testing.assert_array_equal(first.h, second.h)
-    other = channel_map(scenario(obstacles=[WALL], resolution=0.1, plan_map="local_mean", seed=7))
+    other = channel_map(scenario(obstacles=[WALL], resolution=0.1, seed=7))
     assert not np.allclose(first.h, other.h)
 
 
 def test_field_does_not_depend_on_the_grid_resolution():
     fine = build_winner_field(scenario(obstacles=[WALL], resolution=0.025))
-    coarse = build_winner_field(scenario(obstacles=[WALL], resolution=0.1, plan_map="local_mean"))
+    coarse = build_winner_field(scenario(obstacles=[WALL], resolution=0.1))
     points = np.random.default_rng(6).uniform(0.1, 9.9, (100, 2))
     np.testing.assert_array_equal(fine.channel_at(points), coarse.channel_at(points))
 
 
 def test_independent_map_is_reproducible():
-    cfg = scenario(
-        obstacles=[WALL], resolution=0.1, consistency="independent", plan_map="local_mean"
-    )
+    cfg = scenario(obstacles=[WALL], resolution=0.1, consistency="independent")
     np.testing.assert_array_equal(channel_map(cfg).h, channel_map(cfg).h)
 
 
@@ -295,11 +290,11 @@ def test_save_and_load_round_trip(tmp_path, walled_map):
 
 def test_coarse_grid_warns_about_aliasing():
     with pytest.warns(ChannelAliasingWarning, match="lambda/4"):
-        channel_map(scenario(resolution=0.05))
+        channel_map(scenario(resolution=0.05, plan_map="instantaneous"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        channel_map(scenario(resolution=0.05, plan_map="local_mean"))
-        channel_map(scenario(resolution=0.05, consistency="independent"))
+        channel_map(scenario(resolution=0.05))
+        channel_map(scenario(resolution=0.05, consistency="independent", plan_map="instantaneous"))
 
 
 def test_local_mean_planning_map_is_the_smoothed_instantaneous_power():
@@ -340,3 +335,14 @@ agent: {start_m: [1, 3], goal_m: [3, 3]}
 """
     with pytest.raises(ConfigError, match="only used with model: winner2_a1"):
         load_config_text(text)
+
+
+def test_worker_processes_evaluate_identically(walled_map):
+    from joblib import Parallel, delayed
+
+    _, ch = walled_map
+    paths = [np.random.default_rng(seed).uniform(0.2, 9.8, (60, 2)) for seed in range(4)]
+    here = [ch.sample_snr_db(path) for path in paths]
+    there = Parallel(n_jobs=2)(delayed(ch.sample_snr_db)(path) for path in paths)
+    for a, b in zip(here, there, strict=True):
+        np.testing.assert_array_equal(a, b)
