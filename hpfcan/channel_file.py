@@ -11,7 +11,8 @@ scenario file's folder by :func:`hpfcan.config.load_config`):
   ``h{s}_re, h{s}_im`` (e.g. ``h0_re, h0_im, h1_re, ...``), in any common scale. Other
   columns are ignored.
 
-The SNR maps are taken as given: the scenario's ``radio`` section does not rescale them.
+The SNR maps are taken as given: the scenario's ``radio`` section does not rescale them, and
+the planner plans on ``snr_db`` itself (a local-mean map stored in an ``.npz`` is not used).
 With per-antenna values (always present in an hpfcan ``.npz``), ZF is available; from a
 table it is ``snr_zf_db = snr_db + 10 log10(||h||^2 / |h_0|^2)``, the beamforming gain over
 the reference antenna, so the scale of h does not matter. Without them ``snr_zf_db`` is NaN

@@ -109,8 +109,9 @@ def solve_figure(ctx, pair):
     threshold = ctx.cfg.planner.dcz_threshold_db
 
     planning_map = ctx.channel.planning_snr_db("reference")
-    local_mean = ctx.channel.plan_map == "local_mean"
-    map_title = "local-mean SNR (planning map), paths" if local_mean else "SNR map and planned paths"
+    map_title = "SNR map and planned paths"
+    if ctx.channel.plan_map == "local_mean":
+        map_title = "local-mean SNR (planning map) and paths"
     image = draw_snr_map(ax_map, ctx, planning_map, map_title)
     for planner in ("blind", "aware"):
         path = pair.planners[planner].trajectory

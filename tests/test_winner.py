@@ -346,3 +346,22 @@ def test_worker_processes_evaluate_identically(walled_map):
     there = Parallel(n_jobs=2)(delayed(ch.sample_snr_db)(path) for path in paths)
     for a, b in zip(here, there, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.slow
+def test_paper_winner_scenario_solves_end_to_end(tmp_path):
+    from pathlib import Path
+
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from hpfcan.cli import app
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "paper-winner.yaml"
+    result = CliRunner().invoke(app, ["solve", str(config), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    summary = pd.read_parquet(tmp_path / "out" / "summary.parquet").set_index("method")
+    assert set(summary["status"]) == {"reached"}
+    # the aware path avoids the shadows the blind one crosses
+    assert summary.loc["aware", "dcz_fraction"] < summary.loc["blind", "dcz_fraction"]
+    assert summary.loc["aware_zf", "mean_snr_db"] > summary.loc["aware", "mean_snr_db"]

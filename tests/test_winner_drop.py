@@ -39,12 +39,12 @@ TABLE_ROUNDING = 1e-3
 SQRTM_ROUNDING = 1e-4
 #: Exact identities (sums of powers, LOS geometry) hold to rounding of O(1) sums.
 EXACT = 1e-9
-#: Sample size of the LSP checks; the std of a sample mean of a unit normal is then 0.013.
-LSP_SAMPLES = 6000
+#: Sample size of the LSP checks; the std of a sample mean of a unit normal is then 0.0045.
+LSP_SAMPLES = 50_000
 #: 4 standard errors of a mean/std of a unit normal at LSP_SAMPLES (a false alarm < 1e-4).
 LSP_MOMENT_TOL = 4 / np.sqrt(LSP_SAMPLES)
-#: 4 standard errors of a sample correlation (at most (1 - rho^2)/sqrt(n) <= 0.013).
-LSP_CORRELATION_TOL = 0.055
+#: 4 standard errors of a sample correlation (at most (1 - rho^2)/sqrt(n) = 0.0045).
+LSP_CORRELATION_TOL = 0.018
 #: Phase realisations per drop for the K, Rayleigh, correlation and covariance checks.
 PHASE_DRAWS = 4000
 #: Moment estimate of K from PHASE_DRAWS Rician samples at K = 7 dB: its std is about 0.15 dB.
