@@ -49,6 +49,9 @@ __all__ = [
     "rms_delay_spread_s",
     "circular_angle_spread_deg",
     "moment_k_factor",
+    "ray_bearings_with_los",
+    "ray_powers_with_los",
+    "calibration_figure",
     "run_calibration",
 ]
 
@@ -178,9 +181,9 @@ def draw_calibration(condition: str, drops: int, seed: int) -> pd.DataFrame:
         batches.append(draw_small_scale(table, lsp, bearing, rng))
         rows.append(lsp)
     ds = np.concatenate([rms_delay_spread_s(d) for d in batches])
-    aod = np.concatenate([_rays_with_los(d, departure=True) for d in batches])
-    aoa = np.concatenate([_rays_with_los(d, departure=False) for d in batches])
-    power = np.concatenate([_ray_powers_with_los(d) for d in batches])
+    aod = np.concatenate([ray_bearings_with_los(d, departure=True) for d in batches])
+    aoa = np.concatenate([ray_bearings_with_los(d, departure=False) for d in batches])
+    power = np.concatenate([ray_powers_with_los(d) for d in batches])
     with np.errstate(divide="ignore"):
         k_db = 10.0 * np.log10(moment_k_factor(power))
     frame = pd.DataFrame(
@@ -201,13 +204,15 @@ def draw_calibration(condition: str, drops: int, seed: int) -> pd.DataFrame:
     return frame
 
 
-def _rays_with_los(drops: Drops, departure: bool) -> np.ndarray:
+def ray_bearings_with_los(drops: Drops, departure: bool) -> np.ndarray:
+    """Bearings (B, N M + 1) [deg] of every ray and the LOS ray, departure or arrival side."""
     angles = drops.aod_deg if departure else drops.aoa_deg
     los = drops.los_aod_deg if departure else drops.los_aoa_deg
     return np.concatenate([angles.reshape(len(angles), -1), los[:, None]], axis=1)
 
 
-def _ray_powers_with_los(drops: Drops) -> np.ndarray:
+def ray_powers_with_los(drops: Drops) -> np.ndarray:
+    """Powers (B, N M + 1) of every ray and the LOS ray; each row sums to 1."""
     return np.concatenate(
         [drops.ray_power.reshape(len(drops.power), -1), drops.los_power[:, None]], axis=1
     )

@@ -338,16 +338,20 @@ def test_los_spreads_match_the_reference_simulation_when_k_is_uncorrelated():
     """[SIM] (sec. 7.6) reports log10 ASD/ASA out means 1.42/1.44 and corr 0.4; those numbers
     come out of this implementation when K is drawn independently of the spreads (they are
     1.50/1.52, corr 0.7, with the table's -0.6 ASD-K and ASA-K correlations)."""
-    from hpfcan.calibration import _ray_powers_with_los, _rays_with_los, circular_angle_spread_deg
+    from hpfcan.calibration import (
+        circular_angle_spread_deg,
+        ray_bearings_with_los,
+        ray_powers_with_los,
+    )
 
     rng = np.random.default_rng(33)
     count = 1500
     lsp = lsp_from_normals(A1_LOS_TABLE, rng.standard_normal((count, 5)))
     lsp = dataclasses.replace(lsp, k_db=7 + 6 * rng.standard_normal(count))
     drops = draw_small_scale(A1_LOS_TABLE, lsp, rng.uniform(-180, 180, count), rng)
-    power = _ray_powers_with_los(drops)
+    power = ray_powers_with_los(drops)
     for departure, mean, median in ((True, 1.42, 1.45), (False, 1.44, 1.48)):
-        spread = np.log10(circular_angle_spread_deg(_rays_with_los(drops, departure), power))
+        spread = np.log10(circular_angle_spread_deg(ray_bearings_with_los(drops, departure), power))
         assert spread.mean() == pytest.approx(mean, abs=0.03)
         assert np.median(spread) == pytest.approx(median, abs=0.03)
         source = lsp.asd_deg if departure else lsp.asa_deg
