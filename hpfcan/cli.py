@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -28,6 +29,13 @@ ConfigArg = Annotated[
 SeedOpt = Annotated[
     int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
 ]
+
+
+class Condition(StrEnum):
+    """WINNER II A1 propagation condition of `hpfcan calibrate`."""
+
+    los = "los"
+    nlos = "nlos"
 
 
 def _fail(err: HpfcanError) -> None:
@@ -104,6 +112,34 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
         _fail(err)
     typer.echo(f"{config or 'default scenario'}: valid scenario '{cfg.name}' (seed {cfg.seed})")
     typer.echo(ws.summary())
+
+
+@app.command()
+def calibrate(
+    condition: Annotated[
+        Condition, typer.Option("--condition", help="Propagation condition.")
+    ],
+    drops: Annotated[int, typer.Option("--drops", min=1, help="Number of independent drops.")],
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the drops.")] = 2016,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
+    ] = False,
+) -> None:
+    """Draw independent WINNER II A1 drops and compare their statistics with the tables.
+
+    Writes OUT/calibration.parquet, OUT/calibration.md and OUT/figures/calibration-cdf.{pdf,png}.
+
+    Example: hpfcan calibrate --condition nlos --drops 2000 --out results/calibration-nlos
+    """
+    from hpfcan.calibration import run_calibration
+
+    try:
+        outcome = run_calibration(condition.value, drops, seed, out, overwrite=overwrite)
+    except HpfcanError as err:
+        _fail(err)
+    typer.echo(f"wrote {outcome.out_dir}/ ({drops} {condition.value.upper()} drops) in "
+               f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}")
 
 
 def main() -> None:

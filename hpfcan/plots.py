@@ -150,7 +150,11 @@ def solve_figure(ctx, pair):
     ax_map, ax_snr, ax_s = fig.subplots(1, 3, width_ratios=[1, 1.25, 1])
     threshold = ctx.cfg.planner.dcz_threshold_db
 
-    image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "SNR map and planned paths")
+    planning_map = ctx.channel.planning_snr_db("reference")
+    map_title = "SNR map and planned paths"
+    if ctx.channel.plan_map == "local_mean":
+        map_title = "local-mean SNR (planning map) and paths"
+    image = draw_snr_map(ax_map, ctx, planning_map, map_title)
     for planner in ("blind", "aware"):
         path = pair.planners[planner].trajectory
         ax_map.plot(
@@ -201,7 +205,7 @@ def solve_figure(ctx, pair):
     ax_snr.grid(alpha=0.3)
     ax_snr.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
 
-    draw_snr_map(ax_s, ctx, ctx.channel.snr_db, "aware paths from points of S", dcz_contour=False)
+    draw_snr_map(ax_s, ctx, planning_map, "aware paths from points of S", dcz_contour=False)
     aware = pair.planners["aware"]
     candidates = aware.candidates
     step = max(1, len(candidates) // 12)
@@ -229,7 +233,9 @@ def channel_figure(ctx):
     axes = fig.subplots(1, 3)
     channel = ctx.channel
     image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna")
-    draw_snr_map(axes[1], ctx, channel.snr_zf_db, "SNR, ZF beamforming (eq. 20)")
+    zf_title = "SNR, ZF beamforming (eq. 20)" if channel.has_zf else (
+        "ZF unavailable: no per-antenna channel")
+    draw_snr_map(axes[1], ctx, channel.snr_zf_db, zf_title, dcz_contour=channel.has_zf)
     fig.colorbar(image, ax=axes[:2], label="SNR [dB]", shrink=0.85)
     width, height = ctx.workspace.size_m
     walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))
