@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hpfcan.config import MonteCarloConfig
-from hpfcan.errors import BackendError
+from hpfcan.errors import BackendError, MissingDependencyError
 
 __all__ = ["BackendInfo", "parallel_backend", "CONNECT_TIMEOUT_S"]
 
@@ -52,7 +52,7 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
         import distributed
         from joblib import parallel_config
     except ImportError:
-        raise BackendError(
+        raise MissingDependencyError(
             "montecarlo.backend: dask needs the optional dependency; "
             "install it with: pip install 'hpfcan[dask]'"
         ) from None

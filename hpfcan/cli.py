@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -28,6 +29,13 @@ ConfigArg = Annotated[
 SeedOpt = Annotated[
     int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
 ]
+
+
+class Condition(StrEnum):
+    """WINNER II A1 propagation condition of `hpfcan calibrate`."""
+
+    los = "los"
+    nlos = "nlos"
 
 
 def _fail(err: HpfcanError) -> None:
@@ -80,6 +88,9 @@ def solve(
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
     typer.echo(_format_summary(outcome.summary))
+    typer.echo(outcome.pair.extras["aware_robot"].summary())
+    for note in outcome.notes:
+        typer.echo(f"note: {note}")
     total = sum(outcome.timings_s.values())
     typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
 
@@ -107,23 +118,22 @@ def _montecarlo_overrides(cfg, **values):
     """`cfg` with the non-None CLI values laid over its montecarlo section (validated)."""
     from pydantic import ValidationError
 
-    from hpfcan.config import ScenarioConfig
+    from hpfcan.config import MonteCarloConfig
     from hpfcan.errors import ConfigError
 
     given = {key: value for key, value in values.items() if value is not None}
     if "scheduler" in given and "backend" not in given:
         given["backend"] = "dask"  # --scheduler alone means the Dask backend
-    data = cfg.to_dict()
-    data["montecarlo"] = {**data["montecarlo"], **given}
     try:
-        return ScenarioConfig.model_validate(data)
+        section = MonteCarloConfig.model_validate({**cfg.montecarlo.model_dump(), **given})
     except ValidationError as err:
         problems = "; ".join(
-            f"--{'.'.join(str(p) for p in e['loc'][1:]) or 'option'}: "
+            f"--{'.'.join(str(p) for p in e['loc']) or 'option'}: "
             f"{e['msg'].removeprefix('Value error, ')}"
             for e in err.errors()
         )
         raise ConfigError(problems) from None
+    return cfg.model_copy(update={"montecarlo": section})
 
 
 @app.command()
@@ -215,6 +225,34 @@ def plot(
         typer.echo(f"  {line.removeprefix('- ')}")
     for path in [*outcome.figures, outcome.report_path]:
         typer.echo(f"wrote {path}")
+
+
+@app.command()
+def calibrate(
+    condition: Annotated[
+        Condition, typer.Option("--condition", help="Propagation condition.")
+    ],
+    drops: Annotated[int, typer.Option("--drops", min=1, help="Number of independent drops.")],
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the drops.")] = 2016,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
+    ] = False,
+) -> None:
+    """Draw independent WINNER II A1 drops and compare their statistics with the tables.
+
+    Writes OUT/calibration.parquet, OUT/calibration.md and OUT/figures/calibration-cdf.{pdf,png}.
+
+    Example: hpfcan calibrate --condition nlos --drops 2000 --out results/calibration-nlos
+    """
+    from hpfcan.calibration import run_calibration
+
+    try:
+        outcome = run_calibration(condition.value, drops, seed, out, overwrite=overwrite)
+    except HpfcanError as err:
+        _fail(err)
+    typer.echo(f"wrote {outcome.out_dir}/ ({drops} {condition.value.upper()} drops) in "
+               f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}")
 
 
 def main() -> None:

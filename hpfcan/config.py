@@ -39,8 +39,11 @@ __all__ = [
     "PlannerConfig",
     "AgentConfig",
     "MonteCarloConfig",
+    "RobotConfig",
+    "GeodesicConfig",
     "load_config",
     "load_config_text",
+    "parse_config",
     "default_config_path",
     "MAX_GRID_CELLS",
 ]
@@ -171,12 +174,61 @@ class ChannelConfig(_Section):
       NLOS (the ray crosses an obstacle) ``36.8 log10 d + 43.8 + 20 log10(f/5 GHz)`` plus the
       `loss_db` of every crossed obstacle (it replaces the table's per-wall term).
 
+    - ``winner2_a1``: the WINNER II A1 model with small-scale fading (:mod:`hpfcan.winner`,
+      which documents every option below and its limits).
+    - ``file``: a map from outside, read from `path` (:mod:`hpfcan.channel_file`): a
+      ``channel.npz`` written by hpfcan or a CSV/parquet table ``x_m, y_m, snr_db`` with
+      optional per-antenna columns ``h{s}_re, h{s}_im``. A relative `path` is resolved against
+      the folder of the scenario file.
+
     Distances below `min_distance_m` are clipped to it (the A1 fit is valid from 3 m; closer
     cells are extrapolated down to this floor and flagged ``near_field`` in the channel map).
+
+    Options of ``winner2_a1`` only (setting them with another model is an error):
+    `los_mode` (``geometry``: NLOS when the BS ray crosses an obstacle; ``probability``: the
+    A1 P_LOS(d)), `consistency` (``spatial``: drops on a lattice of `drop_spacing_m`,
+    cross-faded, smooth in space; ``independent``: one WINNER drop per cell, white fading),
+    `los_decorrelation_m` (correlation distance of the drawn LOS state, probability mode),
+    `plan_map` (``local_mean``: the instantaneous power averaged over a disc of
+    `local_mean_radius_m`, the default; ``instantaneous``: the SNR at each cell, as in the
+    paper, which needs resolution_m <= lambda/4; the SNR along paths is the instantaneous one
+    either way).
     """
 
-    model: Literal["free_space", "log_distance"] = "log_distance"
+    model: Literal["free_space", "log_distance", "winner2_a1", "file"] = "log_distance"
     min_distance_m: PositiveFloat = 1.0
+    los_mode: Literal["geometry", "probability"] = "geometry"
+    consistency: Literal["spatial", "independent"] = "spatial"
+    drop_spacing_m: PositiveFloat = 1.0
+    los_decorrelation_m: PositiveFloat = 10.0
+    plan_map: Literal["instantaneous", "local_mean"] = "local_mean"
+    local_mean_radius_m: PositiveFloat = 0.3
+    path: str | None = None
+
+    @model_validator(mode="after")
+    def _options_match_model(self) -> ChannelConfig:
+        winner_only = ("los_mode", "consistency", "drop_spacing_m", "los_decorrelation_m",
+                       "plan_map", "local_mean_radius_m")
+        problems = []
+        if self.model != "winner2_a1":
+            stray = [name for name in winner_only if name in self.model_fields_set]
+            if stray:
+                problems.append(
+                    f"{', '.join(stray)}: only used with model: winner2_a1 (model is {self.model})"
+                )
+        if self.model == "file" and not self.path:
+            problems.append("path: model: file needs the path of a channel.npz, CSV or parquet map")
+        if self.model != "file" and self.path is not None:
+            problems.append(f"path: only used with model: file (model is {self.model})")
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    def with_base_dir(self, base_dir: Path) -> ChannelConfig:
+        """This section with a relative `path` resolved against `base_dir`."""
+        if self.path is None or Path(self.path).is_absolute():
+            return self
+        return self.model_copy(update={"path": str(Path(base_dir) / self.path)})
 
 
 class PlannerConfig(_Section):
@@ -232,6 +284,72 @@ class MonteCarloConfig(_Section):
         return self
 
 
+class RobotConfig(_Section):
+    """Differential-drive robot of eq. 21 that tracks the aware guidance field (`hpfcan.robot`).
+
+    Limits: speed ``0 <= v <= max_speed_m_s``, ``|a| <= max_accel_m_s2``,
+    ``|u| <= max_turn_rate_rad_s``. Gains of Law A: ``u = thetadot_d - heading_gain_1_s sin e``,
+    ``a = vdot_d - speed_gain_1_s (v - v_d)``. The desired speed tapers linearly inside
+    `slow_radius_m` of the goal and is capped in bends so that following the bend takes at most
+    `bend_turn_fraction` of the turn-rate limit. The controller runs every `control_period_s`
+    (shortened to a quarter cell of travel at full speed if the grid is finer). `radius_m` = 0 is
+    a point robot like the planner's agent; a positive radius is kept clear of obstacles as body
+    clearance (the planner does not inflate obstacles, so where its path passes closer the
+    robot ends ``stalled``).
+    `goal_tolerance_m` defaults to the planner's, `max_time_s` to the planner's longest path at
+    full speed.
+    """
+
+    radius_m: float = Field(0.0, ge=0)
+    max_speed_m_s: PositiveFloat = 0.5
+    max_accel_m_s2: PositiveFloat = 0.5
+    max_turn_rate_rad_s: PositiveFloat = 2.0
+    heading_gain_1_s: PositiveFloat = 4.0
+    speed_gain_1_s: PositiveFloat = 2.0
+    slow_radius_m: PositiveFloat = 0.75
+    bend_turn_fraction: float = Field(0.7, gt=0, lt=1)
+    control_period_s: PositiveFloat = 0.02
+    goal_tolerance_m: PositiveFloat | None = None
+    max_time_s: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _feasible(self) -> RobotConfig:
+        problems = []
+        for gain in ("heading_gain_1_s", "speed_gain_1_s"):
+            product = getattr(self, gain) * self.control_period_s
+            if product > 0.5:
+                problems.append(
+                    f"{gain} x control_period_s = {product:g} exceeds 0.5: the sampled loop "
+                    "would no longer follow the continuous design; lower the gain or the period"
+                )
+        least = self.max_speed_m_s**2 / self.max_accel_m_s2
+        if self.slow_radius_m < least:
+            problems.append(
+                f"slow_radius_m = {self.slow_radius_m:g} m is shorter than max_speed_m_s^2 / "
+                f"max_accel_m_s2 = {least:g} m, so the goal taper would need more than "
+                "max_accel_m_s2 to follow; raise slow_radius_m"
+            )
+        if problems:
+            # the error formatter prefixes the first line with "robot:", so name the section
+            # on every further line
+            raise ValueError("\n".join([problems[0], *(f"robot.{p}" for p in problems[1:])]))
+        return self
+
+
+class GeodesicConfig(_Section):
+    """Optimal-Upsilon baseline (`hpfcan.geodesic`, needs the ``hpfcan[geodesic]`` extra).
+
+    `metric` ``eta`` minimises ``integral ds / eta`` (the summary's ``upsilon``), ``gamma``
+    minimises ``integral ds / gamma`` (``upsilon_gamma``), both on the SNR map the aware planner
+    uses. The eikonal is solved on a grid `refinement` times finer than the workspace (cost
+    about refinement^2); `fmm_order` is the order of the fast-marching finite differences.
+    """
+
+    metric: Literal["eta", "gamma"] = "eta"
+    refinement: int = Field(2, ge=1, le=8)
+    fmm_order: Literal[1, 2] = 2
+
+
 class ScenarioConfig(_Section):
     """A whole scenario file; see the module docstring."""
 
@@ -244,6 +362,8 @@ class ScenarioConfig(_Section):
     planner: PlannerConfig = PlannerConfig()
     agent: AgentConfig
     montecarlo: MonteCarloConfig = MonteCarloConfig()
+    robot: RobotConfig = RobotConfig()
+    geodesic: GeodesicConfig = GeodesicConfig()
 
     @field_validator("name")
     @classmethod
@@ -311,6 +431,12 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
             message = "unknown field (check the spelling; see the documented scenario format)"
         elif item["type"] == "missing":
             message = "required field is missing"
+        elif item["type"] == "union_tag_invalid":
+            message = (
+                f"unknown shape {item['input'].get('shape')!r}; use rectangle, circle or polygon"
+            )
+        elif item["type"] == "union_tag_not_found":
+            message = "missing 'shape' (rectangle, circle or polygon)"
         for i, line in enumerate(message.splitlines()):
             if ":" in line and line.startswith(("agent.", "workspace.")) and not loc:
                 lines.append(f"  {line}")
@@ -321,8 +447,14 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def load_config_text(text: str, source: str = "<string>", seed: int | None = None):
-    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed."""
+def load_config_text(
+    text: str, source: str = "<string>", seed: int | None = None, base_dir: Path | None = None
+):
+    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed.
+
+    A relative ``channel.path`` is resolved against `base_dir` (the scenario file's folder
+    when called by :func:`load_config`) and must exist; without `base_dir` it is left as is.
+    """
     if not text.strip():
         raise ConfigError(f"{source}: the file is empty; see configs/paper-cluttered.yaml")
     try:
@@ -334,6 +466,13 @@ def load_config_text(text: str, source: str = "<string>", seed: int | None = Non
         raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
     if data is None:
         raise ConfigError(f"{source}: the file holds no settings; see configs/paper-cluttered.yaml")
+    return parse_config(data, source=source, seed=seed, base_dir=base_dir)
+
+
+def parse_config(
+    data: Any, source: str = "<dict>", seed: int | None = None, base_dir: Path | None = None
+) -> ScenarioConfig:
+    """Validate already-parsed scenario data (a mapping); errors as for :func:`load_config`."""
     if not isinstance(data, dict):
         raise ConfigError(
             f"{source}: the scenario must be a mapping of sections, got {type(data).__name__}"
@@ -343,9 +482,17 @@ def load_config_text(text: str, source: str = "<string>", seed: int | None = Non
             raise ConfigError(f"--seed: must be a non-negative integer, got {seed}")
         data = {**data, "seed": seed}
     try:
-        return ScenarioConfig.model_validate(data)
+        cfg = ScenarioConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format_validation_error(source, err)) from None
+    if base_dir is not None and cfg.channel.path is not None:
+        cfg = cfg.model_copy(update={"channel": cfg.channel.with_base_dir(base_dir)})
+        if not Path(cfg.channel.path).is_file():
+            raise ConfigError(
+                f"{source}: channel.path: {cfg.channel.path}: no such file (a relative path is "
+                f"resolved against the scenario's folder {base_dir})"
+            )
+    return cfg
 
 
 def load_config(path: str | Path | None = None, seed: int | None = None) -> ScenarioConfig:
@@ -359,4 +506,4 @@ def load_config(path: str | Path | None = None, seed: int | None = None) -> Scen
         raise ConfigError(f"{path}: is a directory, expected a YAML scenario file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: cannot read the file ({err})") from None
-    return load_config_text(text, source=str(path), seed=seed)
+    return load_config_text(text, source=str(path), seed=seed, base_dir=path.parent)

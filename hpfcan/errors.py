@@ -6,6 +6,7 @@ __all__ = [
     "WorkspaceError",
     "SolverError",
     "ResultsError",
+    "MissingDependencyError",
     "BackendError",
 ]
 
@@ -28,6 +29,10 @@ class SolverError(HpfcanError):
 
 class ResultsError(HpfcanError):
     """An output directory or result file is missing, foreign or inconsistent."""
+
+
+class MissingDependencyError(HpfcanError):
+    """An optional dependency that the requested feature needs is not installed."""
 
 
 class BackendError(HpfcanError):

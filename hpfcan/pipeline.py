@@ -15,6 +15,10 @@ blind_zf   blind    ZF beamforming (eq. 20)
 aware      aware    reference antenna
 aware_zf   aware    ZF beamforming
 =========  =======  ============================================
+
+Opt-in extra methods (``solve_pair(..., extra_methods=...)``, see :mod:`hpfcan.extra_methods`):
+``aware_robot`` (the differential-drive robot's realised path on the aware field) and
+``geodesic`` (the optimal-Upsilon path from a fast-marching solve).
 """
 
 from __future__ import annotations
@@ -105,7 +109,8 @@ def build_context(
         region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
     channel = compute_channel_map(cfg, ws) if channel is None else channel
     in_region = ws.region == region_label
-    snr_for_planning = channel.snr_zf_db if cfg.planner.plan_on == "snr_zf" else channel.snr_db
+    plan_kind = "zf" if cfg.planner.plan_on == "snr_zf" else "reference"
+    snr_for_planning = channel.planning_snr_db(plan_kind)
     operators = {
         "aware": build_operator(
             aware_conductivity(snr_for_planning, cfg.planner.gamma_floor_db),
@@ -154,6 +159,8 @@ class PairResult:
     goal_m: tuple[float, float]
     planners: dict[str, PlannerResult]
     methods: dict[str, MethodResult]
+    #: raw result of each extra method (RobotRun for aware_robot, GeodesicPath for geodesic)
+    extras: dict[str, object] = field(default_factory=dict)
 
 
 def evaluate_path(
@@ -166,19 +173,22 @@ def evaluate_path(
 
 
 def solve_pair(
-    ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False
+    ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False, extra_methods=()
 ) -> PairResult:
     """Plan both paths between `start_m` and `goal_m` and evaluate every method.
 
     With `with_candidates`, also trace the path from every point of S (for figures and the
     rho-versus-Upsilon study); the chosen path is always the rho maximum (eq. 8).
+    `extra_methods` adds methods of :mod:`hpfcan.extra_methods` (``aware_robot``, ``geodesic``).
     """
     ws = ctx.workspace
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
     for name, point in (("start", start), ("goal", goal)):
         if ws.region_of(point) != ctx.region_label or not ws.is_free(point):
-            raise WorkspaceError(f"{name} ({point[0]:g}, {point[1]:g}) is not in the planning region")
+            raise WorkspaceError(
+                f"{name} ({point[0]:g}, {point[1]:g}) is not in the planning region"
+            )
     start_cell = tuple(int(i) for i in ws.cell_of(start))
     goal_cell = tuple(int(i) for i in ws.cell_of(goal))
     planner_cfg = ctx.cfg.planner
@@ -222,4 +232,10 @@ def solve_pair(
             rho_start=path.rho_start,
             start_angle_deg=path.start_angle_deg,
         )
-    return PairResult(tuple(start), tuple(goal), planners, methods)
+    extras: dict[str, object] = {}
+    if extra_methods:
+        from hpfcan.extra_methods import solve_extra_methods  # imports this module
+
+        extra, extras = solve_extra_methods(ctx, planners, start, goal, extra_methods)
+        methods.update(extra)
+    return PairResult(tuple(start), tuple(goal), planners, methods, extras)

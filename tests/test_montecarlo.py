@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from montecarlo_scenarios import tiny_config, write_tiny_config
 from typer.testing import CliRunner
 
 from hpfcan.chunkstore import ChunkStore
@@ -28,6 +27,7 @@ from hpfcan.study import (
     study_fingerprint,
 )
 from hpfcan.workspace import build_workspace
+from tests.montecarlo_scenarios import tiny_config, write_tiny_config
 
 #: Kolmogorov-Smirnov statistic allowed for 4000 uniform draws: the 0.1 % critical value
 #: 1.95 / sqrt(n) = 0.031. The draws are seeded, so the test is deterministic; a biased

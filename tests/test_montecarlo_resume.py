@@ -10,10 +10,10 @@ import time
 
 import pandas as pd
 import pytest
-from montecarlo_scenarios import tiny_config, write_tiny_config
 
 from hpfcan.chunkstore import ChunkStore
 from hpfcan.montecarlo import run_montecarlo
+from tests.montecarlo_scenarios import tiny_config, write_tiny_config
 
 #: The killed run: enough chunks that the kill lands mid-run, small enough to stay quick.
 KILL_TRAJECTORIES = 800

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from benchmarks.naive_baseline import naive_context
-from montecarlo_scenarios import tiny_config
 
 from hpfcan.pipeline import build_context, solve_pair
+from tests.benchmarks.naive_baseline import naive_context
+from tests.montecarlo_scenarios import tiny_config
 
 #: Two direct solves of the same well-conditioned system differ by round-off only: a few
 #: hundred ulps of the O(1) potential (a wrong boundary condition would be O(1e-1) off).

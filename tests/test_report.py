@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from montecarlo_scenarios import tiny_config
 from typer.testing import CliRunner
 
 from hpfcan.cli import app
@@ -23,6 +22,7 @@ from hpfcan.report import (
     pooled_from_trajectories,
 )
 from hpfcan.solve import run_solve
+from tests.montecarlo_scenarios import tiny_config
 
 #: Allowed ratio error of a bootstrap 95 % width against the analytic normal width: the
 #: sampling error of the width itself at these sizes is ~5 %, the 2000-resample percentile

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpfcan.config import ScenarioConfig, load_config
+from hpfcan.config import WorkspaceConfig, load_config
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.study import draw_pair
 
@@ -148,9 +148,11 @@ def test_bench_naive_spsolve_baseline(benchmark):
 
 @pytest.mark.parametrize("resolution_m", sorted(GRID_PAIRS, reverse=True))
 def test_bench_time_per_trajectory_vs_grid(benchmark, resolution_m):
-    data = load_config().to_dict()
-    data["workspace"]["resolution_m"] = resolution_m
-    cfg = ScenarioConfig.model_validate(data)
+    base = load_config()
+    workspace = WorkspaceConfig.model_validate(
+        {**base.workspace.model_dump(), "resolution_m": resolution_m}
+    )
+    cfg = base.model_copy(update={"workspace": workspace})
 
     def setup_map():
         t0 = time.perf_counter()
