@@ -165,6 +165,17 @@ class RadioConfig(_Section):
     noise_power_dbm: float = -70.0
 
 
+#: `channel:` options that only the ``winner2_a1`` model reads.
+WINNER_ONLY_FIELDS = (
+    "los_mode",
+    "consistency",
+    "drop_spacing_m",
+    "los_decorrelation_m",
+    "plan_map",
+    "local_mean_radius_m",
+)
+
+
 class ChannelConfig(_Section):
     """Radio channel model.
 
@@ -207,11 +218,9 @@ class ChannelConfig(_Section):
 
     @model_validator(mode="after")
     def _options_match_model(self) -> ChannelConfig:
-        winner_only = ("los_mode", "consistency", "drop_spacing_m", "los_decorrelation_m",
-                       "plan_map", "local_mean_radius_m")
         problems = []
         if self.model != "winner2_a1":
-            stray = [name for name in winner_only if name in self.model_fields_set]
+            stray = [name for name in WINNER_ONLY_FIELDS if name in self.model_fields_set]
             if stray:
                 problems.append(
                     f"{', '.join(stray)}: only used with model: winner2_a1 (model is {self.model})"
@@ -393,8 +402,15 @@ class ScenarioConfig(_Section):
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario (defaults filled in) as plain YAML-ready data."""
-        return self.model_dump(mode="json")
+        """The resolved scenario (defaults filled in) as plain YAML-ready data.
+
+        Channel options that the chosen model does not read are left out, so that the result
+        is itself a valid scenario file.
+        """
+        unused = set() if self.channel.model == "winner2_a1" else set(WINNER_ONLY_FIELDS)
+        if self.channel.path is None:
+            unused.add("path")
+        return self.model_dump(mode="json", exclude={"channel": unused})
 
 
 def default_config_path() -> Path:
