@@ -154,8 +154,11 @@ def montecarlo(
     ] = None,
     scheduler: Annotated[
         str | None,
-        typer.Option("--scheduler", metavar="ADDRESS",
-                     help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies --backend dask)."),
+        typer.Option(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies --backend dask).",
+        ),
     ] = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue the interrupted run stored in --out.")
@@ -196,8 +199,14 @@ def montecarlo(
         f"{manifest['workers']} worker(s): computed {manifest['computed_trajectories']}, "
         f"reused {manifest['reused_trajectories']}, {timings['total_s']:.1f} s"
     )
-    counts = table.pivot_table(index="method", columns="status", values="trajectory_id",
-                               aggfunc="count", fill_value=0, sort=False)
+    counts = table.pivot_table(
+        index="method",
+        columns="status",
+        values="trajectory_id",
+        aggfunc="count",
+        fill_value=0,
+        sort=False,
+    )
     counts["DCZ share"] = pooled_from_trajectories(table).map(lambda v: f"{100 * v:.1f} %")
     typer.echo(counts.to_string())
     typer.echo(f"wrote {outcome.out_dir}/; figures and report: hpfcan plot {outcome.out_dir}")
@@ -229,9 +238,7 @@ def plot(
 
 @app.command()
 def calibrate(
-    condition: Annotated[
-        Condition, typer.Option("--condition", help="Propagation condition.")
-    ],
+    condition: Annotated[Condition, typer.Option("--condition", help="Propagation condition.")],
     drops: Annotated[int, typer.Option("--drops", min=1, help="Number of independent drops.")],
     out: Annotated[Path, typer.Option("--out", help="Output directory.")],
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the drops.")] = 2016,
@@ -251,8 +258,10 @@ def calibrate(
         outcome = run_calibration(condition.value, drops, seed, out, overwrite=overwrite)
     except HpfcanError as err:
         _fail(err)
-    typer.echo(f"wrote {outcome.out_dir}/ ({drops} {condition.value.upper()} drops) in "
-               f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}")
+    typer.echo(
+        f"wrote {outcome.out_dir}/ ({drops} {condition.value.upper()} drops) in "
+        f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}"
+    )
 
 
 def main() -> None:

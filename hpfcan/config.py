@@ -272,7 +272,10 @@ class MonteCarloConfig(_Section):
     """Random start/goal study (`hpfcan montecarlo`, see :mod:`hpfcan.montecarlo`).
 
     `trajectories` start/goal pairs are drawn uniformly over the free region that holds
-    ``agent.start_m``, at least `min_separation_m` apart. Execution settings (they never change
+    ``agent.start_m``, at least `min_separation_m` apart. Every pair gets the methods blind,
+    blind_zf, aware and aware_zf, plus the opt-in `extra_methods` (``aware_robot``: the robot
+    of the ``robot`` section, about 6 ms a pair; ``geodesic``: the fast-marching Upsilon optimum
+    of the ``geodesic`` section, about 50 ms a pair). Execution settings (they never change
     the numbers): `workers` parallel processes; `chunk_size` pairs per task and per saved chunk
     (at most; smaller when needed to give every worker four chunks); `backend` ``loky`` (local
     processes) or ``dask`` (a Dask cluster at `scheduler`, e.g. ``tcp://10.0.0.5:8786``, or a
@@ -285,6 +288,14 @@ class MonteCarloConfig(_Section):
     chunk_size: int = Field(100, ge=1)
     backend: Literal["loky", "dask"] = "loky"
     scheduler: str | None = Field(None, min_length=1)
+    extra_methods: list[Literal["aware_robot", "geodesic"]] = Field(default_factory=list)
+
+    @field_validator("extra_methods")
+    @classmethod
+    def _distinct(cls, methods: list[str]) -> list[str]:
+        if len(set(methods)) != len(methods):
+            raise ValueError("each extra method may be listed once")
+        return methods
 
     @model_validator(mode="after")
     def _scheduler_needs_dask(self) -> MonteCarloConfig:

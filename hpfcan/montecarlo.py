@@ -51,6 +51,7 @@ __all__ = ["MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
 #: Each worker should get at least this many chunks, so that the load balances.
 CHUNKS_PER_WORKER = 4
 
+
 @dataclass(frozen=True, eq=False)
 class MonteCarloOutcome:
     """What `run_montecarlo` did: the table, the manifest, and what was reused."""
@@ -74,6 +75,17 @@ def _check_separation(region: np.ndarray, resolution_m: float, min_separation_m:
         raise ConfigError(
             f"montecarlo.min_separation_m: {min_separation_m:g} m is longer than the planning "
             f"region's bounding-box diagonal ({diagonal_m:.2f} m); lower it"
+        )
+
+
+def _check_extra_methods(cfg: ScenarioConfig) -> None:
+    from hpfcan.extra_methods import available_extra_methods
+
+    missing = set(cfg.montecarlo.extra_methods) - set(available_extra_methods())
+    if missing:
+        raise ConfigError(
+            f"montecarlo.extra_methods: {', '.join(sorted(missing))} needs scikit-fmm; "
+            "install it with pip install 'hpfcan[geodesic]' or drop the method"
         )
 
 
@@ -153,8 +165,12 @@ def _plan(cfg: ScenarioConfig, spec: StudySpec) -> dict[str, Any]:
 
 
 def _table_meta(plan: dict[str, Any]) -> dict[str, Any]:
-    return {**plan["provenance"], "job": "montecarlo", "trajectories": plan["trajectories"],
-            "study_sha256": plan["study_sha256"]}
+    return {
+        **plan["provenance"],
+        "job": "montecarlo",
+        "trajectories": plan["trajectories"],
+        "study_sha256": plan["study_sha256"],
+    }
 
 
 @dataclass
@@ -182,8 +198,9 @@ def _compute_missing(store, plan, spec, backend, progress: bool | None) -> _Sess
     with _Progress(spec.trajectories, spec.trajectories - session.trajectories, progress) as bar:
         if session.chunks:
             tasks = (delayed(compute_chunk)(spec, k) for k in session.chunks)
-            parallel = Parallel(return_as="generator_unordered", batch_size=1,
-                                **backend.parallel_kwargs)
+            parallel = Parallel(
+                return_as="generator_unordered", batch_size=1, **backend.parallel_kwargs
+            )
             for result in parallel(tasks):
                 store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
                 session.worker_busy_s += result.compute_s
@@ -208,8 +225,11 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
         "workers": backend.workers,
         "scheduler": backend.scheduler,
         "grid": {"nx": ws.shape[1], "ny": ws.shape[0], "resolution_m": ws.resolution_m},
-        "region": {"label": spec.region_label, "free_cells": int(in_region.sum()),
-                   "free_area_m2": float(in_region.sum() * ws.resolution_m**2)},
+        "region": {
+            "label": spec.region_label,
+            "free_cells": int(in_region.sum()),
+            "free_area_m2": float(in_region.sum() * ws.resolution_m**2),
+        },
         "computed_trajectories": session.trajectories,
         "reused_trajectories": spec.trajectories - session.trajectories,
         "timings_s": {
@@ -218,17 +238,20 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
             "worker_context_s": session.worker_context_s,
             "worker_busy_s": session.worker_busy_s,
             "worker_cpu_s": session.worker_cpu_s,
-            "worker_ms_per_trajectory":
-                1e3 * session.worker_busy_s / per_trajectory if per_trajectory else None,
-            "worker_cpu_ms_per_trajectory":
-                1e3 * session.worker_cpu_s / per_trajectory if per_trajectory else None,
+            "worker_ms_per_trajectory": 1e3 * session.worker_busy_s / per_trajectory
+            if per_trajectory
+            else None,
+            "worker_cpu_ms_per_trajectory": 1e3 * session.worker_cpu_s / per_trajectory
+            if per_trajectory
+            else None,
         },
         "status_counts": by_method,
         "counts_by_status": overall,
         "peak_rss_mb": {
             "main": round(max_rss_mb(), 1),
-            "workers": {str(pid): round(mb, 1)
-                        for pid, mb in sorted(session.worker_rss_mb.items())},
+            "workers": {
+                str(pid): round(mb, 1) for pid, mb in sorted(session.worker_rss_mb.items())
+            },
         },
         "plan": {key: value for key, value in plan.items() if key != "provenance"},
     }
@@ -256,28 +279,40 @@ def run_montecarlo(
     region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
     in_region = ws.region == region_label
     _check_separation(in_region, ws.resolution_m, cfg.montecarlo.min_separation_m)
+    _check_extra_methods(cfg)
     with store.locked():
         if store.is_complete():
-            store.check_same_study({"study_sha256": study_fingerprint(cfg),
-                                    "study": study_config(cfg)})
+            store.check_same_study(
+                {"study_sha256": study_fingerprint(cfg), "study": study_config(cfg)}
+            )
             store.tidy()
             manifest = store.read_manifest()
             table = pd.read_parquet(store.trajectories_path)
             return MonteCarloOutcome(store.root, table, manifest, 0, manifest["plan"]["chunks"])
         with parallel_backend(cfg.montecarlo) as backend:
             t_backend = time.perf_counter()
-            spec = StudySpec(cfg, region_label, map_key(cfg, region_label),
-                             cfg.montecarlo.trajectories, _chunk_size(cfg, backend.workers))
+            spec = StudySpec(
+                cfg,
+                region_label,
+                map_key(cfg, region_label),
+                cfg.montecarlo.trajectories,
+                _chunk_size(cfg, backend.workers),
+            )
             if store.has_plan():
                 plan = store.check_same_study(_plan(cfg, spec))
-                spec = StudySpec(cfg, region_label, spec.map_key, plan["trajectories"],
-                                 plan["chunk_size"])
+                spec = StudySpec(
+                    cfg, region_label, spec.map_key, plan["trajectories"], plan["chunk_size"]
+                )
             else:
                 store.create(_plan(cfg, spec), cfg)
             plan = store.add_session(
-                {"backend": backend.name, "workers": backend.workers,
-                 "scheduler": backend.scheduler, "resumed": bool(store.done_chunks()),
-                 "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])}
+                {
+                    "backend": backend.name,
+                    "workers": backend.workers,
+                    "scheduler": backend.scheduler,
+                    "resumed": bool(store.done_chunks()),
+                    "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+                }
             )
             session = _compute_missing(store, plan, spec, backend, progress)
         t_merge = time.perf_counter()
@@ -288,5 +323,6 @@ def run_montecarlo(
         timings["total_s"] = time.perf_counter() - t_start
         manifest = _manifest(plan, spec, backend, ws, in_region, table, session, timings)
         store.finish(table, _table_meta(plan), manifest)
-    return MonteCarloOutcome(store.root, table, manifest, len(session.chunks),
-                             spec.chunks - len(session.chunks))
+    return MonteCarloOutcome(
+        store.root, table, manifest, len(session.chunks), spec.chunks - len(session.chunks)
+    )

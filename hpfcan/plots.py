@@ -234,8 +234,11 @@ def channel_figure(ctx):
     axes = fig.subplots(1, 3)
     channel = ctx.channel
     image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna")
-    zf_title = "SNR, ZF beamforming (eq. 20)" if channel.has_zf else (
-        "ZF unavailable: no per-antenna channel")
+    zf_title = (
+        "SNR, ZF beamforming (eq. 20)"
+        if channel.has_zf
+        else ("ZF unavailable: no per-antenna channel")
+    )
     draw_snr_map(axes[1], ctx, channel.snr_zf_db, zf_title, dcz_contour=channel.has_zf)
     fig.colorbar(image, ax=axes[:2], label="SNR [dB]", shrink=0.85)
     width, height = ctx.workspace.size_m
@@ -445,8 +448,13 @@ def snr_distribution_figure(
         ax_cdf.plot(grid, np.searchsorted(snr, grid, side="right") / snr.size, **style)
     for ax in (ax_pdf, ax_cdf):
         ax.axvspan(low, threshold_db, color="0.85", zorder=0)
-        ax.axvline(threshold_db, color="green", linestyle=":", linewidth=1.5,
-                   label=f"DCZ threshold {threshold_db:g} dB")
+        ax.axvline(
+            threshold_db,
+            color="green",
+            linestyle=":",
+            linewidth=1.5,
+            label=f"DCZ threshold {threshold_db:g} dB",
+        )
         ax.set_xlabel("instantaneous SNR along the paths [dB]")
         ax.grid(alpha=0.3)
         ax.set_xlim(low, high)

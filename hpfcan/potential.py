@@ -228,7 +228,13 @@ class PotentialOperator:
     def _field(self, start_cell, goal_cell, phi_nodes: np.ndarray) -> PotentialField:
         """The field of given node potentials `phi_nodes` (nodes), already normalised."""
         phi, grad_x, grad_y, _, _ = _potential_on_grid(
-            self.in_region, self.weight_x, self.weight_y, phi_nodes, False, 0.0, 1.0,
+            self.in_region,
+            self.weight_x,
+            self.weight_y,
+            phi_nodes,
+            False,
+            0.0,
+            1.0,
             self.resolution_m,
         )
         return self._assemble_field(start_cell, goal_cell, phi, grad_x, grad_y)

@@ -105,7 +105,9 @@ def load_result_dir(path: str | Path) -> ResultDir:
     if not manifest_path.is_file():
         hint = (
             " (a Monte-Carlo run that was interrupted: finish it with `hpfcan montecarlo ... "
-            "--resume`)" if (root / "chunks").is_dir() else ""
+            "--resume`)"
+            if (root / "chunks").is_dir()
+            else ""
         )
         raise ResultsError(
             f"{root}: has no manifest.json, so it is not a finished hpfcan solve or montecarlo "
@@ -125,8 +127,11 @@ def load_result_dir(path: str | Path) -> ResultDir:
         trajectories = pd.read_parquet(root / table_name)
         samples = pd.read_parquet(
             root / "samples.parquet",
-            columns=[c for c in ("trajectory_id", "method", "snr_db", "in_dcz")
-                     if kind == "montecarlo" or c != "trajectory_id"],
+            columns=[
+                c
+                for c in ("trajectory_id", "method", "snr_db", "in_dcz")
+                if kind == "montecarlo" or c != "trajectory_id"
+            ],
         )
     except (OSError, ValueError) as err:
         raise ResultsError(f"{root}: cannot read its tables ({err})") from None
@@ -249,8 +254,9 @@ def _display(stats: pd.DataFrame) -> pd.DataFrame:
     shown = stats.assign(
         reached_share=stats["reached_share"].map(_pct),
         dcz_share=stats["dcz_share"].map(_pct),
-        dcz_interval=[_interval(lo, hi) for lo, hi in zip(stats["dcz_low"], stats["dcz_high"],
-                                                          strict=True)],
+        dcz_interval=[
+            _interval(lo, hi) for lo, hi in zip(stats["dcz_low"], stats["dcz_high"], strict=True)
+        ],
         mean_path_dcz=stats["mean_path_dcz"].map(_pct),
     )
     for column in ("mean_snr_db", "median_snr_db", "p10_snr_db", "mean_length_m"):
@@ -347,5 +353,6 @@ def run_plot(path: str | Path) -> PlotOutcome:
     tmp = report_path.with_name(".report.md.tmp")
     tmp.write_text(report_markdown(result, stats, figures), encoding="utf-8")
     tmp.replace(report_path)
-    return PlotOutcome(stats, figures, report_path, format_table(stats),
-                       _comparison_lines(paper_comparison(stats)))
+    return PlotOutcome(
+        stats, figures, report_path, format_table(stats), _comparison_lines(paper_comparison(stats))
+    )

@@ -99,8 +99,9 @@ def sample_columns(pair, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     columns: dict[str, Any] = dict(extra or {})
     columns.update(
         {
-            "method": np.repeat([result.method for result in results],
-                                [len(result.s_m) for result in results]),
+            "method": np.repeat(
+                [result.method for result in results], [len(result.s_m) for result in results]
+            ),
             "s_m": np.concatenate([result.s_m for result in results]),
             "x_m": xy[:, 0],
             "y_m": xy[:, 1],

@@ -99,7 +99,6 @@ _STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error")
 _INT_COLUMNS = ("trajectory_id", "n_samples")
 
 
-
 def trajectory_seed(seed: int, trajectory_id: int) -> np.random.SeedSequence:
     """The seed of trajectory `trajectory_id`'s pair (see the module docstring)."""
     return np.random.SeedSequence(seed, spawn_key=(PAIR_STREAM, int(trajectory_id)))
@@ -233,20 +232,39 @@ def _typed(frame: pd.DataFrame, columns: tuple[str, ...]) -> pd.DataFrame:
     extra = [c for c in frame.columns if c not in columns]
     frame = frame.reindex(columns=[*columns, *extra])
     dtypes = {
-        c: ("str" if c in _STRING_COLUMNS else "int64" if c in _INT_COLUMNS else
-            "bool" if c == "in_dcz" else "float64")
+        c: (
+            "str"
+            if c in _STRING_COLUMNS
+            else "int64"
+            if c in _INT_COLUMNS
+            else "bool"
+            if c == "in_dcz"
+            else "float64"
+        )
         for c in columns
     }
     return frame.astype(dtypes)
 
 
-def _failed_rows(ctx: PlanningContext, pair: dict[str, Any], err: SolverError) -> list[dict]:
+def _failed_rows(
+    ctx: PlanningContext, pair: dict[str, Any], err: SolverError, extra_methods=()
+) -> list[dict]:
+    from hpfcan.extra_methods import EXTRA_METHODS
+
     rows = []
-    for method in ctx.methods():
-        planner, snr_kind = METHODS[method]
+    planned = [(m, *METHODS[m]) for m in ctx.methods()]
+    planned += [(m, EXTRA_METHODS[m], "reference") for m in extra_methods]
+    for method, planner, snr_kind in planned:
         rows.append(
-            {**pair, "method": method, "status": SOLVER_ERROR, "planner": planner,
-             "snr_kind": snr_kind, "n_samples": 0, "error": str(err)}
+            {
+                **pair,
+                "method": method,
+                "status": SOLVER_ERROR,
+                "planner": planner,
+                "snr_kind": snr_kind,
+                "n_samples": 0,
+                "error": str(err),
+            }
         )
     return rows
 
@@ -284,20 +302,30 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
     samples: list[dict[str, Any]] = []
     for trajectory_id in spec.chunk_ids(chunk):
         start, goal = draw_pair(
-            state.free_cells, ws.shape[1], ws.resolution_m, spec.cfg.seed, trajectory_id,
+            state.free_cells,
+            ws.shape[1],
+            ws.resolution_m,
+            spec.cfg.seed,
+            trajectory_id,
             mc.min_separation_m,
         )
         pair_columns = dict(zip(_PAIR_COLUMNS, (trajectory_id, *start, *goal), strict=True))
         try:
-            pair = solve_pair(ctx, start, goal)
+            pair = solve_pair(ctx, start, goal, extra_methods=tuple(mc.extra_methods))
         except SolverError as err:
-            rows += _failed_rows(ctx, pair_columns, err)
+            rows += _failed_rows(ctx, pair_columns, err, mc.extra_methods)
             continue
         rows += summary_rows(pair, {**pair_columns, "error": ""})
         samples.append(sample_columns(pair, {"trajectory_id": trajectory_id}))
     table = _typed(pd.DataFrame(rows), TRAJECTORY_COLUMNS)
     sample_table = _typed(_concat_columns(samples), SAMPLE_TABLE_COLUMNS)
     return ChunkResult(
-        chunk, table, sample_table, time.perf_counter() - t0, time.process_time() - cpu0,
-        context_s, os.getpid(), max_rss_mb(),
+        chunk,
+        table,
+        sample_table,
+        time.perf_counter() - t0,
+        time.process_time() - cpu0,
+        context_s,
+        os.getpid(),
+        max_rss_mb(),
     )

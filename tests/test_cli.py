@@ -191,6 +191,8 @@ def test_overwrite_replaces_results(runner, tmp_path):
 
 def test_resolved_config_is_a_valid_scenario(runner, tmp_path):
     out = tmp_path / "res"
-    assert _run(runner, "solve", CONFIGS / "smoke.yaml", "--out", out, "--no-figures").exit_code == 0
+    assert (
+        _run(runner, "solve", CONFIGS / "smoke.yaml", "--out", out, "--no-figures").exit_code == 0
+    )
     result = _run(runner, "validate", out / "config.yaml")
     assert result.exit_code == 0, result.output

@@ -155,7 +155,10 @@ def test_output_layout_and_metadata(tmp_path):
     out = tmp_path / "mc"
     outcome = run_montecarlo(tiny_config(), out, progress=False)
     assert sorted(p.name for p in out.iterdir()) == [
-        "config.yaml", "manifest.json", "samples.parquet", "trajectories.parquet",
+        "config.yaml",
+        "manifest.json",
+        "samples.parquet",
+        "trajectories.parquet",
     ]
     traj, samples = _read(out)
     assert len(traj) == 40 * 4 and set(traj["method"]) == {"blind", "blind_zf", "aware", "aware_zf"}
@@ -193,8 +196,9 @@ def test_non_empty_dir_is_refused(tmp_path):
 def test_resume_checks_the_study_and_a_finished_run_is_kept(tmp_path):
     out = tmp_path / "mc"
     first = run_montecarlo(tiny_config(trajectories=16), out, progress=False)
-    again = run_montecarlo(tiny_config(trajectories=16, workers=2), out, resume=True,
-                           progress=False)
+    again = run_montecarlo(
+        tiny_config(trajectories=16, workers=2), out, resume=True, progress=False
+    )
     assert again.computed_chunks == 0
     pd.testing.assert_frame_equal(again.trajectories, first.trajectories, check_exact=True)
     with pytest.raises(ResultsError, match=r"montecarlo.trajectories: 16 in the directory, 20 now"):
@@ -204,13 +208,25 @@ def test_resume_checks_the_study_and_a_finished_run_is_kept(tmp_path):
 def test_cli_overrides_and_bad_options(tmp_path):
     config = write_tiny_config(tmp_path / "tiny.yaml")
     runner = CliRunner()
-    result = runner.invoke(app, ["montecarlo", str(config), "--out", str(tmp_path / "a"),
-                                 "--trajectories", "6", "--workers", "1"])
+    result = runner.invoke(
+        app,
+        [
+            "montecarlo",
+            str(config),
+            "--out",
+            str(tmp_path / "a"),
+            "--trajectories",
+            "6",
+            "--workers",
+            "1",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "6 trajectories x 4 methods" in result.output
     assert len(pd.read_parquet(tmp_path / "a" / "trajectories.parquet")) == 24
-    result = runner.invoke(app, ["montecarlo", str(config), "--out", str(tmp_path / "b"),
-                                 "--backend", "spark"])
+    result = runner.invoke(
+        app, ["montecarlo", str(config), "--out", str(tmp_path / "b"), "--backend", "spark"]
+    )
     assert result.exit_code == 1 and "--backend" in result.output
     assert "Traceback" not in result.output
     result = runner.invoke(app, ["montecarlo", "--help"])
@@ -239,7 +255,10 @@ def test_a_second_run_on_the_same_dir_is_refused(tmp_path):
         run_montecarlo(tiny_config(trajectories=4), out, resume=True, progress=False)
     run_montecarlo(tiny_config(trajectories=4), out, progress=False)
     assert sorted(p.name for p in out.iterdir()) == [
-        "config.yaml", "manifest.json", "samples.parquet", "trajectories.parquet",
+        "config.yaml",
+        "manifest.json",
+        "samples.parquet",
+        "trajectories.parquet",
     ]
 
 
@@ -249,10 +268,10 @@ def test_a_failed_solve_is_a_row_not_a_crash(tmp_path, monkeypatch):
 
     real = study.solve_pair
 
-    def failing_for_odd_starts(ctx, start, goal):
+    def failing_for_odd_starts(ctx, start, goal, **options):
         if int(start[0] * 1e6) % 2:
             raise SolverError("the aware potential violates the maximum principle")
-        return real(ctx, start, goal)
+        return real(ctx, start, goal, **options)
 
     monkeypatch.setattr(study, "solve_pair", failing_for_odd_starts)
     outcome = run_montecarlo(tiny_config(trajectories=12), tmp_path / "mc", progress=False)
@@ -265,3 +284,28 @@ def test_a_failed_solve_is_a_row_not_a_crash(tmp_path, monkeypatch):
     samples = pd.read_parquet(tmp_path / "mc" / "samples.parquet")
     assert not samples["trajectory_id"].isin(failed["trajectory_id"]).any()
     assert outcome.manifest["counts_by_status"][study.SOLVER_ERROR] == len(failed)
+
+
+def test_extra_methods_are_the_rows_solve_pair_gives():
+    """`montecarlo.extra_methods` adds the robot and geodesic rows, computed as in solve."""
+    cfg = tiny_config(extra_methods=["aware_robot", "geodesic"])
+    ws, label, _ = _region(cfg)
+    chunk = compute_chunk(StudySpec(cfg, label, map_key(cfg, label), 6, 3), 1)
+    assert set(chunk.trajectories["method"]) >= {"aware_robot", "geodesic"}
+    ctx = build_context(cfg)
+    for _, rows in chunk.trajectories.groupby("trajectory_id"):
+        first = rows.iloc[0]
+        pair = solve_pair(
+            ctx,
+            (first["start_x_m"], first["start_y_m"]),
+            (first["goal_x_m"], first["goal_y_m"]),
+            extra_methods=("aware_robot", "geodesic"),
+        )
+        expected = summary_frame(pair)
+        got = rows[expected.columns].reset_index(drop=True)
+        pd.testing.assert_frame_equal(got, expected, check_dtype=False, check_exact=True)
+
+
+def test_extra_methods_are_validated():
+    with pytest.raises(ConfigError, match="listed once"):
+        tiny_config(extra_methods=["geodesic", "geodesic"])

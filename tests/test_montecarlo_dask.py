@@ -37,13 +37,22 @@ def test_dask_cluster_gives_the_loky_tables(tmp_path, cluster):
     config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=30, chunk_size=4)
     result = CliRunner().invoke(
         app,
-        ["montecarlo", str(config), "--out", str(tmp_path / "dask"), "--backend", "dask",
-         "--scheduler", cluster.scheduler_address],
+        [
+            "montecarlo",
+            str(config),
+            "--out",
+            str(tmp_path / "dask"),
+            "--backend",
+            "dask",
+            "--scheduler",
+            cluster.scheduler_address,
+        ],
     )
     assert result.exit_code == 0, result.output
     assert "on dask, 2 worker(s)" in result.output
-    loky = run_montecarlo(tiny_config(trajectories=30, chunk_size=4, workers=2), tmp_path / "loky",
-                          progress=False)
+    loky = run_montecarlo(
+        tiny_config(trajectories=30, chunk_size=4, workers=2), tmp_path / "loky", progress=False
+    )
     assert loky.manifest["backend"] == "loky"
     for name in ("trajectories.parquet", "samples.parquet"):
         pd.testing.assert_frame_equal(

@@ -70,8 +70,11 @@ def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
     assert [s["resumed"] for s in resumed.manifest["plan"]["sessions"]] == [False, True]
 
     reference = tmp_path / "reference"
-    run_montecarlo(tiny_config(trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK), reference,
-                   progress=False)
+    run_montecarlo(
+        tiny_config(trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK),
+        reference,
+        progress=False,
+    )
     _assert_same_tables(killed, reference)
     assert sorted(p.name for p in killed.iterdir()) == sorted(p.name for p in reference.iterdir())
     assert not list(killed.rglob(".*"))
@@ -103,8 +106,9 @@ def test_kill_between_the_two_renames_of_a_chunk(tmp_path, monkeypatch):
     assert ChunkStore(out).done_chunks() == set(calls[:2])
 
     # the resumed session asks for another chunk size: the stored plan's layout is kept
-    resumed = run_montecarlo(tiny_config(trajectories=40, chunk_size=5, workers=2), out,
-                             resume=True, progress=False)
+    resumed = run_montecarlo(
+        tiny_config(trajectories=40, chunk_size=5, workers=2), out, resume=True, progress=False
+    )
     assert resumed.computed_chunks == 3 and resumed.manifest["plan"]["chunk_size"] == 8
     reference = tmp_path / "reference"
     run_montecarlo(cfg, reference, progress=False)

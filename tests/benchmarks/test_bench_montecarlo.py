@@ -70,13 +70,29 @@ def _run_measured(args: list[str]) -> dict:
     wall = time.perf_counter() - t0
     out, err = proc.communicate()
     assert proc.returncode == 0, err.decode()
-    return {"wall_s": wall, "peak_rss_tree_mb": peak_total / 2**20,
-            "peak_rss_process_mb": peak_single / 2**20, "stdout": out.decode()}
+    return {
+        "wall_s": wall,
+        "peak_rss_tree_mb": peak_total / 2**20,
+        "peak_rss_process_mb": peak_single / 2**20,
+        "stdout": out.decode(),
+    }
 
 
 def _montecarlo_cli(out: Path, trajectories: int) -> dict:
-    run = _run_measured([sys.executable, "-m", "hpfcan", "montecarlo", "--out", str(out),
-                         "--trajectories", str(trajectories), "--workers", str(WORKERS)])
+    run = _run_measured(
+        [
+            sys.executable,
+            "-m",
+            "hpfcan",
+            "montecarlo",
+            "--out",
+            str(out),
+            "--trajectories",
+            str(trajectories),
+            "--workers",
+            str(WORKERS),
+        ]
+    )
     manifest = json.loads((out / "manifest.json").read_text())
     timings = manifest["timings_s"]
     return {
