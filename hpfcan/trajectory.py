@@ -170,6 +170,25 @@ def _segment_free(blocked, h, x0, y0, x1, y1):
 
 
 @njit(cache=True)
+def _path_free(blocked, h, x0, y0, x1, y1):
+    """A segment of any length: checked in pieces of at most h/4 (each exact, see above)."""
+    pieces = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / (0.25 * h))))
+    for k in range(pieces):
+        ta = k / pieces
+        tb = (k + 1) / pieces
+        if not _segment_free(
+            blocked,
+            h,
+            x0 + ta * (x1 - x0),
+            y0 + ta * (y1 - y0),
+            x0 + tb * (x1 - x0),
+            y0 + tb * (y1 - y0),
+        ):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _direction(gx, gy, h, x, y):
     vx, vy = _interp_faces(gx, gy, h, x, y)
     norm = math.hypot(vx, vy)
@@ -186,7 +205,7 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
     n = 1
     x, y = x0, y0
     for it in range(max_steps):
-        if math.hypot(x - xg, y - yg) <= tol and _segment_free(blocked, h, x, y, xg, yg):
+        if math.hypot(x - xg, y - yg) <= tol and _path_free(blocked, h, x, y, xg, yg):
             out[n, 0] = xg
             out[n, 1] = yg
             return n + 1, 0
