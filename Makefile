@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install demo test test-all lint smoke bench clean
+.PHONY: install demo test test-all lint smoke bench paper clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,9 @@ bench: $(STAMP)  ## benchmarks; numbers go to bench/out/
 	mkdir -p bench/out
 	$(BIN)/python -m pytest tests/benchmarks --benchmark-only -q \
 		--benchmark-json=bench/out/benchmarks.json
+
+paper: $(STAMP)  ## every study of the paper; writes experiments/REPORT.md
+	$(BIN)/python experiments/paper.py
 
 clean:
 	rm -rf results .pytest_cache .benchmarks bench/out

@@ -17,6 +17,19 @@ def test_every_shipped_config_validates(path):
     assert cfg.name == path.stem
 
 
+STUDY_CONFIGS = sorted((CONFIGS.parent / "experiments").glob("*/config.yaml"))
+
+
+@pytest.mark.parametrize("path", STUDY_CONFIGS, ids=lambda p: p.parent.name)
+def test_study_configs_validate_and_copies_stay_copies(path):
+    """Studies of the default room use it verbatim, so they cannot drift from it."""
+    cfg = load_config(path)
+    if cfg.name == "paper-cluttered":
+        assert path.read_text() == (CONFIGS / "paper-cluttered.yaml").read_text()
+    else:
+        assert cfg.name == path.parent.name
+
+
 def test_default_is_paper_cluttered():
     cfg = load_config()
     assert cfg.name == "paper-cluttered"
