@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpfcan.geodesic import fmm_available, geodesic_path
-from hpfcan.pipeline import MethodResult, PlannerResult, PlanningContext, evaluate_path
+from hpfcan.pipeline import MethodResult, PlannerResult, PlanningContext, method_result
 from hpfcan.robot import run_robot_on_planner
 
 __all__ = ["EXTRA_METHODS", "available_extra_methods", "solve_extra_methods"]
@@ -33,23 +33,6 @@ EXTRA_METHODS: dict[str, str] = {"aware_robot": "aware", "geodesic": "geodesic"}
 def available_extra_methods() -> tuple[str, ...]:
     """Extra methods whose optional dependencies are installed (geodesic needs scikit-fmm)."""
     return tuple(m for m in EXTRA_METHODS if m != "geodesic" or fmm_available())
-
-
-def _method_result(ctx, method, planner, snr_kind, status, xy_m, rho, angle) -> MethodResult:
-    s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
-    return MethodResult(
-        method=method,
-        planner=planner,
-        snr_kind=snr_kind,
-        status=status,
-        s_m=s_m,
-        xy_m=xy,
-        snr_db=snr_db,
-        in_dcz=snr_db <= ctx.cfg.planner.dcz_threshold_db,
-        metrics=metrics,
-        rho_start=rho,
-        start_angle_deg=angle,
-    )
 
 
 def solve_extra_methods(
@@ -75,7 +58,7 @@ def solve_extra_methods(
         aware = planners["aware"]
         run = run_robot_on_planner(ctx, aware, start, goal)
         raw["aware_robot"] = run
-        results["aware_robot"] = _method_result(
+        results["aware_robot"] = method_result(
             ctx,
             "aware_robot",
             "aware",
@@ -89,7 +72,7 @@ def solve_extra_methods(
         path = geodesic_path(ctx, start, goal)
         raw["geodesic"] = path
         kind = "zf" if ctx.cfg.planner.plan_on == "snr_zf" else "reference"
-        results["geodesic"] = _method_result(
+        results["geodesic"] = method_result(
             ctx, "geodesic", "geodesic", kind, path.status, path.xy_m, float("nan"), float("nan")
         )
     return results, raw

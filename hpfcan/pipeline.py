@@ -49,6 +49,8 @@ __all__ = [
     "PlannerResult",
     "PairResult",
     "build_context",
+    "evaluate_path",
+    "method_result",
     "solve_pair",
 ]
 
@@ -172,6 +174,33 @@ def evaluate_path(
     return s_m, xy, snr_db, path_metrics(s_m, snr_db, ctx.cfg.planner.dcz_threshold_db)
 
 
+def method_result(
+    ctx: PlanningContext,
+    method: str,
+    planner: str,
+    snr_kind: str,
+    status: str,
+    xy_m: np.ndarray,
+    rho_start: float,
+    start_angle_deg: float,
+) -> MethodResult:
+    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`."""
+    s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+    return MethodResult(
+        method=method,
+        planner=planner,
+        snr_kind=snr_kind,
+        status=status,
+        s_m=s_m,
+        xy_m=xy,
+        snr_db=snr_db,
+        in_dcz=snr_db <= ctx.cfg.planner.dcz_threshold_db,
+        metrics=metrics,
+        rho_start=rho_start,
+        start_angle_deg=start_angle_deg,
+    )
+
+
 def solve_pair(
     ctx: PlanningContext, start_m, goal_m, with_candidates: bool = False, extra_methods=()
 ) -> PairResult:
@@ -218,19 +247,15 @@ def solve_pair(
     for method in ctx.methods():
         planner, snr_kind = METHODS[method]
         path = planners[planner].trajectory
-        s_m, xy, snr_db, metrics = evaluate_path(ctx, path.xy_m, snr_kind)
-        methods[method] = MethodResult(
-            method=method,
-            planner=planner,
-            snr_kind=snr_kind,
-            status=path.status,
-            s_m=s_m,
-            xy_m=xy,
-            snr_db=snr_db,
-            in_dcz=snr_db <= planner_cfg.dcz_threshold_db,
-            metrics=metrics,
-            rho_start=path.rho_start,
-            start_angle_deg=path.start_angle_deg,
+        methods[method] = method_result(
+            ctx,
+            method,
+            planner,
+            snr_kind,
+            path.status,
+            path.xy_m,
+            path.rho_start,
+            path.start_angle_deg,
         )
     extras: dict[str, object] = {}
     if extra_methods:
