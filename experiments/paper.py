@@ -86,6 +86,11 @@ def _montecarlo(cfg: ScenarioConfig, out_dir: Path):
     if out_dir.exists():
         shutil.rmtree(out_dir)
     outcome = run_montecarlo(cfg, out_dir, progress=False)
+    # the next study maps another grid: fresh workers (loky would restart them anyway, with a
+    # warning, when their cached maps outgrow its memory-leak threshold)
+    from joblib.externals.loky import get_reusable_executor
+
+    get_reusable_executor().shutdown(wait=True)
     return outcome, run_plot(out_dir)
 
 
