@@ -157,11 +157,15 @@ def study_fig3(opts: Options) -> StudyResult:
             "Trajectories from every point of S avoid the hard obstacles and the DCZ.",
             f"{clean}/{len(traced)} paths stay in free space and {reached}/{len(traced)} reach "
             f"the goal; {never}/{len(traced)} never touch a DCZ (the start lies in one) and "
-            f"{no_reentry}/{len(traced)} never re-enter one after leaving the start's",
+            f"{no_reentry}/{len(traced)} never re-enter one after leaving the start's; the "
+            f"goal itself lies at {m['aware'].snr_db[-1]:.1f} dB",
             "reproduced"
             if never == len(traced) and clean == len(traced)
             else (
-                "differs" if clean == len(traced) and no_reentry > len(traced) / 2 else "refuted"
+                "differs"
+                if clean == len(traced)
+                and (no_reentry > len(traced) / 2 or m["aware"].snr_db[-1] <= threshold)
+                else "refuted"
             ),
         ),
     ]
