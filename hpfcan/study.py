@@ -47,9 +47,8 @@ import pandas as pd
 from hpfcan import __version__
 from hpfcan.config import ScenarioConfig
 from hpfcan.errors import ConfigError, SolverError
-from hpfcan.metrics import METRIC_COLUMNS
 from hpfcan.pipeline import METHODS, PlanningContext, build_context, solve_pair
-from hpfcan.results import sample_columns, summary_rows
+from hpfcan.results import SUMMARY_COLUMNS, sample_columns, summary_rows
 
 __all__ = [
     "PAIR_STREAM",
@@ -81,17 +80,12 @@ EXECUTION_FIELDS = ("workers", "chunk_size", "backend", "scheduler")
 _CACHE_SIZE = 2
 
 _PAIR_COLUMNS = ("trajectory_id", "start_x_m", "start_y_m", "goal_x_m", "goal_y_m")
+#: ``trajectory_id, method, status``, the pair, the rest of the solve summary, ``error``.
 TRAJECTORY_COLUMNS = (
     "trajectory_id",
-    "method",
-    "status",
+    *SUMMARY_COLUMNS[:2],
     *_PAIR_COLUMNS[1:],
-    *METRIC_COLUMNS,
-    "rho_start",
-    "start_angle_deg",
-    "planner",
-    "snr_kind",
-    "n_samples",
+    *SUMMARY_COLUMNS[2:],
     "error",
 )
 SAMPLE_TABLE_COLUMNS = ("trajectory_id", "method", "s_m", "x_m", "y_m", "snr_db", "in_dcz")
