@@ -624,7 +624,8 @@ def _copy_figures(result: StudyResult) -> list[Path]:
 def _findings_table(result: StudyResult) -> str:
     lines = ["| paper's claim | measured | verdict |", "| --- | --- | --- |"]
     for f in result.findings:
-        lines.append(f"| {f.claim} | {f.measured} | **{f.verdict}** |")
+        claim, measured = (text.replace("|", "\\|") for text in (f.claim, f.measured))
+        lines.append(f"| {claim} | {measured} | **{f.verdict}** |")
     return "\n".join(lines)
 
 
