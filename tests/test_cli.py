@@ -17,7 +17,9 @@ def _run(runner, *args):
     return result
 
 
-@pytest.mark.parametrize("command", [[], ["solve"], ["validate"]])
+@pytest.mark.parametrize(
+    "command", [[]] + [[c.name or c.callback.__name__] for c in app.registered_commands]
+)
 def test_help_has_purpose_and_example(runner, command):
     result = _run(runner, *command, "--help")
     assert result.exit_code == 0
