@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["bilinear"]
+__all__ = ["bilinear", "cell_index"]
 
 
 @njit(cache=True)
@@ -58,3 +58,16 @@ def bilinear(field: np.ndarray, resolution_m: float, xy_m: np.ndarray) -> np.nda
         + field[iy1, ix] * (1 - tx) * ty
         + field[iy1, ix1] * tx * ty
     )
+
+
+def cell_index(xy_m, resolution_m: float, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (iy, ix) of the cells holding points (..., 2), clipped to the grid (ny, nx).
+
+    ``floor(x / h)``, as the compiled kernels do (``x // h`` differs at cell borders: 1.0 // 0.1
+    is 9 in floating point, while floor(1.0 / 0.1) is 10).
+    """
+    xy = np.asarray(xy_m, dtype=float)
+    ny, nx = shape
+    ix = np.clip(np.floor(xy[..., 0] / resolution_m).astype(int), 0, nx - 1)
+    iy = np.clip(np.floor(xy[..., 1] / resolution_m).astype(int), 0, ny - 1)
+    return iy, ix

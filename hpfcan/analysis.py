@@ -20,7 +20,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial.distance import directed_hausdorff
 
-from hpfcan._grid import bilinear
+from hpfcan._grid import bilinear, cell_index
 from hpfcan.potential import PotentialField
 from hpfcan.trajectory import gradient_at
 
@@ -53,8 +53,7 @@ def rho_along_path(field: PotentialField, xy_m: np.ndarray) -> np.ndarray:
     """rho = gamma |grad phi| at the points (K, 2): gamma of the cell, interpolated gradient."""
     op = field.operator
     grad = gradient_at(field, xy_m)
-    iy = np.clip((xy_m[:, 1] // op.resolution_m).astype(int), 0, op.shape[0] - 1)
-    ix = np.clip((xy_m[:, 0] // op.resolution_m).astype(int), 0, op.shape[1] - 1)
+    iy, ix = cell_index(xy_m, op.resolution_m, op.shape)
     return op.gamma[iy, ix] * np.hypot(grad[:, 0], grad[:, 1])
 
 
@@ -103,8 +102,7 @@ def upsilon_phi_integral(field: PotentialField, xy_m: np.ndarray) -> tuple[float
     """
     op = field.operator
     inner = xy_m[1:-1]
-    iy = np.clip((inner[:, 1] // op.resolution_m).astype(int), 0, op.shape[0] - 1)
-    ix = np.clip((inner[:, 0] // op.resolution_m).astype(int), 0, op.shape[1] - 1)
+    iy, ix = cell_index(inner, op.resolution_m, op.shape)
     gamma = op.gamma[iy, ix]
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(inner, axis=0).T))])
     by_length = float(np.trapezoid(1.0 / gamma, s))

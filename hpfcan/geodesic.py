@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hpfcan._grid import cell_index
 from hpfcan.errors import MissingDependencyError, SolverError
 from hpfcan.trajectory import _trace
 
@@ -168,8 +169,7 @@ def _descend_cells(T: np.ndarray, resolution_m: float, point, hops: int) -> np.n
     """
     ny, nx = T.shape
     h = resolution_m
-    ix = min(max(int(point[0] // h), 0), nx - 1)
-    iy = min(max(int(point[1] // h), 0), ny - 1)
+    iy, ix = (int(i) for i in cell_index(point, h, (ny, nx)))
     centres = [((ix + 0.5) * h, (iy + 0.5) * h)]
     for _ in range(hops):
         best, step = T[iy, ix], None

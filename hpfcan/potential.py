@@ -9,12 +9,13 @@ principle holds exactly (checked after every solve).
 
 Factor once, solve per pair (`../shared/reference/hpf-vva.md` sec. 3.4): the graph Laplacian
 L depends on the map only. With one node grounded, the reduced L is symmetric positive
-definite and factored once (SuperLU, symmetric mode). For a start cell s and goal cell g,
-``L x = e_s - e_g`` injects unit current at s and extracts it at g; x is discrete-harmonic at
-every other node, so ``phi = (x - x_g) / (x_s - x_g)`` is exactly the solution with
-``phi(s) = 1``, ``phi(g) = 0``. Start and goal are single cells (point conditions): the
-streamline geometry and the argmax of rho on S converge under refinement, while the overall
-scale of grad phi drifts like 1/ln(1/h), which affects the reported rho but no path.
+definite and factored once (SuperLU, symmetric mode, kept as L D L^T: :class:`LDLFactor`).
+For a start cell s and goal cell g, ``L x = e_s - e_g`` injects unit current at s and
+extracts it at g; x is discrete-harmonic at every other node, so
+``phi = (x - x_g) / (x_s - x_g)`` is exactly the solution with ``phi(s) = 1`` and
+``phi(g) = 0``. Start and goal are single cells (point conditions): the streamline geometry
+and the argmax of rho on S converge under refinement, while the overall scale of grad phi
+drifts like 1/ln(1/h), which affects the reported rho but no path.
 
 Conductivity: communication-aware ``gamma = 10^(max(snr_db, gamma_floor_db)/10)`` (linear
 SNR, floored so that it stays positive); communication-blind ``gamma = 1``. Only ln gamma
@@ -38,6 +39,7 @@ __all__ = [
     "PotentialOperator",
     "PotentialField",
     "build_operator",
+    "LDLFactor",
     "aware_conductivity",
     "MAXIMUM_PRINCIPLE_TOL",
 ]
@@ -110,6 +112,109 @@ def _potential_on_grid(in_region, weight_x, weight_y, values, grounded, x_goal, 
     return phi, grad_x, grad_y, low, high
 
 
+@njit(cache=True)
+def _solve_dipole(Lp, Li, Lx, d, perm_r, perm_c, parent, a, b):
+    """x = A^-1 (e_a - e_b) from ``P A P^T = L D L^T`` (a or b = -1: that term is absent).
+
+    Forward: ``L^-1 e_a`` is non-zero only on the ancestors of a in the elimination tree
+    (``parent``), so only those columns are visited. Then the diagonal, then a full
+    backward pass with L^T (column dot products).
+    """
+    n = d.size
+    y = np.zeros(n)
+    i = perm_r[a] if a >= 0 else -1
+    j = perm_r[b] if b >= 0 else -1
+    if i >= 0:
+        y[i] = 1.0
+    if j >= 0:
+        y[j] -= 1.0
+    while i != -1 or j != -1:  # the union of both ancestor paths, in increasing order
+        if j == -1 or (i != -1 and i < j):
+            col = i
+            i = parent[i]
+        elif i == -1 or j < i:
+            col = j
+            j = parent[j]
+        else:
+            col = i
+            i = parent[i]
+            j = parent[j]
+        y_col = y[col]
+        for k in range(Lp[col] + 1, Lp[col + 1]):
+            y[Li[k]] -= Lx[k] * y_col
+    for col in range(n):
+        y[col] /= d[col]
+    for col in range(n - 1, -1, -1):
+        total = y[col]
+        for k in range(Lp[col] + 1, Lp[col + 1]):
+            total -= Lx[k] * y[Li[k]]
+        y[col] = total
+    x = np.empty(n)
+    for k in range(n):
+        x[k] = y[perm_c[k]]
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class LDLFactor:
+    """``P A P^T = L D L^T`` of a symmetric positive definite matrix, for dipole right-hand sides.
+
+    SuperLU factors A in symmetric mode without pivoting (the matrix is SPD), so its row and
+    column permutations coincide and its U equals D L^T; only the unit lower factor L (CSC,
+    diagonal first in each column), the diagonal D and the elimination tree are kept. A solve
+    with ``e_a - e_b`` then skips the zero part of the forward substitution
+    (:func:`_solve_dipole`): about half the work of a general solve.
+    """
+
+    Lp: np.ndarray
+    Li: np.ndarray
+    Lx: np.ndarray
+    d: np.ndarray
+    perm_r: np.ndarray
+    perm_c: np.ndarray
+    parent: np.ndarray
+    lu_nnz: int
+
+    @classmethod
+    def of(cls, A: sp.csc_matrix, label: str) -> LDLFactor:
+        """Factor `A` (its label names it in errors)."""
+        try:
+            lu = spla.splu(
+                A,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as err:  # exactly singular: a disconnected region slipped through
+            raise SolverError(f"the {label} potential system is singular ({err})") from None
+        if not np.array_equal(lu.perm_r, lu.perm_c):
+            raise SolverError(f"the {label} factorisation pivoted off the diagonal")
+        L = lu.L.tocsc()
+        L.sort_indices()
+        Lp = L.indptr.astype(np.int64)
+        Li = L.indices.astype(np.int64)
+        n = A.shape[0]
+        has_below = np.diff(Lp) > 1
+        parent = np.full(n, -1, dtype=np.int64)
+        parent[has_below] = Li[Lp[:-1][has_below] + 1]
+        return cls(
+            Lp,
+            Li,
+            L.data,
+            lu.U.diagonal().copy(),
+            lu.perm_r.astype(np.int64),
+            lu.perm_c.astype(np.int64),
+            parent,
+            int(lu.L.nnz + lu.U.nnz),
+        )
+
+    def solve_dipole(self, a: int, b: int) -> np.ndarray:
+        """``A^-1 (e_a - e_b)`` (n,); an index of -1 leaves its term out."""
+        return _solve_dipole(
+            self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, self.parent, a, b
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class PotentialField:
     """phi for one start/goal pair on one operator.
@@ -172,18 +277,9 @@ class PotentialOperator:
         return self.laplacian.shape[0]
 
     @cached_property
-    def factor(self) -> spla.SuperLU:
-        """LU of L with node 0 grounded (computed on first use, then reused)."""
-        reduced = self.laplacian[1:, 1:].tocsc()
-        try:
-            return spla.splu(
-                reduced,
-                permc_spec="MMD_AT_PLUS_A",
-                diag_pivot_thresh=0.0,
-                options={"SymmetricMode": True},
-            )
-        except RuntimeError as err:  # exactly singular: a disconnected region slipped through
-            raise SolverError(f"the {self.label} potential system is singular ({err})") from None
+    def factor(self) -> LDLFactor:
+        """L D L^T of L with node 0 grounded (computed on first use, then reused)."""
+        return LDLFactor.of(self.laplacian[1:, 1:].tocsc(), self.label)
 
     def __getstate__(self):
         """Pickle without the factor: a worker refactors once on first use."""
@@ -201,12 +297,8 @@ class PotentialOperator:
             raise SolverError(f"start {start_cell} or goal {goal_cell} is not in the region")
         if s == g:
             raise SolverError("start and goal fall in the same grid cell; refine the grid")
-        rhs = np.zeros(self.nodes - 1)  # node 0 is grounded (x_0 = 0) and not an unknown
-        if s > 0:
-            rhs[s - 1] += 1.0
-        if g > 0:
-            rhs[g - 1] -= 1.0
-        x = self.factor.solve(rhs)  # x[k - 1] is the potential of node k >= 1
+        # node 0 is grounded (x_0 = 0) and not an unknown: x[k - 1] is the potential of node k
+        x = self.factor.solve_dipole(s - 1, g - 1)
         x_s = x[s - 1] if s > 0 else 0.0
         x_g = x[g - 1] if g > 0 else 0.0
         span = x_s - x_g
@@ -268,8 +360,8 @@ class PotentialOperator:
 
     @property
     def factor_nnz(self) -> int:
-        """Non-zeros of the L and U factors."""
-        return int(self.factor.L.nnz + self.factor.U.nnz)
+        """Non-zeros of the L and U factors SuperLU computed."""
+        return self.factor.lu_nnz
 
 
 def build_operator(

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from hpfcan._grid import cell_index
 from hpfcan.potential import PotentialField
 
 __all__ = [
@@ -276,15 +277,13 @@ def sample_start_circle(
     )
     h = op.resolution_m
     ny, nx = op.shape
-    ix = np.clip((points[:, 0] // h).astype(int), 0, nx - 1)
-    iy = np.clip((points[:, 1] // h).astype(int), 0, ny - 1)
+    iy, ix = cell_index(points, h, op.shape)
     # a point of S counts only if the straight ray from the start to it stays in the region
     ray = np.asarray(start_m, dtype=float) + np.linspace(0, 1, 9)[:, None, None] * (
         points - np.asarray(start_m, dtype=float)
     )
     inside = (ray >= 0).all(axis=-1) & (ray[..., 0] < nx * h) & (ray[..., 1] < ny * h)
-    ray_ix = np.clip((ray[..., 0] // h).astype(int), 0, nx - 1)
-    ray_iy = np.clip((ray[..., 1] // h).astype(int), 0, ny - 1)
+    ray_iy, ray_ix = cell_index(ray, h, op.shape)
     free = np.all(inside & op.in_region[ray_iy, ray_ix], axis=0)
     grad = gradient_at(field, points)
     rho = np.where(free, op.gamma[iy, ix] * np.hypot(grad[:, 0], grad[:, 1]), np.nan)

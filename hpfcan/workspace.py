@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from hpfcan._grid import cell_index
 from hpfcan.config import ScenarioConfig, WorkspaceConfig
 from hpfcan.errors import WorkspaceError
 from hpfcan.geometry import contains
@@ -60,11 +61,7 @@ class Workspace:
 
     def cell_of(self, xy_m) -> tuple[np.ndarray, np.ndarray]:
         """Indices (iy, ix) of the cells holding the points `xy_m` (..., 2), clipped to the grid."""
-        xy = np.asarray(xy_m, dtype=float)
-        ny, nx = self.shape
-        ix = np.clip(np.floor(xy[..., 0] / self.resolution_m).astype(int), 0, nx - 1)
-        iy = np.clip(np.floor(xy[..., 1] / self.resolution_m).astype(int), 0, ny - 1)
-        return iy, ix
+        return cell_index(xy_m, self.resolution_m, self.shape)
 
     def is_free(self, xy_m) -> np.ndarray:
         """True for points inside the room and in a free cell."""

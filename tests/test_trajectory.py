@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import directed_hausdorff
 
@@ -77,6 +77,10 @@ rectangles = st.lists(
     start=st.tuples(st.floats(0.1, 2.9), st.floats(0.1, 2.9)),
     goal=st.tuples(st.floats(0.1, 2.9), st.floats(0.1, 2.9)),
 )
+# found by this test: a start circle point exactly on a cell border (x // h disagrees with
+# floor(x / h) there), and a final goal segment spanning two cells
+@example(rects=[(1.0, 2.0, 1.0, 1.0)], start=(1.0, 1.9375), goal=(1.0, 1.0))
+@example(rects=[(2.5, 1.375, 0.25, 1.0)], start=(1.0, 1.0), goal=(2.875, 1.5))
 def test_no_path_ever_enters_an_obstacle(rects, start, goal):
     obstacles = [
         {
