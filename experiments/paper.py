@@ -211,9 +211,9 @@ def study_fig4(opts: Options) -> StudyResult:
 
 
 def _rho_upsilon_figure(aware: pd.DataFrame, best_rho, best_ups, out_dir: Path) -> Path:
-    from hpfcan.plots import _pyplot, save_figure
+    from hpfcan.plots import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
     ax.plot(
         aware["start_angle_deg"],
@@ -528,9 +528,9 @@ def study_grid(opts: Options) -> StudyResult:
 
 
 def _grid_figure(paths, resolutions, out_dir: Path) -> Path:
-    from hpfcan.plots import _pyplot, draw_obstacles, save_figure
+    from hpfcan.plots import draw_obstacles, pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     cfg = _config("grid-convergence")
     fig, ax = plt.subplots(figsize=(6.2, 6.2), layout="constrained")
     draw_obstacles(ax, cfg)

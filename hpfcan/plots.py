@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "pyplot",
     "save_figure",
     "solve_figure",
     "channel_figure",
@@ -38,7 +39,8 @@ LABELS = {
 }
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend, with the project's font sizes (for any figure)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +59,7 @@ def save_figure(fig, path_without_suffix: str | Path) -> list[Path]:
     paths = [base.with_suffix(".pdf"), base.with_suffix(".png")]
     fig.savefig(paths[0], bbox_inches="tight")
     fig.savefig(paths[1], dpi=200, bbox_inches="tight")
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return paths
 
 
@@ -146,7 +148,7 @@ def _mark_start_goal(ax, pair) -> None:
 
 def solve_figure(ctx, pair):
     """Fig. 3 of the paper for one pair: paths on the SNR map, SNR along them, paths from S."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(15, 4.9), layout="constrained")
     ax_map, ax_snr, ax_s = fig.subplots(1, 3, width_ratios=[1, 1.25, 1])
     threshold = ctx.cfg.planner.dcz_threshold_db
@@ -229,7 +231,7 @@ def solve_figure(ctx, pair):
 
 def channel_figure(ctx):
     """The channel maps: reference-antenna SNR, ZF SNR, and the LOS / wall-count map."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(14, 4.6), layout="constrained")
     axes = fig.subplots(1, 3)
     channel = ctx.channel
@@ -266,7 +268,7 @@ def channel_figure(ctx):
 
 def robot_figure(ctx, pair):
     """Fig. 8 of the paper: the robot's realised trajectory over the map and its signals."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import LineCollection
 
     run = pair.extras["aware_robot"]
@@ -346,7 +348,7 @@ def robot_figure(ctx, pair):
 
 def geodesic_figure(ctx, pair):
     """The optimal-Upsilon geodesic against the HPF paths: map and Upsilon along the path."""
-    plt = _pyplot()
+    plt = pyplot()
     geodesic = pair.extras["geodesic"]
     fig = plt.figure(figsize=(12.5, 5.2), layout="constrained")
     ax_map, ax_ups = fig.subplots(1, 2, width_ratios=[1, 1.2])
@@ -425,7 +427,7 @@ def snr_distribution_figure(
     The PDF is a density histogram with `PDF_BIN_DB` bins shared by all methods; the CDF is
     the empirical one, evaluated exactly at `CDF_POINTS` SNR values.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(12, 4.6), layout="constrained")
     ax_pdf, ax_cdf = fig.subplots(1, 2, sharex=True)
     values = [v[np.isfinite(v)] for v in snr_by_method.values() if np.any(np.isfinite(v))]
