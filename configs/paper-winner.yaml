@@ -1,5 +1,5 @@
 # The room of configs/paper-cluttered.yaml with the paper's channel: WINNER II A1 at 2.5 GHz
-# (hpfcan/winner.py), 4-antenna BS at (5, 0), spatially consistent small-scale fading.
+# (hpfcan/radio/models/winner/), 4-antenna BS at (5, 0), spatially consistent small-scale fading.
 # The planner plans on the local-mean SNR (0.3 m disc), and the SNR along every path is the
 # instantaneous one, evaluated exactly from h at each sample; so 0.05 m cells suffice. For
 # the paper's literal choice, planning on the instantaneous SNR, set plan_map: instantaneous

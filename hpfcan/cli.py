@@ -75,8 +75,8 @@ def solve(
 
     Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo --overwrite
     """
-    from hpfcan.config import load_config
-    from hpfcan.solve import run_solve
+    from hpfcan.scenario.config import load_config
+    from hpfcan.study.solve import run_solve
 
     try:
         cfg = load_config(config, seed=seed)
@@ -101,8 +101,8 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
 
     Example: hpfcan validate configs/paper-cluttered.yaml
     """
-    from hpfcan.config import load_config
-    from hpfcan.workspace import build_workspace, check_agent
+    from hpfcan.scenario.config import load_config
+    from hpfcan.scenario.workspace import build_workspace, check_agent
 
     try:
         cfg = load_config(config, seed=seed)
@@ -118,8 +118,8 @@ def _montecarlo_overrides(cfg, **values):
     """`cfg` with the non-None CLI values laid over its montecarlo section (validated)."""
     from pydantic import ValidationError
 
-    from hpfcan.config import MonteCarloConfig
     from hpfcan.errors import ConfigError
+    from hpfcan.scenario.config import MonteCarloConfig
 
     given = {key: value for key, value in values.items() if value is not None}
     if "scheduler" in given and "backend" not in given:
@@ -170,9 +170,9 @@ def montecarlo(
     Defaults come from the scenario's `montecarlo:` section.
     Example: hpfcan montecarlo configs/paper-cluttered.yaml --out results/mc --workers 2
     """
-    from hpfcan.config import load_config
-    from hpfcan.montecarlo import run_montecarlo
-    from hpfcan.report import pooled_from_trajectories
+    from hpfcan.scenario.config import load_config
+    from hpfcan.study.montecarlo import run_montecarlo
+    from hpfcan.study.report import pooled_from_trajectories
 
     try:
         cfg = load_config(config, seed=seed)
@@ -222,7 +222,7 @@ def plot(
 
     Example: hpfcan plot results/paper-cluttered-montecarlo
     """
-    from hpfcan.report import run_plot
+    from hpfcan.study.report import run_plot
 
     try:
         outcome = run_plot(directory)
@@ -252,7 +252,7 @@ def calibrate(
 
     Example: hpfcan calibrate --condition nlos --drops 2000 --out results/calibration-nlos
     """
-    from hpfcan.calibration import run_calibration
+    from hpfcan.study.calibrate import run_calibration
 
     try:
         outcome = run_calibration(condition.value, drops, seed, out, overwrite=overwrite)

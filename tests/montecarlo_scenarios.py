@@ -6,7 +6,7 @@ from pathlib import Path
 
 import yaml
 
-from hpfcan.config import ScenarioConfig, load_config_text
+from hpfcan.scenario.config import ScenarioConfig, load_config_text
 
 #: A 3 m x 2 m room at 0.1 m (600 cells) with one 12 dB wall; the -58 dBm noise floor puts
 #: the wall's shadow below 0 dB, so every method has DCZ samples to count.

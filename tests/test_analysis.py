@@ -1,14 +1,14 @@
-"""Measurements behind the paper's propositions (`hpfcan.analysis`)."""
+"""Measurements behind the paper's propositions (`hpfcan.planning.analysis`)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hpfcan.analysis import dcz_exit, hausdorff_m, rho_variation, upsilon_phi_integral
-from hpfcan.config import load_config
-from hpfcan.gallery import scenario
 from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.analysis import dcz_exit, hausdorff_m, rho_variation, upsilon_phi_integral
+from hpfcan.scenario.config import load_config
+from hpfcan.scenario.gallery import scenario
 from tests.conftest import CONFIGS
 
 #: integral ds/gamma and integral dphi/rho are equal in the continuum; on the traced polyline

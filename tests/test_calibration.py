@@ -7,15 +7,15 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from hpfcan.calibration import (
+from hpfcan.cli import app
+from hpfcan.radio.models.winner.calibration import (
     INPUT_COLUMNS,
     MEASURED_COLUMNS,
     circular_angle_spread_deg,
     draw_calibration,
     moment_k_factor,
 )
-from hpfcan.cli import app
-from hpfcan.winner_drop import wrap_deg
+from hpfcan.radio.models.winner.drop import wrap_deg
 
 #: closed-form cases are exact up to rounding
 EXACT = 1e-9

@@ -7,17 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from hpfcan.antenna import element_offsets_m, steering_vector, wavelength_m
-from hpfcan.beamforming import beamformed_gain, reference_gain, zf_gain, zf_precoder
-from hpfcan.channel import (
-    ChannelMap,
-    compute_channel_map,
-    free_space_path_loss_db,
-    winner_a1_path_loss_db,
-)
-from hpfcan.gallery import paper_like_room, scenario
-from hpfcan.geometry import contains
-from hpfcan.workspace import build_workspace
+from hpfcan.radio.antenna import element_offsets_m, steering_vector, wavelength_m
+from hpfcan.radio.beamforming import beamformed_gain, reference_gain, zf_gain, zf_precoder
+from hpfcan.radio.channel import ChannelMap, compute_channel_map
+from hpfcan.radio.pathloss import free_space_path_loss_db, winner_a1_path_loss_db
+from hpfcan.scenario.gallery import paper_like_room, scenario
+from hpfcan.scenario.geometry import contains
+from hpfcan.scenario.workspace import build_workspace
 
 #: The reference notes quote path losses to 0.01 dB.
 HAND_VALUE_TOL_DB = 0.01

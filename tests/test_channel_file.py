@@ -8,12 +8,12 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from hpfcan.channel import compute_channel_map
 from hpfcan.cli import app
-from hpfcan.config import load_config, load_config_text
 from hpfcan.errors import ConfigError
 from hpfcan.pipeline import build_context
-from hpfcan.workspace import build_workspace
+from hpfcan.radio.channel import compute_channel_map
+from hpfcan.scenario.config import load_config, load_config_text
+from hpfcan.scenario.workspace import build_workspace
 
 #: a table on its own grid is reproduced exactly at shared points (linear interpolation)
 EXACT = 1e-9

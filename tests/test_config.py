@@ -1,4 +1,4 @@
-"""Scenario loading and validation (`hpfcan.config`)."""
+"""Scenario loading and validation (`hpfcan.scenario.config`)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from hpfcan.config import MAX_GRID_CELLS, load_config, load_config_text
 from hpfcan.errors import ConfigError
+from hpfcan.scenario.config import MAX_GRID_CELLS, load_config, load_config_text
 from tests.conftest import CONFIGS
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,12 +11,12 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-import hpfcan.extra_methods as extra_methods
 from hpfcan.cli import app
-from hpfcan.config import load_config
+from hpfcan.methods import EXTRA_METHODS
 from hpfcan.pipeline import METHODS, build_context, solve_pair
-from hpfcan.robot import ROBOT_COLUMNS
-from hpfcan.solve import run_solve
+from hpfcan.robot.simulate import ROBOT_COLUMNS
+from hpfcan.scenario.config import load_config
+from hpfcan.study.solve import run_solve
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -74,7 +75,9 @@ def test_solve_writes_robot_table_rows_and_figures(tmp_path):
 
 
 def test_solve_without_scikit_fmm_skips_the_geodesic_with_a_note(tmp_path, monkeypatch):
-    monkeypatch.setattr(extra_methods, "fmm_available", lambda: False)
+    geodesic = EXTRA_METHODS["geodesic"]
+    unavailable = dataclasses.replace(geodesic, available=lambda: False)
+    monkeypatch.setitem(EXTRA_METHODS, "geodesic", unavailable)
     outcome = run_solve(load_config(CONFIGS / "smoke.yaml"), tmp_path / "solve", figures=False)
     assert "geodesic" not in set(outcome.summary["method"])
     assert "aware_robot" in set(outcome.summary["method"])

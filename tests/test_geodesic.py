@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpfcan.config import load_config
 from hpfcan.errors import MissingDependencyError
-from hpfcan.geodesic import eikonal_speed, geodesic_path, solve_travel_time, trace_geodesic
-from hpfcan.metrics import path_metrics
 from hpfcan.pipeline import build_context, evaluate_path, solve_pair
+from hpfcan.pipeline.metrics import path_metrics
+from hpfcan.planning.geodesic import eikonal_speed, geodesic_path, solve_travel_time, trace_geodesic
+from hpfcan.scenario.config import load_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 H = 0.05

@@ -6,9 +6,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hpfcan.config import CircleObstacle, PolygonObstacle, RectangleObstacle, WorkspaceConfig
-from hpfcan.geometry import contains, crossed_by_rays
-from hpfcan.workspace import build_workspace
+from hpfcan.scenario.config import (
+    CircleObstacle,
+    PolygonObstacle,
+    RectangleObstacle,
+    WorkspaceConfig,
+)
+from hpfcan.scenario.geometry import contains, crossed_by_rays
+from hpfcan.scenario.workspace import build_workspace
 
 RECT = RectangleObstacle(shape="rectangle", min_m=(1.0, 2.0), max_m=(4.0, 2.6))
 DISC = CircleObstacle(shape="circle", center_m=(7.0, 7.0), radius_m=0.5)

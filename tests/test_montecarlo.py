@@ -10,14 +10,15 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from hpfcan.chunkstore import ChunkStore
 from hpfcan.cli import app
-from hpfcan.config import load_config
 from hpfcan.errors import ConfigError, ResultsError
-from hpfcan.montecarlo import run_montecarlo
+from hpfcan.output.tables import samples_frame, summary_frame
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.results import samples_frame, summary_frame
-from hpfcan.study import (
+from hpfcan.scenario.config import load_config
+from hpfcan.scenario.workspace import build_workspace
+from hpfcan.study.chunkstore import ChunkStore
+from hpfcan.study.montecarlo import run_montecarlo
+from hpfcan.study.tasks import (
     SAMPLE_TABLE_COLUMNS,
     TRAJECTORY_COLUMNS,
     StudySpec,
@@ -26,7 +27,6 @@ from hpfcan.study import (
     map_key,
     study_fingerprint,
 )
-from hpfcan.workspace import build_workspace
 from tests.montecarlo_scenarios import tiny_config, write_tiny_config
 
 #: Kolmogorov-Smirnov statistic allowed for 4000 uniform draws: the 0.1 % critical value
@@ -263,8 +263,8 @@ def test_a_second_run_on_the_same_dir_is_refused(tmp_path):
 
 
 def test_a_failed_solve_is_a_row_not_a_crash(tmp_path, monkeypatch):
-    from hpfcan import study
     from hpfcan.errors import SolverError
+    from hpfcan.study import tasks as study
 
     real = study.solve_pair
 

@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from hpfcan import backend
 from hpfcan.cli import app
 from hpfcan.errors import BackendError
-from hpfcan.montecarlo import run_montecarlo
+from hpfcan.study import backend
+from hpfcan.study.montecarlo import run_montecarlo
 from tests.montecarlo_scenarios import tiny_config, write_tiny_config
 
 distributed = pytest.importorskip("distributed")

@@ -11,8 +11,8 @@ import time
 import pandas as pd
 import pytest
 
-from hpfcan.chunkstore import ChunkStore
-from hpfcan.montecarlo import run_montecarlo
+from hpfcan.study.chunkstore import ChunkStore
+from hpfcan.study.montecarlo import run_montecarlo
 from tests.montecarlo_scenarios import tiny_config, write_tiny_config
 
 #: The killed run: enough chunks that the kill lands mid-run, small enough to stay quick.

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hpfcan.config import load_config
 from hpfcan.pipeline import METHODS, build_context, solve_pair
+from hpfcan.scenario.config import load_config
 from tests.conftest import CONFIGS
 
 

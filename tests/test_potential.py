@@ -8,7 +8,7 @@ import scipy.sparse.linalg as spla
 from scipy import ndimage
 
 from hpfcan.errors import SolverError
-from hpfcan.potential import MAXIMUM_PRINCIPLE_TOL, aware_conductivity, build_operator
+from hpfcan.planning.potential import MAXIMUM_PRINCIPLE_TOL, aware_conductivity, build_operator
 
 #: Direct-solver agreement: residuals of SuperLU on these small SPD systems are ~1e-13.
 SOLVE_TOL = 1e-9

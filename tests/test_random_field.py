@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hpfcan.random_field import draw_exponential_field
+from hpfcan.radio.models.winner.random_field import draw_exponential_field
 
 DECORRELATION_M = 2.0
 #: Independent realisations; each contributes PAIRS_PER_FIELD well-separated pairs.

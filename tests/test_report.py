@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 
 from hpfcan.cli import app
 from hpfcan.errors import ResultsError
-from hpfcan.montecarlo import run_montecarlo
-from hpfcan.report import (
+from hpfcan.study.montecarlo import run_montecarlo
+from hpfcan.study.report import (
     PAPER_DCZ_SHARE,
     ResultDir,
     bootstrap_share_interval,
@@ -21,7 +21,7 @@ from hpfcan.report import (
     method_statistics,
     pooled_from_trajectories,
 )
-from hpfcan.solve import run_solve
+from hpfcan.study.solve import run_solve
 from tests.montecarlo_scenarios import tiny_config
 
 #: Allowed ratio error of a bootstrap 95 % width against the analytic normal width: the

@@ -10,18 +10,18 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.distance import cdist
 
-from hpfcan.config import load_config, load_config_text
 from hpfcan.errors import ConfigError
+from hpfcan.methods.aware_robot import run_robot_on_planner
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.potential import PotentialField, build_operator
-from hpfcan.robot import (
+from hpfcan.planning.potential import PotentialField, build_operator
+from hpfcan.robot.simulate import (
     ROBOT_COLUMNS,
     clearance_m,
     control_period_s,
-    run_robot_on_planner,
     simulate_robot,
     zoh_step,
 )
+from hpfcan.scenario.config import load_config, load_config_text
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 #: The closed-form ZOH step against a tight RK45 solve: both are exact up to the ODE

@@ -9,17 +9,17 @@ from hypothesis import strategies as st
 from scipy.spatial.distance import directed_hausdorff
 
 from hpfcan.errors import ConfigError
-from hpfcan.gallery import empty_room, scenario, wall_room
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.potential import PotentialField
-from hpfcan.trajectory import (
+from hpfcan.planning.potential import PotentialField
+from hpfcan.planning.trajectory import (
     StartCircle,
     gradient_at,
     resample_by_arc_length,
     trace_from_best_start,
     trace_streamline,
 )
-from hpfcan.workspace import build_workspace
+from hpfcan.scenario.gallery import empty_room, scenario, wall_room
+from hpfcan.scenario.workspace import build_workspace
 
 #: Deviation allowed from the straight segment in a mirror-symmetric room: the S directions are
 #: 5 deg apart, and a start off the symmetry axis by half a direction step would bend the path

@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 import yaml
 
-from hpfcan.antenna import wavelength_m
-from hpfcan.channel import ChannelMap, compute_channel_map, winner_a1_path_loss_db
-from hpfcan.config import load_config_text
 from hpfcan.errors import ConfigError
 from hpfcan.pipeline import build_context
-from hpfcan.winner import ChannelAliasingWarning, build_winner_field
-from hpfcan.winner_tables import A1_LOS_TABLE, los_probability
-from hpfcan.workspace import build_workspace
+from hpfcan.radio.antenna import wavelength_m
+from hpfcan.radio.channel import ChannelMap, compute_channel_map
+from hpfcan.radio.models.winner.model import ChannelAliasingWarning, build_winner_field
+from hpfcan.radio.models.winner.tables import A1_LOS_TABLE, los_probability
+from hpfcan.radio.pathloss import winner_a1_path_loss_db
+from hpfcan.scenario.config import load_config_text
+from hpfcan.scenario.workspace import build_workspace
 
 LAMBDA_M = wavelength_m(2.5e9)
 #: exact identities (same formula, different evaluation order): rounding of O(1) sums

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hpfcan.antenna import steering_vector, wavelength_m
-from hpfcan.calibration import draw_calibration
-from hpfcan.winner_drop import (
+from hpfcan.radio.antenna import steering_vector, wavelength_m
+from hpfcan.radio.models.winner.calibration import draw_calibration
+from hpfcan.radio.models.winner.drop import (
     LargeScale,
     draw_small_scale,
     drop_channel,
@@ -21,7 +21,7 @@ from hpfcan.winner_drop import (
     unit_vector,
     wrap_deg,
 )
-from hpfcan.winner_tables import (
+from hpfcan.radio.models.winner.tables import (
     A1_LOS_TABLE,
     A1_NLOS_TABLE,
     A1_TABLES,
@@ -338,7 +338,7 @@ def test_los_spreads_match_the_reference_simulation_when_k_is_uncorrelated():
     """[SIM] (sec. 7.6) reports log10 ASD/ASA out means 1.42/1.44 and corr 0.4; those numbers
     come out of this implementation when K is drawn independently of the spreads (they are
     1.50/1.52, corr 0.7, with the table's -0.6 ASD-K and ASA-K correlations)."""
-    from hpfcan.calibration import (
+    from hpfcan.radio.models.winner.calibration import (
         circular_angle_spread_deg,
         ray_bearings_with_los,
         ray_powers_with_los,
@@ -359,7 +359,7 @@ def test_los_spreads_match_the_reference_simulation_when_k_is_uncorrelated():
 
 
 def test_scatter_at_origin_equals_the_sum_of_the_ray_weights():
-    from hpfcan.winner_drop import scatter_at_origin, scatter_weights
+    from hpfcan.radio.models.winner.drop import scatter_at_origin, scatter_weights
 
     drops = _drops(A1_NLOS_TABLE, 20, seed=41, arrival=False)
     direct = scatter_weights(drops, N_T, 0.5, FREQ_HZ).sum(axis=1)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from hpfcan.channel import compute_channel_map
-from hpfcan.config import load_config_text
-from hpfcan.workspace import build_workspace
+from hpfcan.radio.channel import compute_channel_map
+from hpfcan.scenario.config import load_config_text
+from hpfcan.scenario.workspace import build_workspace
 
 
 def _paper_room(**channel):

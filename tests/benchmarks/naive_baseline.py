@@ -6,9 +6,10 @@ move to the right-hand side, ``A phi_free = -L[free, start]``) and calls
 ``scipy.sparse.linalg.spsolve`` (SuperLU with its default COLAMD ordering: order, factor and
 solve again for every pair). That is what a straightforward implementation does; the engine
 instead factors L once per map and answers each pair with two triangular solves
-(:mod:`hpfcan.potential`). Assembly of L itself is not repeated here, which only flatters the
+(:mod:`hpfcan.planning.potential`). Assembly of L itself is not repeated here, which only
+flatters the
 baseline. Everything after the potential (start circle, streamline, SNR sampling, metrics)
-is the same :func:`hpfcan.pipeline.solve_pair` code.
+is the same :func:`hpfcan.pipeline.pair.solve_pair` code.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from hpfcan.pipeline import PlanningContext
-from hpfcan.potential import PotentialField, PotentialOperator
+from hpfcan.planning.potential import PotentialField, PotentialOperator
 
 __all__ = ["NaiveDirichletOperator", "naive_context"]
 

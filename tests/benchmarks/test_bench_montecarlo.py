@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpfcan.config import WorkspaceConfig, load_config
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.study import draw_pair
+from hpfcan.scenario.config import WorkspaceConfig, load_config
+from hpfcan.study.tasks import draw_pair
 
 from .naive_baseline import naive_context
 

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from hpfcan.config import load_config
-from hpfcan.geodesic import geodesic_path
+from hpfcan.methods.aware_robot import run_robot_on_planner
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.robot import run_robot_on_planner
+from hpfcan.planning.geodesic import geodesic_path
+from hpfcan.scenario.config import load_config
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 

@@ -1,0 +1,10 @@
+"""What a run leaves behind: tables, their provenance, atomic output folders, figures.
+
+- :mod:`.tables`: column contracts and the frames of a pair's results; parquet I/O.
+- :mod:`.provenance`: the resolved scenario, its hash, seed, versions and command.
+- :mod:`.staging`: output folders filled atomically; atomic JSON.
+- :mod:`.figures`: every matplotlib figure (matplotlib is imported only here).
+
+May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
+hpfcan.robot, hpfcan.pipeline
+"""

@@ -1,0 +1,51 @@
+"""What made an output: the resolved scenario, its hash, the seed, versions and command."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hpfcan._version import __version__
+from hpfcan.scenario.config import ScenarioConfig
+
+__all__ = ["provenance"]
+
+
+def _versions() -> dict[str, str]:
+    import numba
+    import pyarrow
+    import scipy
+
+    return {
+        "hpfcan": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+        "pandas": pd.__version__,
+        "pyarrow": pyarrow.__version__,
+    }
+
+
+def provenance(cfg: ScenarioConfig) -> dict[str, Any]:
+    """Scenario, seed, config hash and library versions: stored with every output."""
+    config = cfg.to_dict()
+    text = json.dumps(config, sort_keys=True)
+    return {
+        "scenario": cfg.name,
+        "seed": cfg.seed,
+        "config_sha256": hashlib.sha256(text.encode()).hexdigest(),
+        "config": config,
+        "versions": _versions(),
+        "platform": platform.platform(),
+        "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }

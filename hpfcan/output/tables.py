@@ -1,0 +1,149 @@
+"""Result tables: their columns, the frames built from a pair's results, parquet I/O.
+
+Tables are parquet files whose schema metadata carries, under the key ``hpfcan``, a JSON
+object with the resolved scenario, its seed and the versions that made it
+(:func:`hpfcan.output.provenance.provenance`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from hpfcan.errors import ResultsError
+from hpfcan.pipeline import METRIC_COLUMNS, evaluate_path
+from hpfcan.scenario.config import ScenarioConfig
+
+__all__ = [
+    "SAMPLE_COLUMNS",
+    "SUMMARY_COLUMNS",
+    "samples_frame",
+    "sample_columns",
+    "summary_frame",
+    "summary_rows",
+    "candidates_frame",
+    "write_table",
+    "read_table_metadata",
+    "write_config",
+]
+
+SAMPLE_COLUMNS = ("method", "s_m", "x_m", "y_m", "snr_db", "in_dcz")
+SUMMARY_COLUMNS = (
+    "method",
+    "status",
+    *METRIC_COLUMNS,
+    "rho_start",
+    "start_angle_deg",
+    "planner",
+    "snr_kind",
+    "n_samples",
+)
+
+
+def sample_columns(pair, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The columns of :func:`samples_frame` as arrays (the `extra` values stay scalars)."""
+    results = list(pair.methods.values())
+    xy = np.concatenate([result.xy_m for result in results])
+    columns: dict[str, Any] = dict(extra or {})
+    columns.update(
+        {
+            "method": np.repeat(
+                [result.method for result in results], [len(result.s_m) for result in results]
+            ),
+            "s_m": np.concatenate([result.s_m for result in results]),
+            "x_m": xy[:, 0],
+            "y_m": xy[:, 1],
+            "snr_db": np.concatenate([result.snr_db for result in results]),
+            "in_dcz": np.concatenate([result.in_dcz for result in results]),
+        }
+    )
+    return columns
+
+
+def samples_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
+    """One row per SNR sample of every method of a :class:`~hpfcan.pipeline.pair.PairResult`.
+
+    Columns: the `extra` keys (constants, in their order), then :data:`SAMPLE_COLUMNS`.
+    """
+    return pd.DataFrame(sample_columns(pair, extra))
+
+
+def summary_rows(pair, extra: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """The rows of :func:`summary_frame` as dicts."""
+    rows = []
+    for result in pair.methods.values():
+        rows.append(
+            {
+                **(extra or {}),
+                "method": result.method,
+                "status": result.status,
+                **result.metrics,
+                "rho_start": result.rho_start,
+                "start_angle_deg": result.start_angle_deg,
+                "planner": result.planner,
+                "snr_kind": result.snr_kind,
+                "n_samples": len(result.s_m),
+            }
+        )
+    return rows
+
+
+def summary_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
+    """One row per method: status, metrics and the chosen point of S."""
+    return pd.DataFrame(summary_rows(pair, extra))
+
+
+def candidates_frame(ctx, pair) -> pd.DataFrame:
+    """One row per planner and point of S: rho there and the metrics of the path it starts."""
+    rows = []
+    for planner, result in pair.planners.items():
+        best = result.circle.best
+        for index, path in enumerate(result.candidates):
+            row = {
+                "planner": planner,
+                "start_angle_deg": float(result.circle.angles_deg[index]),
+                "rho_start": float(result.circle.rho[index]),
+                "chosen": index == best,
+                "status": path.status,
+            }
+            if path.status != "start_blocked":
+                row.update(evaluate_path(ctx, path.xy_m, "reference")[3])
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _metadata_bytes(meta: dict[str, Any]) -> bytes:
+    return json.dumps(meta, sort_keys=True, default=str).encode()
+
+
+def write_table(frame: pd.DataFrame, path: str | Path, meta: dict[str, Any]) -> None:
+    """Write `frame` as parquet with `meta` under the schema metadata key ``hpfcan``."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    merged = {**(table.schema.metadata or {}), b"hpfcan": _metadata_bytes(meta)}
+    pq.write_table(table.replace_schema_metadata(merged), path)
+
+
+def read_table_metadata(path: str | Path) -> dict[str, Any]:
+    """The ``hpfcan`` metadata of a parquet file written by :func:`write_table`."""
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, ValueError) as err:
+        raise ResultsError(f"{path}: not a readable parquet file ({err})") from None
+    if b"hpfcan" not in meta:
+        raise ResultsError(f"{path}: carries no hpfcan metadata; was it written by hpfcan?")
+    return json.loads(meta[b"hpfcan"])
+
+
+def write_config(cfg: ScenarioConfig, path: str | Path) -> None:
+    """The resolved scenario (every default filled in) as YAML."""
+    Path(path).write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False), encoding="utf-8")

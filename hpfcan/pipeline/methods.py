@@ -1,0 +1,154 @@
+"""The methods a pair is scored by, their results, and the registry of extra methods.
+
+A method is a planner, whose path is followed, and the SNR evaluated along that path:
+
+=========  =======  ============================================
+method     path     SNR along it
+=========  =======  ============================================
+blind      blind    reference antenna (no beamforming)
+blind_zf   blind    ZF beamforming (eq. 20)
+aware      aware    reference antenna
+aware_zf   aware    ZF beamforming
+=========  =======  ============================================
+
+Extra methods (opt-in per call, e.g. ``aware_robot`` and ``geodesic`` of :mod:`hpfcan.methods`)
+plug in with :func:`register_extra_method`; :func:`~hpfcan.pipeline.pair.solve_pair` calls
+the ones it is asked for and never names them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hpfcan.pipeline.metrics import path_metrics
+from hpfcan.planning.potential import PotentialField
+from hpfcan.planning.trajectory import StartCircle, Trajectory, resample_by_arc_length
+
+if TYPE_CHECKING:
+    from hpfcan.pipeline.context import PlanningContext
+
+__all__ = [
+    "METHODS",
+    "PLANNERS",
+    "EXTRA_METHODS",
+    "ExtraMethod",
+    "MethodResult",
+    "PlannerResult",
+    "available_extra_methods",
+    "evaluate_path",
+    "method_result",
+    "register_extra_method",
+]
+
+#: method -> (planner whose path is followed, SNR kind evaluated along it)
+METHODS: dict[str, tuple[str, str]] = {
+    "blind": ("blind", "reference"),
+    "blind_zf": ("blind", "zf"),
+    "aware": ("aware", "reference"),
+    "aware_zf": ("aware", "zf"),
+}
+PLANNERS = ("blind", "aware")
+
+
+@dataclass(frozen=True, eq=False)
+class PlannerResult:
+    """One planner's potential, start circle and chosen path for a pair."""
+
+    planner: str
+    field: PotentialField
+    circle: StartCircle
+    trajectory: Trajectory
+    candidates: list[Trajectory] = field(default_factory=list)
+
+
+@dataclass(frozen=True, eq=False)
+class MethodResult:
+    """SNR samples and metrics of one method along its planner's path."""
+
+    method: str
+    planner: str
+    snr_kind: str
+    status: str
+    s_m: np.ndarray
+    xy_m: np.ndarray
+    snr_db: np.ndarray
+    in_dcz: np.ndarray
+    metrics: dict[str, float]
+    rho_start: float
+    start_angle_deg: float
+
+
+def evaluate_path(
+    ctx: PlanningContext, xy_m: np.ndarray, snr_kind: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
+    """Resample a path at `sample_spacing_m`; return (s, xy, snr_db, metrics)."""
+    s_m, xy = resample_by_arc_length(xy_m, ctx.cfg.planner.sample_spacing_m)
+    snr_db = ctx.channel.sample_snr_db(xy, snr_kind)
+    return s_m, xy, snr_db, path_metrics(s_m, snr_db, ctx.cfg.planner.dcz_threshold_db)
+
+
+def method_result(
+    ctx: PlanningContext,
+    method: str,
+    planner: str,
+    snr_kind: str,
+    status: str,
+    xy_m: np.ndarray,
+    rho_start: float,
+    start_angle_deg: float,
+) -> MethodResult:
+    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`."""
+    s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+    return MethodResult(
+        method=method,
+        planner=planner,
+        snr_kind=snr_kind,
+        status=status,
+        s_m=s_m,
+        xy_m=xy,
+        snr_db=snr_db,
+        in_dcz=snr_db <= ctx.cfg.planner.dcz_threshold_db,
+        metrics=metrics,
+        rho_start=rho_start,
+        start_angle_deg=start_angle_deg,
+    )
+
+
+#: Signature of an extra method: (context, the pair's planner results, start, goal) ->
+#: (its :class:`MethodResult`, its raw result for the solve outputs and figures).
+ExtraSolver = Callable[
+    ["PlanningContext", dict[str, PlannerResult], np.ndarray, np.ndarray],
+    tuple[MethodResult, object],
+]
+
+
+@dataclass(frozen=True)
+class ExtraMethod:
+    """An opt-in method: its name, the planner whose field or map it uses, how to solve it."""
+
+    name: str
+    planner: str
+    solve: ExtraSolver
+    available: Callable[[], bool] = field(default=lambda: True)
+
+
+#: Registered extra methods, by name, in registration order.
+EXTRA_METHODS: dict[str, ExtraMethod] = {}
+
+
+def register_extra_method(
+    name: str, planner: str, solve: ExtraSolver, available: Callable[[], bool] | None = None
+) -> None:
+    """Register an extra method; `available` says whether its optional dependencies exist."""
+    if name in METHODS or name in EXTRA_METHODS:
+        raise ValueError(f"method {name!r} is registered twice")
+    EXTRA_METHODS[name] = ExtraMethod(name, planner, solve, available or (lambda: True))
+
+
+def available_extra_methods() -> tuple[str, ...]:
+    """Registered extra methods whose optional dependencies are installed."""
+    return tuple(name for name, method in EXTRA_METHODS.items() if method.available())

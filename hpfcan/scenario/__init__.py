@@ -1,0 +1,10 @@
+"""What the user describes: the scenario file, the room it makes and the grid over it.
+
+- :mod:`.config`: the YAML scenario schema (pydantic) and :func:`~.config.load_config`.
+- :mod:`.geometry`: obstacle shapes: containment and ray crossings.
+- :mod:`.grid`: cell indexing and bilinear interpolation on the cell-centred grid.
+- :mod:`.workspace`: the blocked-cell mask, free regions and agent placement.
+- :mod:`.gallery`: small scenarios for tests, docstrings and benchmarks.
+
+May import: hpfcan.errors
+"""

@@ -1,0 +1,92 @@
+"""Where Monte-Carlo chunks run: local loky processes or a Dask cluster, both through joblib.
+
+- ``loky`` (default): `workers` local processes (joblib's reusable loky executor; with one
+  worker the chunks run in the calling process).
+- ``dask``: joblib's Dask backend on a ``distributed.Client``. With `scheduler` set (e.g.
+  ``tcp://10.0.0.5:8786``) it connects to that running cluster and uses all its workers;
+  without, it starts a local cluster of `workers` single-threaded processes for the run.
+  dask is the optional extra ``pip install 'hpfcan[dask]'``, imported only here.
+
+Nothing here changes any number: every chunk is a pure function of the scenario and its
+index (:func:`hpfcan.study.montecarlo.compute_chunk`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+
+from hpfcan.errors import BackendError, MissingDependencyError
+from hpfcan.scenario.config import MonteCarloConfig
+
+__all__ = ["BackendInfo", "parallel_backend", "CONNECT_TIMEOUT_S"]
+
+#: How long to wait for a remote scheduler to answer [s]; a typo'd address fails after this.
+CONNECT_TIMEOUT_S = 10.0
+
+
+@dataclass(frozen=True)
+class BackendInfo:
+    """The backend a run uses: its name, its number of workers, and the joblib arguments."""
+
+    name: str
+    workers: int
+    scheduler: str | None
+    parallel_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        """One line for the CLI."""
+        where = f" at {self.scheduler}" if self.scheduler else ""
+        return f"{self.name}{where}, {self.workers} worker{'s' if self.workers != 1 else ''}"
+
+
+@contextmanager
+def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
+    """Set up the backend of `mc` for the duration of the block (and tear it down after)."""
+    if mc.backend == "loky":
+        yield BackendInfo("loky", mc.workers, None, {"n_jobs": mc.workers, "backend": "loky"})
+        return
+    try:
+        import distributed
+        from joblib import parallel_config
+    except ImportError:
+        raise MissingDependencyError(
+            "montecarlo.backend: dask needs the optional dependency; "
+            "install it with: pip install 'hpfcan[dask]'"
+        ) from None
+    with ExitStack() as stack:
+        if mc.scheduler:
+            try:
+                client = stack.enter_context(
+                    distributed.Client(
+                        mc.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False
+                    )
+                )
+            except (OSError, TimeoutError, ValueError) as err:
+                raise BackendError(
+                    f"--scheduler {mc.scheduler}: cannot reach a Dask scheduler there ({err}); "
+                    "check the address (tcp://HOST:PORT) and that `dask scheduler` is running"
+                ) from None
+        else:
+            cluster = stack.enter_context(
+                distributed.LocalCluster(
+                    n_workers=mc.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+            )
+            client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
+        try:
+            client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+        except TimeoutError:
+            where = mc.scheduler or "localhost"
+            raise BackendError(
+                f"the Dask cluster at {where} has no workers after {CONNECT_TIMEOUT_S:g} s; "
+                f"start some with `dask worker {mc.scheduler or 'ADDRESS'}`"
+            ) from None
+        workers = sum(client.nthreads().values())  # task slots: processes x threads
+        stack.enter_context(parallel_config(backend="dask", client=client))
+        yield BackendInfo("dask", workers, mc.scheduler, {"n_jobs": -1})

@@ -1,0 +1,327 @@
+"""What a Monte-Carlo study computes: its start/goal pairs and its chunks (the worker side).
+
+Pairs. Trajectory i draws its pair with its own generator
+``default_rng(SeedSequence(seed, spawn_key=(PAIR_STREAM, i)))`` (child i of child
+:data:`PAIR_STREAM` of the scenario seed), so pair i depends on the seed and on i only: not
+on N, the number of workers, the backend or the chunking, and a run of N pairs is a prefix
+of a run of more. The planning region is the 4-connected free region that holds
+``agent.start_m`` (the region `hpfcan solve` plans in). Start and goal are each a free cell
+of that region drawn uniformly (all cells have the same area) and a point drawn uniformly in
+the cell; both are drawn afresh until they lie in different cells at least
+``montecarlo.min_separation_m`` apart, so the pair is uniform over
+``{(s, g) in F x F : |s - g| >= d}`` (F the free area of the region).
+
+Chunks. Chunk k holds the ids ``k c .. k c + c - 1`` (c the chunk size); a task computes one
+chunk with :func:`compute_chunk`. Every pair is answered by
+:func:`hpfcan.pipeline.pair.solve_pair`, the code path of `hpfcan solve`, for every method the
+map supports (blind, blind_zf, aware, aware_zf). The map-level work (workspace, channel, both
+factored operators) is done once per worker process, on its first chunk, and kept in a small
+per-process cache keyed by a hash of the scenario (:func:`map_key`); a task carries only the
+scenario and the chunk index, never a matrix or a factor. (The cache holds results of a
+deterministic computation, so it changes no number.) A pair whose potential solve fails (a
+:class:`~hpfcan.errors.SolverError`) is recorded with status ``solver_error`` and its
+message in the ``error`` column; it never aborts the study.
+
+Tables of a chunk: :data:`TRAJECTORY_COLUMNS` (one row per trajectory and method; any
+column a future method adds to :func:`hpfcan.output.tables.summary_rows` follows them) and
+:data:`SAMPLE_TABLE_COLUMNS` (one row per SNR sample of every path).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import resource
+import sys
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hpfcan._version import __version__
+from hpfcan.errors import ConfigError, SolverError
+from hpfcan.methods import EXTRA_METHODS
+from hpfcan.output.tables import SUMMARY_COLUMNS, sample_columns, summary_rows
+from hpfcan.pipeline import METHODS, PlanningContext, build_context, solve_pair
+from hpfcan.scenario.config import ScenarioConfig
+
+__all__ = [
+    "PAIR_STREAM",
+    "MAX_PAIR_ATTEMPTS",
+    "SOLVER_ERROR",
+    "EXECUTION_FIELDS",
+    "TRAJECTORY_COLUMNS",
+    "SAMPLE_TABLE_COLUMNS",
+    "StudySpec",
+    "ChunkResult",
+    "trajectory_seed",
+    "draw_pair",
+    "map_key",
+    "study_config",
+    "study_fingerprint",
+    "compute_chunk",
+    "max_rss_mb",
+]
+
+#: Spawn-key prefix of the start/goal draws: pair i uses SeedSequence(seed, spawn_key=(1, i)).
+PAIR_STREAM = 1
+#: Draws of a pair before giving up (the separation is then too large for the region).
+MAX_PAIR_ATTEMPTS = 10_000
+#: Status of a pair whose potential solve raised a SolverError (the others: trajectory.STATUS).
+SOLVER_ERROR = "solver_error"
+#: Settings that decide how a study runs, never what it computes.
+EXECUTION_FIELDS = ("workers", "chunk_size", "backend", "scheduler")
+#: Worker contexts kept per process (one study uses one).
+_CACHE_SIZE = 2
+
+_PAIR_COLUMNS = ("trajectory_id", "start_x_m", "start_y_m", "goal_x_m", "goal_y_m")
+#: ``trajectory_id, method, status``, the pair, the rest of the solve summary, ``error``.
+TRAJECTORY_COLUMNS = (
+    "trajectory_id",
+    *SUMMARY_COLUMNS[:2],
+    *_PAIR_COLUMNS[1:],
+    *SUMMARY_COLUMNS[2:],
+    "error",
+)
+SAMPLE_TABLE_COLUMNS = ("trajectory_id", "method", "s_m", "x_m", "y_m", "snr_db", "in_dcz")
+_STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error")
+_INT_COLUMNS = ("trajectory_id", "n_samples")
+
+
+def trajectory_seed(seed: int, trajectory_id: int) -> np.random.SeedSequence:
+    """The seed of trajectory `trajectory_id`'s pair (see the module docstring)."""
+    return np.random.SeedSequence(seed, spawn_key=(PAIR_STREAM, int(trajectory_id)))
+
+
+def draw_pair(
+    free_cells: np.ndarray,
+    nx: int,
+    resolution_m: float,
+    seed: int,
+    trajectory_id: int,
+    min_separation_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal (2,) [m] of one trajectory, uniform over the free area of the region.
+
+    Parameters
+    ----------
+    free_cells : (F,) int ndarray
+        Row-major flat indices ``iy * nx + ix`` of the cells of the planning region.
+    """
+    rng = np.random.default_rng(trajectory_seed(seed, trajectory_id))
+    for _ in range(MAX_PAIR_ATTEMPTS):
+        cells = free_cells[rng.integers(free_cells.size, size=2)]
+        iy, ix = np.divmod(cells, nx)
+        xy = (np.column_stack([ix, iy]) + rng.random((2, 2))) * resolution_m
+        # (ix + u) h can round up to the next cell for u just below 1: redraw then
+        landed = np.floor(xy / resolution_m).astype(int)
+        in_cells = np.array_equal(landed, np.column_stack([ix, iy]))
+        separation = math.hypot(xy[0, 0] - xy[1, 0], xy[0, 1] - xy[1, 1])
+        if in_cells and cells[0] != cells[1] and separation >= min_separation_m:
+            return xy[0], xy[1]
+    raise ConfigError(
+        f"montecarlo.min_separation_m: found no start and goal {min_separation_m:g} m apart in "
+        f"{MAX_PAIR_ATTEMPTS} draws from the planning region; lower min_separation_m"
+    )
+
+
+def _json_sha256(data: Any) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def map_key(cfg: ScenarioConfig, region_label: int) -> str:
+    """Hash of everything the planning context depends on (not the montecarlo section)."""
+    config = cfg.to_dict()
+    config.pop("montecarlo")
+    return f"{_json_sha256(config)}:{region_label}:{__version__}"
+
+
+def study_config(cfg: ScenarioConfig) -> dict[str, Any]:
+    """The resolved scenario without the execution-only settings (:data:`EXECUTION_FIELDS`)."""
+    config = cfg.to_dict()
+    for name in EXECUTION_FIELDS:
+        config["montecarlo"].pop(name)
+    return config
+
+
+def study_fingerprint(cfg: ScenarioConfig) -> str:
+    """Hash that two runs share exactly when they compute the same numbers."""
+    return _json_sha256({"study": study_config(cfg), "hpfcan": __version__})
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """What a worker needs for a chunk: small, pickled with every task."""
+
+    cfg: ScenarioConfig
+    region_label: int
+    map_key: str
+    trajectories: int
+    chunk_size: int
+
+    @property
+    def chunks(self) -> int:
+        """Number of chunks."""
+        return -(-self.trajectories // self.chunk_size)
+
+    def chunk_ids(self, chunk: int) -> range:
+        """Trajectory ids of chunk `chunk`."""
+        return range(chunk * self.chunk_size, min((chunk + 1) * self.chunk_size, self.trajectories))
+
+
+@dataclass(frozen=True, eq=False)
+class _MapState:
+    context: PlanningContext
+    free_cells: np.ndarray
+
+
+_CACHE: OrderedDict[str, _MapState] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+
+
+def _map_state(spec: StudySpec) -> tuple[_MapState, float]:
+    """This process's context for the study's map, built and factored on first use.
+
+    Returns the state and the seconds spent building it now (0 on a cache hit). The lock
+    makes threads of one process (Dask workers with several threads) build it only once.
+    """
+    with _CACHE_LOCK:
+        state = _CACHE.get(spec.map_key)
+        if state is not None:
+            _CACHE.move_to_end(spec.map_key)
+            return state, 0.0
+        t0 = time.perf_counter()
+        ctx = build_context(spec.cfg, region_label=spec.region_label)
+        for op in ctx.operators.values():
+            op.factor  # noqa: B018 - factor once here, reused by every pair of every chunk
+        free_cells = np.flatnonzero(ctx.workspace.region.ravel() == spec.region_label)
+        state = _MapState(ctx, free_cells)
+        _CACHE[spec.map_key] = state
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+        return state, time.perf_counter() - t0
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkResult:
+    """The rows of one chunk and what it cost."""
+
+    chunk: int
+    trajectories: pd.DataFrame
+    samples: pd.DataFrame
+    compute_s: float
+    cpu_s: float
+    context_s: float
+    pid: int
+    max_rss_mb: float
+
+
+def _typed(frame: pd.DataFrame, columns: tuple[str, ...]) -> pd.DataFrame:
+    """Columns in the documented order (any extra ones after), with fixed dtypes."""
+    extra = [c for c in frame.columns if c not in columns]
+    frame = frame.reindex(columns=[*columns, *extra])
+    dtypes = {
+        c: (
+            "str"
+            if c in _STRING_COLUMNS
+            else "int64"
+            if c in _INT_COLUMNS
+            else "bool"
+            if c == "in_dcz"
+            else "float64"
+        )
+        for c in columns
+    }
+    return frame.astype(dtypes)
+
+
+def _failed_rows(
+    ctx: PlanningContext, pair: dict[str, Any], err: SolverError, extra_methods=()
+) -> list[dict]:
+    rows = []
+    planned = [(m, *METHODS[m]) for m in ctx.methods()]
+    planned += [(m, EXTRA_METHODS[m].planner, "reference") for m in extra_methods]
+    for method, planner, snr_kind in planned:
+        rows.append(
+            {
+                **pair,
+                "method": method,
+                "status": SOLVER_ERROR,
+                "planner": planner,
+                "snr_kind": snr_kind,
+                "n_samples": 0,
+                "error": str(err),
+            }
+        )
+    return rows
+
+
+def _concat_columns(parts: list[dict[str, Any]]) -> pd.DataFrame:
+    """One frame from column dicts of :func:`~hpfcan.output.tables.sample_columns`.
+
+    Scalars are broadcast.
+    """
+    if not parts:
+        return pd.DataFrame()
+    lengths = [len(part["s_m"]) for part in parts]
+    return pd.DataFrame(
+        {
+            key: np.concatenate(
+                [np.broadcast_to(part[key], (n,)) for part, n in zip(parts, lengths, strict=True)]
+            )
+            for key in parts[0]
+        }
+    )
+
+
+def max_rss_mb() -> float:
+    """Peak resident memory of this process [MiB] (ru_maxrss is KiB on Linux, B on macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024**2 if sys.platform == "darwin" else 1024)
+
+
+def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
+    """Draw and solve every pair of `chunk` (runs in a worker; a pure function of its inputs)."""
+    t0 = time.perf_counter()
+    cpu0 = time.process_time()
+    state, context_s = _map_state(spec)
+    ctx = state.context
+    ws = ctx.workspace
+    mc = spec.cfg.montecarlo
+    rows: list[dict[str, Any]] = []
+    samples: list[dict[str, Any]] = []
+    for trajectory_id in spec.chunk_ids(chunk):
+        start, goal = draw_pair(
+            state.free_cells,
+            ws.shape[1],
+            ws.resolution_m,
+            spec.cfg.seed,
+            trajectory_id,
+            mc.min_separation_m,
+        )
+        pair_columns = dict(zip(_PAIR_COLUMNS, (trajectory_id, *start, *goal), strict=True))
+        try:
+            pair = solve_pair(ctx, start, goal, extra_methods=tuple(mc.extra_methods))
+        except SolverError as err:
+            rows += _failed_rows(ctx, pair_columns, err, mc.extra_methods)
+            continue
+        rows += summary_rows(pair, {**pair_columns, "error": ""})
+        samples.append(sample_columns(pair, {"trajectory_id": trajectory_id}))
+    table = _typed(pd.DataFrame(rows), TRAJECTORY_COLUMNS)
+    sample_table = _typed(_concat_columns(samples), SAMPLE_TABLE_COLUMNS)
+    return ChunkResult(
+        chunk,
+        table,
+        sample_table,
+        time.perf_counter() - t0,
+        time.process_time() - cpu0,
+        context_s,
+        os.getpid(),
+        max_rss_mb(),
+    )
