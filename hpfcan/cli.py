@@ -77,13 +77,18 @@ def solve(
     """
     from hpfcan.scenario.config import load_config
     from hpfcan.study.solve import run_solve
+    from hpfcan.study.team_solve import run_team_solve
 
     try:
         cfg = load_config(config, seed=seed)
         out_dir = out or Path("results") / f"{cfg.name}-solve"
-        outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
+        job = run_team_solve if cfg.is_team else run_solve
+        outcome = job(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
     except HpfcanError as err:
         _fail(err)
+    if cfg.is_team:
+        _echo_team(outcome)
+        return
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
@@ -93,6 +98,35 @@ def solve(
         typer.echo(f"note: {note}")
     total = sum(outcome.timings_s.values())
     typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
+
+
+def _echo_team(outcome) -> None:
+    """The console summary of a multi-robot solve: one line per robot and method."""
+    ctx = outcome.context
+    typer.echo(ctx.workspace.summary())
+    typer.echo(ctx.channel.summary())
+    table = outcome.agents.copy()
+    table["dcz_fraction"] = 100 * table["dcz_fraction"]
+    columns = {
+        "agent": "robot",
+        "method": "method",
+        "status": "status",
+        "length_m": "length [m]",
+        "arrival_s": "arrival [s]",
+        "mean_sinr_db": "mean SINR [dB]",
+        "dcz_fraction": "DCZ [%]",
+        "mean_rate_bps_hz": "rate [b/s/Hz]",
+    }
+    shown = table[list(columns)].rename(columns=columns)
+    typer.echo(shown.to_string(index=False, float_format="%.2f"))
+    coupled = outcome.result.coupled
+    rounds = ", ".join(f"{j:.1f}" for j in coupled.objective_by_round)
+    typer.echo(
+        f"coupled planner: joint objective J by round {rounds} (round 0 = independent aware); "
+        f"kept round {coupled.best_round}, "
+        + ("converged" if coupled.converged else "stopped at the round limit")
+    )
+    typer.echo(f"wrote {outcome.out_dir}/ in {sum(outcome.timings_s.values()):.2f} s")
 
 
 @app.command()

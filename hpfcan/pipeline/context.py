@@ -63,7 +63,7 @@ def build_context(
     ws = build_workspace(cfg.workspace)
     if region_label is None:
         check_agent(ws, cfg)
-        region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
+        region_label = int(ws.region_of(np.asarray(cfg.robots[0][1].start_m)))
     channel = compute_channel_map(cfg, ws) if channel is None else channel
     in_region = ws.region == region_label
     plan_kind = "zf" if cfg.planner.plan_on == "snr_zf" else "reference"

@@ -42,6 +42,8 @@ __all__ = [
     "trace_streamline",
     "trace_from_best_start",
     "resample_by_arc_length",
+    "arc_length_m",
+    "point_at_arc_length",
     "gradient_at",
     "STATUS",
 ]
@@ -346,20 +348,28 @@ def trace_from_best_start(
     )
 
 
+def arc_length_m(xy_m: np.ndarray) -> np.ndarray:
+    """Cumulative arc length (T,) [m] at the vertices of a polyline (T, 2)."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy_m, axis=0).T))])
+
+
+def point_at_arc_length(xy_m: np.ndarray, s_m: np.ndarray) -> np.ndarray:
+    """Points (K, 2) at arc lengths `s_m` (K,) along the polyline (T, 2); clamped to its ends."""
+    s_vertices = arc_length_m(xy_m)
+    keep = np.concatenate([[True], np.diff(s_vertices) > 0])
+    return np.column_stack(
+        [
+            np.interp(s_m, s_vertices[keep], xy_m[keep, 0]),
+            np.interp(s_m, s_vertices[keep], xy_m[keep, 1]),
+        ]
+    )
+
+
 def resample_by_arc_length(xy_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Points every `spacing_m` of arc length, end point included: (s (K,), xy (K, 2))."""
-    seg = np.hypot(*np.diff(xy_m, axis=0).T)
-    s_vertices = np.concatenate([[0.0], np.cumsum(seg)])
-    total = s_vertices[-1]
+    total = arc_length_m(xy_m)[-1]
     count = int(np.floor(total / spacing_m + 1e-9)) + 1
     s = np.arange(count) * spacing_m
     if total - s[-1] > 1e-9:
         s = np.append(s, total)
-    keep = np.concatenate([[True], seg > 0])
-    xy = np.column_stack(
-        [
-            np.interp(s, s_vertices[keep], xy_m[keep, 0]),
-            np.interp(s, s_vertices[keep], xy_m[keep, 1]),
-        ]
-    )
-    return s, xy
+    return s, point_at_arc_length(xy_m, s)

@@ -163,6 +163,8 @@ class RadioConfig(_Section):
     frequency_hz: PositiveFloat = 2.5e9
     tx_power_dbm: float = 0.0
     noise_power_dbm: float = -70.0
+    #: how a multi-robot scenario splits tx_power_dbm between its robots (``equal``: P / K each)
+    power_allocation: Literal["equal", "max_min"] = "equal"
 
 
 #: `channel:` options that only the ``winner2_a1`` model reads.
@@ -267,6 +269,23 @@ class AgentConfig(_Section):
 
     start_m: Point
     goal_m: Point
+
+
+class TeamAgentConfig(AgentConfig):
+    """One robot of a multi-robot scenario (``agents:``); `name` defaults to ``robot<k>``."""
+
+    name: str | None = Field(None, min_length=1, max_length=40)
+
+
+class TeamConfig(_Section):
+    """Multi-robot planning and evaluation (scenarios with ``agents:``, see :mod:`hpfcan.team`).
+
+    `max_iterations` bounds the rounds of the coupled best-response planner; `time_samples`
+    is how many instants of the others' plans the coupled conductivity averages over.
+    """
+
+    max_iterations: int = Field(4, ge=1, le=50)
+    time_samples: int = Field(24, ge=1, le=1000)
 
 
 class MonteCarloConfig(_Section):
@@ -381,7 +400,9 @@ class ScenarioConfig(_Section):
     radio: RadioConfig = RadioConfig()
     channel: ChannelConfig = ChannelConfig()
     planner: PlannerConfig = PlannerConfig()
-    agent: AgentConfig
+    agent: AgentConfig | None = None
+    agents: list[TeamAgentConfig] | None = None
+    team: TeamConfig = TeamConfig()
     montecarlo: MonteCarloConfig = MonteCarloConfig()
     robot: RobotConfig = RobotConfig()
     geodesic: GeodesicConfig = GeodesicConfig()
@@ -395,23 +416,57 @@ class ScenarioConfig(_Section):
 
     @model_validator(mode="after")
     def _agent_inside(self) -> ScenarioConfig:
+        if (self.agent is None) == (self.agents is None):
+            raise ValueError(
+                "give exactly one of agent (one robot) and agents (a list of 2 or more robots)"
+            )
+        if self.agents is not None:
+            antennas = self.base_station.antennas
+            if not 2 <= len(self.agents) <= antennas:
+                raise ValueError(
+                    f"agents: {len(self.agents)} robots; a multi-robot scenario needs 2 to "
+                    f"base_station.antennas = {antennas} robots (ZF serves at most n_T users)"
+                )
+            names = [name for name, _ in self.robots]
+            if len(set(names)) != len(names):
+                raise ValueError(f"agents: robot names must be unique, got {names}")
         width, height = self.workspace.size_m
         problems = []
-        for field in ("start_m", "goal_m"):
-            x, y = getattr(self.agent, field)
-            if not (0 < x < width and 0 < y < height):
+        for label, agent in self.robot_fields:
+            for field in ("start_m", "goal_m"):
+                x, y = getattr(agent, field)
+                if not (0 < x < width and 0 < y < height):
+                    problems.append(
+                        f"{label}.{field}: ({x:g}, {y:g}) lies outside the workspace "
+                        f"[0, {width:g}] x [0, {height:g}] m"
+                    )
+            if math.dist(agent.start_m, agent.goal_m) < 2 * self.workspace.resolution_m:
                 problems.append(
-                    f"agent.{field}: ({x:g}, {y:g}) lies outside the workspace "
-                    f"[0, {width:g}] x [0, {height:g}] m"
+                    f"{label}.goal_m: the goal equals the start (closer than two grid cells); "
+                    "move one of them"
                 )
-        if math.dist(self.agent.start_m, self.agent.goal_m) < 2 * self.workspace.resolution_m:
-            problems.append(
-                "agent.goal_m: the goal equals the start (closer than two grid cells); "
-                "move one of them"
-            )
         if problems:
             raise ValueError("\n".join(problems))
         return self
+
+    @property
+    def robot_fields(self) -> list[tuple[str, AgentConfig]]:
+        """(field path, start/goal) of every robot: ``agent`` or ``agents[k]``."""
+        if self.agents is None:
+            return [("agent", self.agent)]
+        return [(f"agents[{k}]", agent) for k, agent in enumerate(self.agents)]
+
+    @property
+    def robots(self) -> list[tuple[str, AgentConfig]]:
+        """(name, start/goal) of every robot; the single ``agent`` is named ``robot1``."""
+        if self.agents is None:
+            return [("robot1", self.agent)]
+        return [(agent.name or f"robot{k + 1}", agent) for k, agent in enumerate(self.agents)]
+
+    @property
+    def is_team(self) -> bool:
+        """True for a multi-robot scenario (``agents:``)."""
+        return self.agents is not None
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario (defaults filled in) as plain YAML-ready data.
@@ -422,7 +477,9 @@ class ScenarioConfig(_Section):
         unused = set() if self.channel.model == "winner2_a1" else set(WINNER_ONLY_FIELDS)
         if self.channel.path is None:
             unused.add("path")
-        return self.model_dump(mode="json", exclude={"channel": unused})
+        exclude: dict[str, Any] = {"channel": unused}
+        exclude.update({"agents": True} if self.agents is None else {"agent": True})
+        return self.model_dump(mode="json", exclude=exclude)
 
 
 def default_config_path() -> Path:

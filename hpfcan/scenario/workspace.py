@@ -108,9 +108,29 @@ def build_workspace(cfg: WorkspaceConfig) -> Workspace:
 
 
 def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -> None:
-    """Raise WorkspaceError unless start and goal lie in free cells of one free region."""
-    start = np.asarray(cfg.agent.start_m if start_m is None else start_m, dtype=float)
-    goal = np.asarray(cfg.agent.goal_m if goal_m is None else goal_m, dtype=float)
+    """Raise WorkspaceError unless start and goal lie in free cells of one free region.
+
+    Without `start_m` and `goal_m`, every robot of the scenario is checked, and all must share
+    the free region of the first robot's start.
+    """
+    if start_m is not None or goal_m is not None:
+        agent = cfg.robot_fields[0][1]
+        start = agent.start_m if start_m is None else start_m
+        goal = agent.goal_m if goal_m is None else goal_m
+        _check_pair(ws, cfg, "agent", np.asarray(start, float), np.asarray(goal, float))
+        return
+    first = np.asarray(cfg.robot_fields[0][1].start_m, dtype=float)
+    for label, agent in cfg.robot_fields:
+        start = np.asarray(agent.start_m, dtype=float)
+        _check_pair(ws, cfg, label, start, np.asarray(agent.goal_m, dtype=float))
+        if ws.region_of(start) != ws.region_of(first):
+            raise WorkspaceError(
+                f"{label}.start_m: ({start[0]:g}, {start[1]:g}) lies in another free region "
+                f"than {cfg.robot_fields[0][0]}.start_m; all robots must share one region"
+            )
+
+
+def _check_pair(ws: Workspace, cfg: ScenarioConfig, label: str, start, goal) -> None:
     for name, point in (("start_m", start), ("goal_m", goal)):
         if not ws.is_free(point):
             iy, ix = ws.cell_of(point)
@@ -122,10 +142,10 @@ def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -
                 else "outside the workspace"
             )
             raise WorkspaceError(
-                f"agent.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; move it to free space"
+                f"{label}.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; move it to free space"
             )
     if ws.region_of(start) != ws.region_of(goal):
         raise WorkspaceError(
-            f"agent.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from agent.start_m "
+            f"{label}.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from {label}.start_m "
             f"({start[0]:g}, {start[1]:g}): obstacles separate them into different free regions"
         )

@@ -7,7 +7,8 @@
 - :mod:`.backend`: the parallel backends (loky processes, Dask).
 - :mod:`.report`: `hpfcan plot`: statistics, intervals, figures and ``report.md``.
 - :mod:`.calibrate`: `hpfcan calibrate`: WINNER II A1 drops against their tables.
+- :mod:`.team_solve`: `hpfcan solve` for a multi-robot scenario (``agents:``).
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
-hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.output
+hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.team, hpfcan.output
 """

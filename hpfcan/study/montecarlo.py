@@ -275,7 +275,7 @@ def run_montecarlo(
     store.check_usable(resume)
     ws = build_workspace(cfg.workspace)
     check_agent(ws, cfg)
-    region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
+    region_label = int(ws.region_of(np.asarray(cfg.robots[0][1].start_m)))
     in_region = ws.region == region_label
     _check_separation(in_region, ws.resolution_m, cfg.montecarlo.min_separation_m)
     _check_extra_methods(cfg)

@@ -1,0 +1,101 @@
+"""One multi-robot scenario through every team planner and precoder: :func:`solve_team`.
+
+Methods are ``<planner>_<precoder>``: planners ``blind``, ``aware`` (each robot alone) and
+``coupled`` (:mod:`hpfcan.team.planners`), precoders ``mrt`` and ``zf``
+(:mod:`hpfcan.team.precoding`), each evaluated along the joint trajectories
+(:mod:`hpfcan.team.joint`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hpfcan.pipeline import PlanningContext
+from hpfcan.planning.trajectory import Trajectory
+from hpfcan.team.joint import AGENT_METRICS, JointRun, agent_metrics, run_jointly
+from hpfcan.team.planners import CoupledPlan, plan_alone, plan_coupled
+from hpfcan.team.precoding import PRECODERS
+
+__all__ = ["AGENT_COLUMNS", "SAMPLE_COLUMNS", "TEAM_PLANNERS", "TeamResult", "solve_team"]
+
+TEAM_PLANNERS = ("blind", "aware", "coupled")
+#: Columns of a team's ``samples.parquet``: ``snr_db`` is the SINR.
+SAMPLE_COLUMNS = ("agent", "method", "t_s", "s_m", "x_m", "y_m", "snr_db")
+#: Columns of ``agents.parquet``: one row per robot and method.
+AGENT_COLUMNS = ("agent", "method", "status", "arrival_s", *(c for c, _ in AGENT_METRICS))
+
+
+@dataclass(frozen=True, eq=False)
+class TeamResult:
+    """Every team method's plans and joint runs for one set of robots."""
+
+    names: list[str]
+    plans: dict[str, list[Trajectory]]
+    runs: dict[str, JointRun]
+    coupled: CoupledPlan
+    timings_s: dict[str, float]
+
+    def methods(self) -> list[str]:
+        """``<planner>_<precoder>`` in report order."""
+        return [f"{planner}_{kind}" for planner in TEAM_PLANNERS for kind in PRECODERS]
+
+    def agent_rows(self, dcz_threshold_db: float) -> list[dict]:
+        """One row per robot and method (:data:`AGENT_COLUMNS`); metrics NaN unless reached."""
+        rows = []
+        for method in self.methods():
+            planner = method.rsplit("_", 1)[0]
+            run = self.runs[method]
+            for k, name in enumerate(self.names):
+                status = self.plans[planner][k].status
+                metrics = agent_metrics(run, k, dcz_threshold_db)
+                if status != "reached":
+                    metrics = dict.fromkeys(metrics, float("nan"))
+                arrival = float(run.arrival_s[k]) if status == "reached" else float("nan")
+                rows.append(
+                    {"agent": name, "method": method, "status": status, "arrival_s": arrival}
+                    | metrics
+                )
+        return rows
+
+    def sample_rows(self) -> dict[str, np.ndarray]:
+        """Every robot's samples over its own journey (:data:`SAMPLE_COLUMNS`)."""
+        columns: dict[str, list] = {key: [] for key in SAMPLE_COLUMNS}
+        for method in self.methods():
+            run = self.runs[method]
+            for k, name in enumerate(self.names):
+                mask = run.travelling(k)
+                n = int(mask.sum())
+                columns["agent"].append(np.full(n, name, dtype=object))
+                columns["method"].append(np.full(n, method, dtype=object))
+                columns["t_s"].append(run.t_s[mask])
+                columns["s_m"].append(run.s_m[k, mask])
+                columns["x_m"].append(run.xy_m[k, mask, 0])
+                columns["y_m"].append(run.xy_m[k, mask, 1])
+                columns["snr_db"].append(run.sinr_db[k, mask])
+        return {key: np.concatenate(parts) for key, parts in columns.items()}
+
+
+def solve_team(ctx: PlanningContext, robots) -> TeamResult:
+    """Plan every robot with every team planner; evaluate both precoders jointly.
+
+    `robots` is a list of (name, start/goal) as :attr:`ScenarioConfig.robots` gives it.
+    """
+    t0 = time.perf_counter()
+    plans = plan_alone(ctx, robots)
+    t1 = time.perf_counter()
+    coupled = plan_coupled(ctx, robots, plans["aware"])
+    plans["coupled"] = coupled.trajectories
+    t2 = time.perf_counter()
+    runs = {
+        f"{planner}_{kind}": run_jointly(
+            ctx.cfg, ctx.channel, [path.xy_m for path in plans[planner]], kind
+        )
+        for planner in TEAM_PLANNERS
+        for kind in PRECODERS
+    }
+    t3 = time.perf_counter()
+    timings = {"independent_s": t1 - t0, "coupled_s": t2 - t1, "evaluation_s": t3 - t2}
+    return TeamResult([name for name, _ in robots], plans, runs, coupled, timings)
