@@ -256,14 +256,17 @@ def plot(
 
     Example: hpfcan plot results/paper-cluttered-montecarlo
     """
-    from hpfcan.study.report import run_plot
+    from hpfcan.study.report import load_result_dir, run_plot
+    from hpfcan.study.team_report import run_team_plot
 
     try:
-        outcome = run_plot(directory)
+        result = load_result_dir(directory)
+        team = bool(result.manifest.get("team"))
+        outcome = run_team_plot(result) if team else run_plot(directory)
     except HpfcanError as err:
         _fail(err)
     typer.echo(outcome.table)
-    typer.echo("DCZ share, paper vs this run:")
+    typer.echo("The price of ignoring the others:" if team else "DCZ share, paper vs this run:")
     for line in outcome.comparison:
         typer.echo(f"  {line.removeprefix('- ')}")
     for path in [*outcome.figures, outcome.report_path]:

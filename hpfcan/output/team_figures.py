@@ -6,7 +6,12 @@ import numpy as np
 
 from hpfcan.output.figures import draw_snr_map, pyplot
 
-__all__ = ["team_figure"]
+__all__ = ["team_figure", "team_rate_figure", "team_sinr_figure"]
+
+#: planner -> colour in the study figures (precoder: ZF solid, MRT dotted)
+PLANNER_COLOURS = {"blind": "#1f77b4", "aware": "#d62728", "coupled": "#2ca02c"}
+#: SINR histogram bin [dB]
+SINR_BIN_DB = 0.5
 
 #: (method, line style, label) drawn on the map and against time
 _SHOWN = (
@@ -72,5 +77,87 @@ def team_figure(ctx, result):
         Line2D([], [], marker="*", color="grey", linestyle="none", markersize=10, label="goal"),
         Line2D([], [], color="white", linestyle="--", label="DCZ boundary"),
     ]
-    ax_map.legend(handles=map_handles, loc="upper right", framealpha=0.85, fontsize=8)
+    ax_map.legend(
+        handles=map_handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8
+    )
+    return fig
+
+
+def team_rate_figure(per_draw, title: str):
+    """CDFs over the draws of the sum rate and of the worst robot's rate, per team method.
+
+    `per_draw` is a frame with columns ``method, sum_rate_bps_hz, worst_rate_bps_hz`` (one row
+    per draw and method).
+    """
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4), layout="constrained")
+    for ax, column, label in (
+        (axes[0], "sum_rate_bps_hz", "sum over robots of the mean rate [bit/s/Hz]"),
+        (axes[1], "worst_rate_bps_hz", "mean rate of the worst robot [bit/s/Hz]"),
+    ):
+        for method, group in per_draw.groupby("method", sort=False):
+            values = np.sort(group[column].dropna().to_numpy())
+            if values.size == 0:
+                continue
+            ax.step(
+                values,
+                np.arange(1, values.size + 1) / values.size,
+                where="post",
+                **_style(method),
+            )
+        ax.set_xlabel(label)
+        ax.set_ylabel("share of draws")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[0].set_title("sum rate")
+    axes[1].set_title("worst robot")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=6, frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+def _style(method: str) -> dict:
+    planner, precoder = method.rsplit("_", 1)
+    return {
+        "color": PLANNER_COLOURS.get(planner),
+        "linestyle": "-" if precoder == "zf" else ":",
+        "linewidth": 1.6,
+        "label": f"{planner} + {precoder.upper()}",
+    }
+
+
+def team_sinr_figure(sinr_by_method: dict, threshold_db: float, dcz_share: dict, title: str):
+    """PDF and CDF of every robot's SINR [dB] along the joint trajectories, per team method.
+
+    The axis starts at the 0.5th percentile of all samples (a ZF null can reach -100 dB), and
+    the DCZ below the threshold is shaded.
+    """
+    plt = pyplot()
+    fig, (ax_pdf, ax_cdf) = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
+    finite = np.concatenate([v[np.isfinite(v)] for v in sinr_by_method.values()])
+    low = np.floor(np.percentile(finite, 0.5) / SINR_BIN_DB) * SINR_BIN_DB
+    high = np.ceil(finite.max() / SINR_BIN_DB) * SINR_BIN_DB
+    bins = np.arange(low, high + SINR_BIN_DB, SINR_BIN_DB)
+    for method, values in sinr_by_method.items():
+        values = np.sort(values[np.isfinite(values)])
+        style = _style(method)
+        style["label"] += f": DCZ {100 * dcz_share[method]:.1f} %"
+        density, edges = np.histogram(np.clip(values, low, high), bins=bins, density=True)
+        ax_pdf.stairs(density, edges, **style)
+        ax_cdf.plot(values, np.arange(1, values.size + 1) / values.size, **style)
+    for ax in (ax_pdf, ax_cdf):
+        ax.axvspan(low, threshold_db, color="0.88", zorder=0)
+        ax.axvline(threshold_db, color="black", linestyle="-.", linewidth=1.0)
+        ax.set_xlim(low, high)
+        ax.set_xlabel("SINR of a robot along the joint trajectories [dB]")
+        ax.grid(alpha=0.3)
+    ax_pdf.set_ylabel("probability density [1/dB]")
+    ax_pdf.set_title("PDF (lowest bin holds everything below)")
+    ax_cdf.set_ylabel("cumulative probability")
+    ax_cdf.set_ylim(0, 1)
+    ax_cdf.set_title(f"CDF (shaded: DCZ, SINR <= {threshold_db:g} dB)")
+    handles, labels = ax_cdf.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle(title)
     return fig

@@ -80,6 +80,11 @@ def _check_separation(region: np.ndarray, resolution_m: float, min_separation_m:
 
 
 def _check_extra_methods(cfg: ScenarioConfig) -> None:
+    if cfg.is_team and cfg.montecarlo.extra_methods:
+        raise ConfigError(
+            "montecarlo.extra_methods: extra methods run for one robot; a multi-robot study "
+            "(agents:) reports the team methods only, so drop them"
+        )
     missing = set(cfg.montecarlo.extra_methods) - set(available_extra_methods())
     if missing:
         raise ConfigError(
@@ -220,6 +225,7 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
         "job": "montecarlo",
         "trajectories": spec.trajectories,
         "methods": list(dict.fromkeys(table["method"])),
+        "team": [name for name, _ in spec.cfg.robots] if spec.cfg.is_team else None,
         "backend": backend.name,
         "workers": backend.workers,
         "scheduler": backend.scheduler,

@@ -49,7 +49,8 @@ from hpfcan.errors import ConfigError, SolverError
 from hpfcan.methods import EXTRA_METHODS
 from hpfcan.output.tables import SUMMARY_COLUMNS, sample_columns, summary_rows
 from hpfcan.pipeline import METHODS, PlanningContext, build_context, solve_pair
-from hpfcan.scenario.config import ScenarioConfig
+from hpfcan.scenario.config import AgentConfig, ScenarioConfig
+from hpfcan.team.solve import AGENT_COLUMNS, TEAM_METHODS, solve_team
 
 __all__ = [
     "PAIR_STREAM",
@@ -58,6 +59,8 @@ __all__ = [
     "EXECUTION_FIELDS",
     "TRAJECTORY_COLUMNS",
     "SAMPLE_TABLE_COLUMNS",
+    "TEAM_TRAJECTORY_COLUMNS",
+    "TEAM_SAMPLE_COLUMNS",
     "StudySpec",
     "ChunkResult",
     "trajectory_seed",
@@ -90,13 +93,29 @@ TRAJECTORY_COLUMNS = (
     "error",
 )
 SAMPLE_TABLE_COLUMNS = ("trajectory_id", "method", "s_m", "x_m", "y_m", "snr_db", "in_dcz")
-_STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error")
+#: Multi-robot studies: one row per trajectory, robot and method (metrics of the robot's SINR).
+TEAM_TRAJECTORY_COLUMNS = (
+    "trajectory_id",
+    "agent",
+    "method",
+    "status",
+    *_PAIR_COLUMNS[1:],
+    *AGENT_COLUMNS[3:],
+    "error",
+)
+TEAM_SAMPLE_COLUMNS = ("trajectory_id", "agent", "method", "t_s", *SAMPLE_TABLE_COLUMNS[2:])
+_STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error", "agent")
 _INT_COLUMNS = ("trajectory_id", "n_samples")
 
 
-def trajectory_seed(seed: int, trajectory_id: int) -> np.random.SeedSequence:
-    """The seed of trajectory `trajectory_id`'s pair (see the module docstring)."""
-    return np.random.SeedSequence(seed, spawn_key=(PAIR_STREAM, int(trajectory_id)))
+def trajectory_seed(seed: int, trajectory_id: int, agent: int = 0) -> np.random.SeedSequence:
+    """The seed of trajectory `trajectory_id`'s pair (see the module docstring).
+
+    Robot ``agent > 0`` of a multi-robot draw uses spawn key ``(PAIR_STREAM, id, agent)``;
+    robot 0 uses the single-robot key, so its pairs are the single-robot study's.
+    """
+    key = (PAIR_STREAM, int(trajectory_id)) + ((int(agent),) if agent else ())
+    return np.random.SeedSequence(seed, spawn_key=key)
 
 
 def draw_pair(
@@ -106,15 +125,17 @@ def draw_pair(
     seed: int,
     trajectory_id: int,
     min_separation_m: float,
+    agent: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Start and goal (2,) [m] of one trajectory, uniform over the free area of the region.
+    """Start and goal (2,) [m] of one trajectory (robot `agent` of a team), uniform over the
+    free area of the region.
 
     Parameters
     ----------
     free_cells : (F,) int ndarray
         Row-major flat indices ``iy * nx + ix`` of the cells of the planning region.
     """
-    rng = np.random.default_rng(trajectory_seed(seed, trajectory_id))
+    rng = np.random.default_rng(trajectory_seed(seed, trajectory_id, agent))
     for _ in range(MAX_PAIR_ATTEMPTS):
         cells = free_cells[rng.integers(free_cells.size, size=2)]
         iy, ix = np.divmod(cells, nx)
@@ -286,6 +307,50 @@ def max_rss_mb() -> float:
     return peak / (1024**2 if sys.platform == "darwin" else 1024)
 
 
+def _team_rows(ctx: PlanningContext, state: _MapState, trajectory_id: int):
+    """Rows and samples of one multi-robot draw: K pairs, every team method."""
+    cfg = ctx.cfg
+    ws = ctx.workspace
+    pairs = [
+        draw_pair(
+            state.free_cells,
+            ws.shape[1],
+            ws.resolution_m,
+            cfg.seed,
+            trajectory_id,
+            cfg.montecarlo.min_separation_m,
+            agent=k,
+        )
+        for k in range(len(cfg.robots))
+    ]
+    robots = [
+        (name, AgentConfig(start_m=tuple(start), goal_m=tuple(goal)))
+        for (name, _), (start, goal) in zip(cfg.robots, pairs, strict=True)
+    ]
+    where = {
+        name: dict(zip(_PAIR_COLUMNS[1:], (*start, *goal), strict=True))
+        for (name, _), (start, goal) in zip(cfg.robots, pairs, strict=True)
+    }
+    try:
+        result = solve_team(ctx, robots)
+    except SolverError as err:
+        rows = [
+            {"trajectory_id": trajectory_id, "agent": name, "method": method}
+            | {"status": SOLVER_ERROR, **where[name], "error": str(err)}
+            for method in TEAM_METHODS
+            for name, _ in robots
+        ]
+        return rows, None
+    rows = [
+        {"trajectory_id": trajectory_id, **row, **where[row["agent"]], "error": ""}
+        for row in result.agent_rows(cfg.planner.dcz_threshold_db)
+    ]
+    samples = result.sample_rows()
+    samples["trajectory_id"] = trajectory_id
+    samples["in_dcz"] = samples["snr_db"] <= cfg.planner.dcz_threshold_db
+    return rows, samples
+
+
 def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
     """Draw and solve every pair of `chunk` (runs in a worker; a pure function of its inputs)."""
     t0 = time.perf_counter()
@@ -297,6 +362,11 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
     rows: list[dict[str, Any]] = []
     samples: list[dict[str, Any]] = []
     for trajectory_id in spec.chunk_ids(chunk):
+        if spec.cfg.is_team:
+            team_rows, team_samples = _team_rows(ctx, state, trajectory_id)
+            rows += team_rows
+            samples += [team_samples] if team_samples is not None else []
+            continue
         start, goal = draw_pair(
             state.free_cells,
             ws.shape[1],
@@ -313,8 +383,11 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
             continue
         rows += summary_rows(pair, {**pair_columns, "error": ""})
         samples.append(sample_columns(pair, {"trajectory_id": trajectory_id}))
-    table = _typed(pd.DataFrame(rows), TRAJECTORY_COLUMNS)
-    sample_table = _typed(_concat_columns(samples), SAMPLE_TABLE_COLUMNS)
+    team = spec.cfg.is_team
+    table = _typed(pd.DataFrame(rows), TEAM_TRAJECTORY_COLUMNS if team else TRAJECTORY_COLUMNS)
+    sample_table = _typed(
+        _concat_columns(samples), TEAM_SAMPLE_COLUMNS if team else SAMPLE_TABLE_COLUMNS
+    )
     return ChunkResult(
         chunk,
         table,

@@ -39,6 +39,7 @@ from hpfcan.planning.potential import aware_conductivity, build_operator
 from hpfcan.planning.trajectory import Trajectory, arc_length_m, point_at_arc_length
 from hpfcan.team.directions import channel_directions, grid_directions
 from hpfcan.team.joint import agent_metrics, run_jointly
+from hpfcan.team.precoding import ZF_RCOND
 
 __all__ = [
     "TIME_WINDOW_S",
@@ -141,28 +142,22 @@ def coupled_conductivity_db(
     stretch = max(arc_length_m(paths[k])[-1] / max(distance[gy, gx], 1e-9), 1.0)
     arrival_s = np.where(np.isfinite(distance), stretch * distance / speed, 0.0)
     instants = np.linspace(0.0, arrival_s.max(), cfg.team.time_samples)
-    lengths = [arc_length_m(path)[-1] for path in others]
     free = np.isfinite(distance)
     u_cells = directions[free]  # (N, n_T)
-    weight_sum = np.zeros(u_cells.shape[0])
-    eta_sum = np.zeros(u_cells.shape[0])
-    near = np.abs(arrival_s[free][:, None] - instants[None, :])
+    near = np.abs(arrival_s[free][:, None] - instants[None, :])  # (N, B)
     window = near <= TIME_WINDOW_S
     window[np.arange(len(window)), near.argmin(axis=1)] = True
-    for b, t in enumerate(instants):
-        xy = np.array(
-            [
-                point_at_arc_length(path, [min(speed * t, length)])[0]
-                for path, length in zip(others, lengths, strict=True)
-            ]
-        )
-        u_others = channel_directions(cfg, ctx.channel, xy)  # (K-1, n_T)
-        gram = u_others.conj() @ u_others.T  # R_o[i, j] = u_i^H u_j
-        r = u_cells @ u_others.T.conj()  # r[:, j] = u_j^H u_k(p)
-        solved = np.linalg.lstsq(gram, r.T, rcond=1e-12)[0]
-        eta = np.clip(1.0 - np.real(np.sum(r.conj() * solved.T, axis=-1)), 0.0, 1.0)
-        eta_sum += np.where(window[:, b], eta, 0.0)
-        weight_sum += window[:, b]
+    travelled = np.minimum(speed * instants[:, None], [arc_length_m(p)[-1] for p in others])
+    xy = np.stack(
+        [point_at_arc_length(path, s) for path, s in zip(others, travelled.T, strict=True)], axis=1
+    )  # (B, K-1, 2)
+    u_others = channel_directions(cfg, ctx.channel, xy)  # (B, K-1, n_T)
+    gram = np.conj(u_others) @ np.swapaxes(u_others, -1, -2)  # R_o[b, i, j] = u_i^H u_j
+    r = np.einsum("bjs,ns->bnj", np.conj(u_others), u_cells)  # r[b, n, j] = u_j^H u_k(p_n)
+    solved = np.einsum("bij,bnj->bni", np.linalg.pinv(gram, rcond=ZF_RCOND), r)
+    eta = np.clip(1.0 - np.real(np.sum(np.conj(r) * solved, axis=-1)), 0.0, 1.0)  # (B, N)
+    eta_sum = np.sum(np.where(window.T, eta, 0.0), axis=0)
+    weight_sum = window.sum(axis=1)
     eta_map = np.ones(ctx.workspace.shape)
     eta_map[free] = eta_sum / weight_sum
     with np.errstate(divide="ignore"):

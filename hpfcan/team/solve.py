@@ -19,9 +19,18 @@ from hpfcan.team.joint import AGENT_METRICS, JointRun, agent_metrics, run_jointl
 from hpfcan.team.planners import CoupledPlan, plan_alone, plan_coupled
 from hpfcan.team.precoding import PRECODERS
 
-__all__ = ["AGENT_COLUMNS", "SAMPLE_COLUMNS", "TEAM_PLANNERS", "TeamResult", "solve_team"]
+__all__ = [
+    "AGENT_COLUMNS",
+    "SAMPLE_COLUMNS",
+    "TEAM_METHODS",
+    "TEAM_PLANNERS",
+    "TeamResult",
+    "solve_team",
+]
 
 TEAM_PLANNERS = ("blind", "aware", "coupled")
+#: ``<planner>_<precoder>``, in report order.
+TEAM_METHODS = tuple(f"{planner}_{kind}" for planner in TEAM_PLANNERS for kind in PRECODERS)
 #: Columns of a team's ``samples.parquet``: ``snr_db`` is the SINR.
 SAMPLE_COLUMNS = ("agent", "method", "t_s", "s_m", "x_m", "y_m", "snr_db")
 #: Columns of ``agents.parquet``: one row per robot and method.
@@ -38,14 +47,10 @@ class TeamResult:
     coupled: CoupledPlan
     timings_s: dict[str, float]
 
-    def methods(self) -> list[str]:
-        """``<planner>_<precoder>`` in report order."""
-        return [f"{planner}_{kind}" for planner in TEAM_PLANNERS for kind in PRECODERS]
-
     def agent_rows(self, dcz_threshold_db: float) -> list[dict]:
         """One row per robot and method (:data:`AGENT_COLUMNS`); metrics NaN unless reached."""
         rows = []
-        for method in self.methods():
+        for method in TEAM_METHODS:
             planner = method.rsplit("_", 1)[0]
             run = self.runs[method]
             for k, name in enumerate(self.names):
@@ -63,7 +68,7 @@ class TeamResult:
     def sample_rows(self) -> dict[str, np.ndarray]:
         """Every robot's samples over its own journey (:data:`SAMPLE_COLUMNS`)."""
         columns: dict[str, list] = {key: [] for key in SAMPLE_COLUMNS}
-        for method in self.methods():
+        for method in TEAM_METHODS:
             run = self.runs[method]
             for k, name in enumerate(self.names):
                 mask = run.travelling(k)
