@@ -208,3 +208,71 @@ def test_coupled_planning_converges_and_never_loses_to_the_independent_plans(shi
     # (rebuilt from the 5 cm samples: the polyline is 0.1 % shorter than the traced one)
     assert joint_objective(ctx, paths) == pytest.approx(rounds["objective"].min(), rel=5e-3)
     assert rounds["objective"].min() < rounds["objective"].iloc[0]
+
+
+def _tiny_team(**montecarlo):
+    from tests.montecarlo_scenarios import TINY_SCENARIO
+
+    data = {key: value for key, value in TINY_SCENARIO.items() if key != "agent"}
+    data["agents"] = [
+        {"start_m": [0.3, 1.0], "goal_m": [2.7, 1.0]},
+        {"start_m": [2.5, 0.3], "goal_m": [0.4, 1.7]},
+        {"start_m": [2.0, 1.8], "goal_m": [0.5, 0.3]},
+    ]
+    data["montecarlo"] = {**data["montecarlo"], "trajectories": 6, "chunk_size": 2, **montecarlo}
+    return parse_config(data, source="<tiny team>")
+
+
+def test_team_montecarlo_is_the_same_whatever_the_workers(tmp_path):
+    from hpfcan.study.montecarlo import run_montecarlo
+    from tests.montecarlo_scenarios import tiny_config
+
+    one = run_montecarlo(_tiny_team(workers=1), tmp_path / "one", progress=False)
+    two = run_montecarlo(_tiny_team(workers=2), tmp_path / "two", progress=False)
+    pd.testing.assert_frame_equal(one.trajectories, two.trajectories)
+    table = one.trajectories
+    assert set(table["agent"]) == {"robot1", "robot2", "robot3"}
+    assert len(table) == 6 * 3 * 6  # draws x robots x methods
+    assert one.manifest["team"] == ["robot1", "robot2", "robot3"]
+    # robot 1's pairs are the single-robot study's pairs of the same seed
+    single = run_montecarlo(tiny_config(trajectories=6), tmp_path / "single", progress=False)
+    first = table[(table["agent"] == "robot1") & (table["method"] == "aware_zf")]
+    lone = single.trajectories[single.trajectories["method"] == "aware_zf"]
+    for column in ("start_x_m", "start_y_m", "goal_x_m", "goal_y_m"):
+        np.testing.assert_array_equal(first[column].to_numpy(), lone[column].to_numpy())
+    samples = pd.read_parquet(tmp_path / "one" / "samples.parquet")
+    assert {"trajectory_id", "agent", "method", "t_s", "snr_db", "in_dcz"} <= set(samples.columns)
+
+
+def test_team_plot_reports_rates_and_the_price_of_ignoring_the_others(tmp_path):
+    from hpfcan.study.montecarlo import run_montecarlo
+
+    run_montecarlo(_tiny_team(), tmp_path / "mc", progress=False)
+    result = CliRunner().invoke(app, ["plot", str(tmp_path / "mc")])
+    assert result.exit_code == 0, result.output
+    assert "price of ignoring" in result.output
+    report = (tmp_path / "mc" / "report.md").read_text()
+    assert "sum rate" in report and "worst robot" in report
+    for name in ("sinr_distribution", "team_rates"):
+        assert (tmp_path / "mc" / "figures" / f"{name}.png").stat().st_size > 0
+    from hpfcan.study.report import load_result_dir
+    from hpfcan.study.team_report import per_draw_rates
+
+    table = load_result_dir(tmp_path / "mc").trajectories
+    rates = per_draw_rates(table)
+    row = rates.iloc[0]
+    robots = table[(table.trajectory_id == row.trajectory_id) & (table.method == row.method)]
+    if row.all_reached:
+        assert row.sum_rate_bps_hz == pytest.approx(robots["mean_rate_bps_hz"].sum())
+        assert row.worst_rate_bps_hz == pytest.approx(robots["mean_rate_bps_hz"].min())
+
+
+def test_mrt_and_zf_share_the_dcz_boundary_for_two_robots_at_0_db(team_room):
+    """For K = 2 with equal powers, SINR_ZF <= 1 and SINR_MRT <= 1 both mean S (1 - rho^2) <= 2."""
+    cfg, ctx = team_room
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(0.5, 9.5, size=(2, 400, 2))
+    zf = team_sinr_db(cfg, ctx.channel, xy, "zf")
+    mrt = team_sinr_db(cfg, ctx.channel, xy, "mrt")
+    np.testing.assert_array_equal(zf <= 0, mrt <= 0)
+    assert np.abs(zf - mrt).max() > 3  # ... although the SINR themselves differ

@@ -91,7 +91,7 @@ def price_of_ignoring(result: ResultDir, precoder: str = "zf") -> dict[str, floa
     draws = per_draw_rates(result.trajectories).set_index(["trajectory_id", "method"])
     aware = draws.xs(f"aware_{precoder}", level="method")
     coupled = draws.xs(f"coupled_{precoder}", level="method")
-    both = aware.join(coupled, lsuffix="_aware", rsuffix="_coupled").dropna()
+    both = aware.add_suffix("_aware").join(coupled.add_suffix("_coupled")).dropna()
     traj = result.trajectories
     dcz = traj.groupby(["trajectory_id", "method"])["dcz_fraction"].mean().unstack()
     out: dict[str, float] = {"paired_draws": float(len(both))}
