@@ -10,8 +10,8 @@ end point, as a single robot's path is (:func:`~hpfcan.planning.trajectory.resam
 At every instant robot k's channel is ``h_k = sqrt(S_k) u_k``: ``S_k`` its single-user ZF
 SNR read off the map at its position (:meth:`~hpfcan.radio.channel.ChannelMap.sample_snr_db`,
 kind ``zf``), ``u_k`` the unit direction of :mod:`hpfcan.team.directions`. Its SINR uses every
-robot's position at that instant (:func:`hpfcan.team.precoding.sinr`). Per-robot metrics cover
-its own journey, ``t <= arrival``.
+robot's position at that instant (:func:`hpfcan.team.precoding.sinr`), floored at
+:data:`SINR_FLOOR_DB`. Per-robot metrics cover its own journey, ``t <= arrival``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,19 @@ from hpfcan.planning.trajectory import arc_length_m, point_at_arc_length
 from hpfcan.team.directions import channel_directions
 from hpfcan.team.precoding import power_split, precoder, sinr, zf_sinr
 
-__all__ = ["AGENT_METRICS", "JointRun", "agent_metrics", "joint_clock", "run_jointly"]
+#: Reported SINR floor [dB]: a robot ZF cannot serve at all (its channel direction lies in the
+#: others' span, e.g. on one bearing) has SINR 0, which dB means cannot average.
+SINR_FLOOR_DB = -100.0
+
+__all__ = [
+    "AGENT_METRICS",
+    "SINR_FLOOR_DB",
+    "JointRun",
+    "agent_metrics",
+    "joint_clock",
+    "run_jointly",
+    "team_sinr_db",
+]
 
 #: Per-robot metrics: (column of agents.parquet, key of pipeline.metrics.path_metrics).
 AGENT_METRICS = (
@@ -84,7 +96,7 @@ def team_sinr_db(cfg, channel, xy_m: np.ndarray, precoder_kind: str) -> np.ndarr
     else:
         gamma = sinr(H, precoder(precoder_kind, H), powers)
     with np.errstate(divide="ignore"):
-        return 10.0 * np.log10(gamma).T
+        return np.maximum(10.0 * np.log10(gamma), SINR_FLOOR_DB).T
 
 
 def run_jointly(cfg, channel, paths: list[np.ndarray], precoder_kind: str) -> JointRun:
