@@ -43,6 +43,22 @@ def _fail(err: HpfcanError) -> None:
     raise typer.Exit(code=1)
 
 
+def _plan_resources(cfg, job: str, geodesic: bool):
+    """Check memory and cores for `job` before any work (raises ConfigError); print notes."""
+    from hpfcan.study.resources import plan_resources
+
+    plan = plan_resources(cfg, job, geodesic=geodesic)
+    for note in plan.notes:
+        typer.echo(f"note: {note}")
+    return plan
+
+
+def _geodesic_installed() -> bool:
+    from hpfcan.pipeline.methods import available_extra_methods
+
+    return "geodesic" in available_extra_methods()
+
+
 def _format_summary(summary) -> str:
     columns = {
         "method": "method",
@@ -80,6 +96,7 @@ def solve(
 
     try:
         cfg = load_config(config, seed=seed)
+        _plan_resources(cfg, "solve", geodesic=_geodesic_installed())
         out_dir = out or Path("results") / f"{cfg.name}-solve"
         outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
     except HpfcanError as err:
@@ -97,7 +114,7 @@ def solve(
 
 @app.command()
 def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
-    """Check a scenario file (fields, geometry, reachability) without running it.
+    """Check a scenario file (fields, geometry, reachability, memory) without running it.
 
     Example: hpfcan validate configs/paper-cluttered.yaml
     """
@@ -106,12 +123,14 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
 
     try:
         cfg = load_config(config, seed=seed)
+        plan = _plan_resources(cfg, "solve", geodesic=_geodesic_installed())
         ws = build_workspace(cfg.workspace)
         check_agent(ws, cfg)
     except HpfcanError as err:
         _fail(err)
     typer.echo(f"{config or 'default scenario'}: valid scenario '{cfg.name}' (seed {cfg.seed})")
     typer.echo(ws.summary())
+    typer.echo(f"hpfcan solve {plan.summary()}")
 
 
 def _montecarlo_overrides(cfg, **values):
@@ -179,6 +198,9 @@ def montecarlo(
         cfg = _montecarlo_overrides(
             cfg, trajectories=trajectories, workers=workers, backend=backend, scheduler=scheduler
         )
+        cfg = _plan_resources(
+            cfg, "montecarlo", geodesic="geodesic" in cfg.montecarlo.extra_methods
+        ).cfg
         out_dir = out or Path("results") / f"{cfg.name}-montecarlo"
         outcome = run_montecarlo(cfg, out_dir, resume=resume)
     except HpfcanError as err:
@@ -239,9 +261,16 @@ def plot(
 @app.command()
 def calibrate(
     condition: Annotated[Condition, typer.Option("--condition", help="Propagation condition.")],
-    drops: Annotated[int, typer.Option("--drops", min=1, help="Number of independent drops.")],
+    drops: Annotated[
+        int,
+        typer.Option(
+            "--drops", min=1, max=100_000, help="Number of independent drops (about 23 kB each)."
+        ),
+    ],
     out: Annotated[Path, typer.Option("--out", help="Output directory.")],
-    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the drops.")] = 2016,
+    seed: Annotated[
+        int, typer.Option("--seed", min=0, max=2**63 - 1, help="Seed of the drops.")
+    ] = 2016,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
     ] = False,

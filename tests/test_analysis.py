@@ -43,13 +43,14 @@ def test_rho_is_constant_in_a_one_cell_corridor():
         {"shape": "rectangle", "min_m": [0.0, 0.0], "max_m": [4.0, 0.2], "loss_db": 0},
         {"shape": "rectangle", "min_m": [0.0, 0.3], "max_m": [4.0, 0.4], "loss_db": 0},
     ]
+    # the BS 3.25 m from the corridor's axis, on the far wall of a (free, unreached) hall
     cfg = scenario(
-        size_m=(4.0, 0.4),
+        size_m=(4.0, 3.5),
         resolution_m=0.1,
         obstacles=walls,
         start_m=(0.25, 0.25),
         goal_m=(3.75, 0.25),
-        bs_m=(2.0, -3.0),
+        bs_m=(2.0, 3.5),
         planner={"start_radius_m": 0.1},
     )
     ctx = build_context(cfg)

@@ -78,8 +78,7 @@ def test_bad_scenarios_fail_cleanly(runner, smoke_data, write_yaml, tmp_path, ca
     args = [command, path] + (["--out", out] if command == "solve" else [])
     result = _run(runner, *args)
     _assert_clean_failure(result, needle)
-    if case not in {"start in obstacle", "unreachable goal"}:
-        assert str(path) in result.stderr  # names the file
+    assert str(path) in result.stderr  # names the file
     assert not out.exists()
     assert not list(tmp_path.glob(".out.partial-*"))
 

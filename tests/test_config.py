@@ -73,7 +73,7 @@ def test_all_problems_reported_at_once(smoke_data):
     smoke_data["base_station"]["antenas"] = 4
     message = _error(smoke_data)
     assert message.startswith("s.yaml: the scenario is not valid:")
-    assert "workspace.resolution_m: Input should be greater than 0" in message
+    assert "workspace.resolution_m: Input should be greater than or equal to 0.0001" in message
     assert "base_station.antenas: unknown field" in message
 
 

@@ -138,7 +138,7 @@ def test_shadow_fading_autocorrelation_at_the_decorrelation_distance():
         cfg = scenario(
             size=(48.0, 48.0),
             resolution=0.5,
-            bs=(24.0, -30.0),
+            bs=(24.0, 0.0),
             seed=seed,
             drop_spacing_m=24.0,
         )

@@ -214,7 +214,7 @@ class RobotRun:
 
 def control_period_s(cfg: RobotConfig, resolution_m: float) -> float:
     """Sampling period: `control_period_s`, shortened to a quarter cell at full speed [s]."""
-    return min(cfg.control_period_s, resolution_m / (4.0 * cfg.max_speed_m_s))
+    return cfg.sampling_period_s(resolution_m)
 
 
 def simulate_robot(

@@ -15,17 +15,21 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import yaml
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     field_validator,
     model_validator,
 )
 
 from hpfcan.errors import ConfigError
+from hpfcan.scenario.files import check_input_file, read_input_text
 
 __all__ = [
     "ScenarioConfig",
@@ -48,16 +52,69 @@ __all__ = [
     "MAX_GRID_CELLS",
 ]
 
-#: Largest grid accepted (cells). At 4 antennas the complex channel alone takes 64 B per
-#: cell, the sparse factor roughly 400 B per cell: 4e6 cells is about 2 GB of working memory.
+#: Largest grid accepted (cells). Measured peak memory of the map-level work (workspace,
+#: channel, both factored operators) is about 2.7 kB per cell at 1 M cells and 2.9 kB at
+#: 2.56 M cells (the factor fill grows like ln(cells)), so 4 M cells need about 12 GB; whether
+#: a grid fits on the machine at hand is checked by :mod:`hpfcan.study.resources`.
 MAX_GRID_CELLS = 4_000_000
+#: Longest side of a room [m] and largest |coordinate| of any point of a scenario [m].
+MAX_SIDE_M = 10_000.0
+MAX_COORDINATE_M = 100_000.0
+#: Finest grid [m] (the cell count bounds it too; this keeps size / resolution finite).
+MIN_RESOLUTION_M = 1e-4
+#: Largest number of obstacle edges (a rectangle has 4, a circle counts 1): rasterising and
+#: ray-testing costs edges x cells.
+MAX_OBSTACLE_EDGES = 10_000
+MAX_POLYGON_VERTICES = 1_000
+#: Plausible carriers [Hz]: VHF (30 MHz) to the top of the EHF band (300 GHz).
+FREQUENCY_RANGE_HZ = (30e6, 300e9)
+#: Plausible transmit power [dBm]: 1 nW to 10 kW.
+TX_POWER_RANGE_DBM = (-60.0, 70.0)
+#: Plausible noise-plus-interference power [dBm]: thermal noise in 1 Hz is -174 dBm.
+NOISE_POWER_RANGE_DBM = (-180.0, 30.0)
+#: Most streamline steps of one trace (max_path_factor x (width + height) / step_m).
+MAX_TRACE_STEPS = 10_000_000
+#: Most SNR samples of one path of the longest allowed length.
+MAX_PATH_SAMPLES = 1_000_000
+#: Most controller steps of one robot run (max_time_s / control period).
+MAX_ROBOT_STEPS = 5_000_000
+#: Most WINNER anchor drops of a spatially consistent map (about 0.5 ms each).
+MAX_WINNER_ANCHORS = 100_000
+#: Deepest YAML nesting read (a scenario needs 5: section, list, shape, point, number).
+MAX_YAML_DEPTH = 32
+#: Largest scenario file read [bytes] (the shipped ones are about 2 kB).
+MAX_CONFIG_BYTES = 1_000_000
+#: Largest channel map file accepted [bytes] (a 4 M cell, 64-antenna map is about 2 GB).
+MAX_MAP_BYTES = 4_000_000_000
+#: Most worker processes a study may ask for (more are capped to the cores and memory).
+MAX_WORKERS = 1024
+#: Largest seed (the seed is stored as a signed 64-bit integer in the result tables).
+MAX_SEED = 2**63 - 1
 
-Point = tuple[float, float]
-PositiveFloat = Annotated[float, Field(gt=0)]
+
+def _as_tuple(value: Any) -> Any:
+    """YAML gives lists (and numpy code arrays) where the schema has fixed-length tuples."""
+    if isinstance(value, list):
+        return tuple(value)
+    if isinstance(value, np.ndarray):
+        return tuple(value.tolist())
+    return value
+
+
+#: A coordinate [m]; any finite number of plausible size (the model config refuses NaN/inf).
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M)]
+#: A point (x, y) [m], written as a two-element list in YAML.
+Point = Annotated[tuple[Coordinate, Coordinate], BeforeValidator(_as_tuple)]
+#: A length of at most the longest room side [m].
+Length = Annotated[float, Field(gt=0, le=MAX_SIDE_M)]
+#: A loss or gain in decibels.
+LossDb = Annotated[float, Field(ge=0, le=200)]
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    """Strict: no coercion (``true`` is no number, ``"5"`` no number, ``2.0`` no integer)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 class RectangleObstacle(_Section):
@@ -66,7 +123,7 @@ class RectangleObstacle(_Section):
     shape: Literal["rectangle"]
     min_m: Point
     max_m: Point
-    loss_db: float = Field(12.0, ge=0)
+    loss_db: LossDb = 12.0
 
     @model_validator(mode="after")
     def _ordered(self) -> RectangleObstacle:
@@ -74,32 +131,130 @@ class RectangleObstacle(_Section):
             raise ValueError("min_m must be smaller than max_m in both x and y")
         return self
 
+    @property
+    def edges(self) -> int:
+        """Number of straight edges."""
+        return 4
+
+    def has_inside(self, x: float, y: float) -> bool:
+        """True when the point lies strictly inside (not on the boundary)."""
+        return self.min_m[0] < x < self.max_m[0] and self.min_m[1] < y < self.max_m[1]
+
 
 class CircleObstacle(_Section):
     """Disc of radius `radius_m` around `center_m`."""
 
     shape: Literal["circle"]
     center_m: Point
-    radius_m: PositiveFloat
-    loss_db: float = Field(12.0, ge=0)
+    radius_m: Length
+    loss_db: LossDb = 12.0
+
+    @property
+    def edges(self) -> int:
+        """A circle costs about one edge."""
+        return 1
+
+    def has_inside(self, x: float, y: float) -> bool:
+        """True when the point lies strictly inside (not on the circle)."""
+        return math.dist((x, y), self.center_m) < self.radius_m
 
 
 class PolygonObstacle(_Section):
-    """Simple polygon given by its vertices (either orientation, at least 3, non-zero area)."""
+    """Simple polygon given by its vertices (either orientation, at least 3, non-zero area).
+
+    Simple means: no repeated vertex, no zero area, and no two edges that cross, touch or
+    overlap (apart from neighbours sharing their common vertex); see :func:`polygon_problem`.
+    """
 
     shape: Literal["polygon"]
-    vertices_m: list[Point] = Field(min_length=3)
-    loss_db: float = Field(12.0, ge=0)
+    vertices_m: list[Point] = Field(min_length=3, max_length=MAX_POLYGON_VERTICES)
+    loss_db: LossDb = 12.0
 
     @model_validator(mode="after")
-    def _has_area(self) -> PolygonObstacle:
-        xs = [v[0] for v in self.vertices_m]
-        ys = [v[1] for v in self.vertices_m]
-        n = len(xs)
-        area = 0.5 * abs(sum(xs[i] * ys[(i + 1) % n] - xs[(i + 1) % n] * ys[i] for i in range(n)))
-        if area <= 1e-12:
-            raise ValueError("the polygon has zero area (collinear or repeated vertices)")
+    def _simple(self) -> PolygonObstacle:
+        problem = polygon_problem(np.asarray(self.vertices_m, dtype=float))
+        if problem:
+            raise ValueError(problem)
         return self
+
+    @property
+    def edges(self) -> int:
+        """Number of straight edges."""
+        return len(self.vertices_m)
+
+    def has_inside(self, x: float, y: float) -> bool:
+        """True when the point lies strictly inside (even-odd rule, boundary excluded)."""
+        v = np.asarray(self.vertices_m, dtype=float)
+        a, b = v, np.roll(v, -1, axis=0)
+        d = b - a
+        t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / (d**2).sum(1), 0, 1)
+        gap = np.hypot(a[:, 0] + t * d[:, 0] - x, a[:, 1] + t * d[:, 1] - y)
+        if gap.min() <= 1e-12 * max(1.0, np.abs(v).max()):
+            return False
+        straddles = (a[:, 1] > y) != (b[:, 1] > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_cross = a[:, 0] + (y - a[:, 1]) * d[:, 0] / d[:, 1]
+        return bool(np.count_nonzero(straddles & (x < x_cross)) % 2)
+
+
+def polygon_problem(vertices: np.ndarray) -> str | None:
+    """Why the closed polygon `vertices` (k, 2) is not simple, or None when it is.
+
+    Checks, in order: repeated vertices; zero area (shoelace); two edges that cross or touch
+    (orientation tests ``o = (b - a) x (c - a)`` on every pair of non-neighbouring edges). A
+    spike (an edge folding back along its neighbour) always puts a vertex on a
+    non-neighbouring edge, so the touch test finds it too.
+    """
+    k = len(vertices)
+    seen: dict[tuple[float, float], int] = {}
+    for i, vertex in enumerate(map(tuple, vertices)):
+        if vertex in seen:
+            return (
+                f"vertices_m[{seen[vertex]}] and vertices_m[{i}] are the same point "
+                f"({vertex[0]:g}, {vertex[1]:g}); remove the repeat"
+            )
+        seen[vertex] = i
+    x, y = vertices[:, 0], vertices[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
+    scale = max(1.0, float(np.abs(vertices).max()))
+    tol = 1e-12 * scale**2
+    if area <= tol:
+        return "the polygon has zero area (collinear or repeated vertices)"
+    a, b = vertices, np.roll(vertices, -1, axis=0)
+    i, j = np.triu_indices(k, 2)
+    keep = ~((i == 0) & (j == k - 1))  # the last edge neighbours the first
+    i, j = i[keep], j[keep]
+
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
+
+    def on_segment(p, q, r):  # r within the bounding box of p-q (r collinear with p-q)
+        return (
+            (np.minimum(p[..., 0], q[..., 0]) - tol <= r[..., 0])
+            & (r[..., 0] <= np.maximum(p[..., 0], q[..., 0]) + tol)
+            & (np.minimum(p[..., 1], q[..., 1]) - tol <= r[..., 1])
+            & (r[..., 1] <= np.maximum(p[..., 1], q[..., 1]) + tol)
+        )
+
+    p1, q1, p2, q2 = a[i], b[i], a[j], b[j]
+    o1, o2, o3, o4 = orient(p1, q1, p2), orient(p1, q1, q2), orient(p2, q2, p1), orient(p2, q2, q1)
+    proper = (o1 * o2 < -(tol**2)) & (o3 * o4 < -(tol**2))
+    touch = (
+        ((np.abs(o1) <= tol) & on_segment(p1, q1, p2))
+        | ((np.abs(o2) <= tol) & on_segment(p1, q1, q2))
+        | ((np.abs(o3) <= tol) & on_segment(p2, q2, p1))
+        | ((np.abs(o4) <= tol) & on_segment(p2, q2, q1))
+    )
+    bad = np.flatnonzero(proper | touch)
+    if bad.size:
+        e, f = int(i[bad[0]]), int(j[bad[0]])
+        return (
+            f"edges {e} (vertices {e}-{(e + 1) % k}) and {f} (vertices {f}-{(f + 1) % k}) "
+            "cross or touch: the polygon must be simple; reorder or remove vertices"
+        )
+    return None
 
 
 Obstacle = Annotated[
@@ -110,9 +265,9 @@ Obstacle = Annotated[
 class WorkspaceConfig(_Section):
     """A rectangular room ``[0, size_x] x [0, size_y]`` rasterised at `resolution_m`."""
 
-    size_m: tuple[PositiveFloat, PositiveFloat]
-    resolution_m: PositiveFloat = 0.05
-    obstacles: list[Obstacle] = Field(default_factory=list)
+    size_m: Annotated[tuple[Length, Length], BeforeValidator(_as_tuple)]
+    resolution_m: float = Field(0.05, ge=MIN_RESOLUTION_M, le=MAX_SIDE_M)
+    obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLE_EDGES)
 
     @model_validator(mode="after")
     def _grid_fits(self) -> WorkspaceConfig:
@@ -130,9 +285,17 @@ class WorkspaceConfig(_Section):
                 "use a resolution at most a quarter of the smaller side"
             )
         if nx * ny > MAX_GRID_CELLS:
+            finest = math.sqrt(self.size_m[0] * self.size_m[1] / MAX_GRID_CELLS)
             raise ValueError(
                 f"resolution_m={self.resolution_m} gives {nx} x {ny} = {nx * ny:,} cells, "
-                f"more than the {MAX_GRID_CELLS:,} that fit in memory; use a coarser resolution"
+                f"more than the {MAX_GRID_CELLS:,} that fit in memory (about 12 GB); use "
+                f"resolution_m >= {finest:.3g}"
+            )
+        edges = sum(shape.edges for shape in self.obstacles)
+        if edges > MAX_OBSTACLE_EDGES:
+            raise ValueError(
+                f"obstacles: {edges:,} edges in total, more than {MAX_OBSTACLE_EDGES:,} "
+                "(rasterising costs edges x cells); simplify the shapes"
             )
         return self
 
@@ -143,11 +306,14 @@ class WorkspaceConfig(_Section):
 
 
 class BaseStationConfig(_Section):
-    """Uniform linear array of `antennas` elements along x, centred on `position_m`."""
+    """Uniform linear array of `antennas` elements along x, centred on `position_m`.
+
+    The position must lie in the room (its walls included) and not inside an obstacle.
+    """
 
     position_m: Point
     antennas: int = Field(4, ge=1, le=64)
-    spacing_wavelengths: PositiveFloat = 0.5
+    spacing_wavelengths: float = Field(0.5, gt=0, le=100)
 
 
 class RadioConfig(_Section):
@@ -157,12 +323,13 @@ class RadioConfig(_Section):
     the 10 m room at +10 to +30 dB and cells behind a 12 dB wall near or below 0 dB, so the
     shadows of heavy obstacles are real dead zones. Thermal noise alone over 20 MHz with a
     7 dB noise figure would be -94 dBm: the 24 dB margin stands for co-channel interference
-    in a busy 2.4/2.5 GHz band.
+    in a busy 2.4/2.5 GHz band. Values outside :data:`FREQUENCY_RANGE_HZ`,
+    :data:`TX_POWER_RANGE_DBM` and :data:`NOISE_POWER_RANGE_DBM` are refused as implausible.
     """
 
-    frequency_hz: PositiveFloat = 2.5e9
-    tx_power_dbm: float = 0.0
-    noise_power_dbm: float = -70.0
+    frequency_hz: float = Field(2.5e9, ge=FREQUENCY_RANGE_HZ[0], le=FREQUENCY_RANGE_HZ[1])
+    tx_power_dbm: float = Field(0.0, ge=TX_POWER_RANGE_DBM[0], le=TX_POWER_RANGE_DBM[1])
+    noise_power_dbm: float = Field(-70.0, ge=NOISE_POWER_RANGE_DBM[0], le=NOISE_POWER_RANGE_DBM[1])
 
 
 #: `channel:` options that only the ``winner2_a1`` model reads.
@@ -208,14 +375,14 @@ class ChannelConfig(_Section):
     """
 
     model: Literal["free_space", "log_distance", "winner2_a1", "file"] = "log_distance"
-    min_distance_m: PositiveFloat = 1.0
+    min_distance_m: float = Field(1.0, ge=1e-3, le=1000)
     los_mode: Literal["geometry", "probability"] = "geometry"
     consistency: Literal["spatial", "independent"] = "spatial"
-    drop_spacing_m: PositiveFloat = 1.0
-    los_decorrelation_m: PositiveFloat = 10.0
+    drop_spacing_m: float = Field(1.0, ge=0.01, le=MAX_SIDE_M)
+    los_decorrelation_m: float = Field(10.0, ge=0.1, le=MAX_SIDE_M)
     plan_map: Literal["instantaneous", "local_mean"] = "local_mean"
-    local_mean_radius_m: PositiveFloat = 0.3
-    path: str | None = None
+    local_mean_radius_m: Length = 0.3
+    path: str | None = Field(None, min_length=1, max_length=4096)
 
     @model_validator(mode="after")
     def _options_match_model(self) -> ChannelConfig:
@@ -251,15 +418,15 @@ class PlannerConfig(_Section):
     `goal_tolerance_m` (default 1.5 x resolution) of the goal.
     """
 
-    dcz_threshold_db: float = 0.0
-    start_radius_m: PositiveFloat = 0.1
+    dcz_threshold_db: float = Field(0.0, ge=-100, le=100)
+    start_radius_m: Length = 0.1
     start_directions: int = Field(72, ge=4, le=3600)
-    sample_spacing_m: PositiveFloat = 0.05
-    gamma_floor_db: float = -30.0
+    sample_spacing_m: Length = 0.05
+    gamma_floor_db: float = Field(-30.0, ge=-200, le=100)
     plan_on: Literal["snr", "snr_zf"] = "snr"
-    step_m: PositiveFloat | None = None
-    goal_tolerance_m: PositiveFloat | None = None
-    max_path_factor: float = Field(20.0, gt=1)
+    step_m: Length | None = None
+    goal_tolerance_m: Length | None = None
+    max_path_factor: float = Field(20.0, gt=1, le=1000)
 
 
 class AgentConfig(_Section):
@@ -283,12 +450,12 @@ class MonteCarloConfig(_Section):
     local one of `workers` processes when `scheduler` is not set).
     """
 
-    trajectories: int = Field(4000, ge=1)
-    workers: int = Field(2, ge=1)
-    min_separation_m: float = Field(1.0, ge=0)
-    chunk_size: int = Field(100, ge=1)
+    trajectories: int = Field(4000, ge=1, le=1_000_000)
+    workers: int = Field(2, ge=1, le=MAX_WORKERS)
+    min_separation_m: float = Field(1.0, ge=0, le=2 * MAX_SIDE_M)
+    chunk_size: int = Field(100, ge=1, le=100_000)
     backend: Literal["loky", "dask"] = "loky"
-    scheduler: str | None = Field(None, min_length=1)
+    scheduler: str | None = Field(None, min_length=1, max_length=2048)
     extra_methods: list[Literal["aware_robot", "geodesic"]] = Field(default_factory=list)
 
     @field_validator("extra_methods")
@@ -321,17 +488,21 @@ class RobotConfig(_Section):
     full speed.
     """
 
-    radius_m: float = Field(0.0, ge=0)
-    max_speed_m_s: PositiveFloat = 0.5
-    max_accel_m_s2: PositiveFloat = 0.5
-    max_turn_rate_rad_s: PositiveFloat = 2.0
-    heading_gain_1_s: PositiveFloat = 4.0
-    speed_gain_1_s: PositiveFloat = 2.0
-    slow_radius_m: PositiveFloat = 0.75
+    radius_m: float = Field(0.0, ge=0, le=MAX_SIDE_M)
+    max_speed_m_s: float = Field(0.5, gt=0, le=100)
+    max_accel_m_s2: float = Field(0.5, gt=0, le=1000)
+    max_turn_rate_rad_s: float = Field(2.0, gt=0, le=1000)
+    heading_gain_1_s: float = Field(4.0, gt=0, le=1e4)
+    speed_gain_1_s: float = Field(2.0, gt=0, le=1e4)
+    slow_radius_m: Length = 0.75
     bend_turn_fraction: float = Field(0.7, gt=0, lt=1)
-    control_period_s: PositiveFloat = 0.02
-    goal_tolerance_m: PositiveFloat | None = None
-    max_time_s: PositiveFloat | None = None
+    control_period_s: float = Field(0.02, ge=1e-6, le=10)
+    goal_tolerance_m: Length | None = None
+    max_time_s: float | None = Field(None, gt=0, le=1e7)
+
+    def sampling_period_s(self, resolution_m: float) -> float:
+        """Controller period: `control_period_s`, shortened to a quarter cell at full speed [s]."""
+        return min(self.control_period_s, resolution_m / (4.0 * self.max_speed_m_s))
 
     @model_validator(mode="after")
     def _feasible(self) -> RobotConfig:
@@ -368,14 +539,14 @@ class GeodesicConfig(_Section):
 
     metric: Literal["eta", "gamma"] = "eta"
     refinement: int = Field(2, ge=1, le=8)
-    fmm_order: Literal[1, 2] = 2
+    fmm_order: int = Field(2, ge=1, le=2)
 
 
 class ScenarioConfig(_Section):
     """A whole scenario file; see the module docstring."""
 
-    name: str = Field("scenario", min_length=1)
-    seed: int = Field(2016, ge=0)
+    name: str = Field("scenario", min_length=1, max_length=64)
+    seed: int = Field(2016, ge=0, le=MAX_SEED)
     workspace: WorkspaceConfig
     base_station: BaseStationConfig
     radio: RadioConfig = RadioConfig()
@@ -385,6 +556,18 @@ class ScenarioConfig(_Section):
     montecarlo: MonteCarloConfig = MonteCarloConfig()
     robot: RobotConfig = RobotConfig()
     geodesic: GeodesicConfig = GeodesicConfig()
+    _source: str = PrivateAttr("<scenario>")
+
+    @property
+    def source(self) -> str:
+        """Where the scenario came from (its file path), for error messages."""
+        return self._source
+
+    def with_source(self, source: str) -> ScenarioConfig:
+        """This scenario, remembering `source` as its origin."""
+        copy = self.model_copy()
+        copy._source = source
+        return copy
 
     @field_validator("name")
     @classmethod
@@ -394,24 +577,135 @@ class ScenarioConfig(_Section):
         return name
 
     @model_validator(mode="after")
-    def _agent_inside(self) -> ScenarioConfig:
+    def _consistent(self) -> ScenarioConfig:
+        problems = [
+            *self._placement_problems(),
+            *self._planner_problems(),
+            *self._robot_problems(),
+            *self._channel_problems(),
+        ]
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    def _placement_problems(self) -> list[str]:
         width, height = self.workspace.size_m
+        room = f"[0, {width:g}] x [0, {height:g}] m"
         problems = []
         for field in ("start_m", "goal_m"):
             x, y = getattr(self.agent, field)
             if not (0 < x < width and 0 < y < height):
-                problems.append(
-                    f"agent.{field}: ({x:g}, {y:g}) lies outside the workspace "
-                    f"[0, {width:g}] x [0, {height:g}] m"
-                )
+                problems.append(f"agent.{field}: ({x:g}, {y:g}) lies outside the workspace {room}")
         if math.dist(self.agent.start_m, self.agent.goal_m) < 2 * self.workspace.resolution_m:
             problems.append(
                 "agent.goal_m: the goal equals the start (closer than two grid cells); "
                 "move one of them"
             )
-        if problems:
-            raise ValueError("\n".join(problems))
-        return self
+        x, y = self.base_station.position_m
+        if not (0 <= x <= width and 0 <= y <= height):
+            problems.append(
+                f"base_station.position_m: ({x:g}, {y:g}) lies outside the room {room}; "
+                "put the base station inside it or on a wall"
+            )
+        for index, shape in enumerate(self.workspace.obstacles):
+            if shape.has_inside(x, y):
+                problems.append(
+                    f"base_station.position_m: ({x:g}, {y:g}) lies inside obstacle "
+                    f"workspace.obstacles[{index}] ({shape.shape}); move it to free space"
+                )
+        return problems
+
+    def _planner_problems(self) -> list[str]:
+        planner, h = self.planner, self.workspace.resolution_m
+        width, height = self.workspace.size_m
+        problems = []
+        if planner.step_m is not None and planner.step_m > h:
+            problems.append(
+                f"planner.step_m: {planner.step_m:g} m is longer than a cell "
+                f"(resolution_m = {h:g} m), so a step could jump over a wall; use at most {h:g}"
+            )
+        steps = self.max_path_length_m / self.streamline_step_m
+        if steps > MAX_TRACE_STEPS:
+            problems.append(
+                f"planner.step_m: a trace may take up to {steps:.3g} steps (max_path_factor x "
+                f"(width + height) / step_m), more than {MAX_TRACE_STEPS:,}; use step_m >= "
+                f"{self.max_path_length_m / MAX_TRACE_STEPS:.3g} or a smaller max_path_factor"
+            )
+        samples = self.max_path_length_m / planner.sample_spacing_m
+        if samples > MAX_PATH_SAMPLES:
+            problems.append(
+                f"planner.sample_spacing_m: the longest allowed path would get {samples:.3g} "
+                f"samples, more than {MAX_PATH_SAMPLES:,}; use sample_spacing_m >= "
+                f"{self.max_path_length_m / MAX_PATH_SAMPLES:.3g} or a smaller max_path_factor"
+            )
+        if 2 * planner.start_radius_m >= min(width, height):
+            problems.append(
+                f"planner.start_radius_m: {planner.start_radius_m:g} m does not fit in the "
+                f"{width:g} x {height:g} m room; use less than {min(width, height) / 2:g}"
+            )
+        tolerances = {"planner": planner.goal_tolerance_m, "robot": self.robot.goal_tolerance_m}
+        for section, tolerance in tolerances.items():
+            if tolerance is not None and tolerance >= math.hypot(width, height):
+                problems.append(
+                    f"{section}.goal_tolerance_m: {tolerance:g} m is longer than the room's "
+                    "diagonal; every trace would arrive at once"
+                )
+        return problems
+
+    def _robot_problems(self) -> list[str]:
+        robot = self.robot
+        period = robot.sampling_period_s(self.workspace.resolution_m)
+        steps = self.robot_max_time_s / period
+        if steps > MAX_ROBOT_STEPS:
+            which = "max_time_s" if robot.max_time_s is not None else "control_period_s"
+            return [
+                f"robot.{which}: a run may take up to {steps:.3g} control steps (max_time_s / "
+                f"{period:.3g} s), more than {MAX_ROBOT_STEPS:,}; shorten robot.max_time_s or "
+                "lengthen robot.control_period_s"
+            ]
+        return []
+
+    def _channel_problems(self) -> list[str]:
+        channel = self.channel
+        if channel.model != "winner2_a1":
+            return []
+        width, height = self.workspace.size_m
+        problems = []
+        if channel.consistency == "spatial":
+            spacing = channel.drop_spacing_m
+            anchors = (math.ceil((width + 0.5 * spacing) / spacing) + 1) * (
+                math.ceil((height + 0.5 * spacing) / spacing) + 1
+            )
+            if anchors > MAX_WINNER_ANCHORS:
+                problems.append(
+                    f"channel.drop_spacing_m: {spacing:g} m needs {anchors:,} anchor drops, "
+                    f"more than {MAX_WINNER_ANCHORS:,} (about 0.5 ms each); use a larger spacing"
+                )
+        if channel.plan_map == "local_mean" and 2 * channel.local_mean_radius_m > min(
+            width, height
+        ):
+            problems.append(
+                f"channel.local_mean_radius_m: {channel.local_mean_radius_m:g} m is more than "
+                "half the smaller room side, so the mean is no longer local; use at most "
+                f"{min(width, height) / 2:g}"
+            )
+        return problems
+
+    @property
+    def streamline_step_m(self) -> float:
+        """Streamline integration step [m]: `planner.step_m`, by default a quarter cell."""
+        return self.planner.step_m or self.workspace.resolution_m / 4
+
+    @property
+    def max_path_length_m(self) -> float:
+        """Longest trace before it stops as ``max_steps``: max_path_factor (width + height) [m]."""
+        width, height = self.workspace.size_m
+        return self.planner.max_path_factor * (width + height)
+
+    @property
+    def robot_max_time_s(self) -> float:
+        """Longest robot run [s]: `robot.max_time_s`, by default the longest path at full speed."""
+        return self.robot.max_time_s or self.max_path_length_m / self.robot.max_speed_m_s
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario (defaults filled in) as plain YAML-ready data.
@@ -433,7 +727,48 @@ def default_config_path() -> Path:
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``2.5e9`` (no dot or exponent sign) as a float (YAML 1.2)."""
+    """SafeLoader for scenarios: YAML 1.2 floats, no duplicate keys, bounded nesting.
+
+    ``2.5e9`` (no dot or exponent sign) is a float as in YAML 1.2; a key given twice in one
+    mapping is an error (PyYAML would keep the last silently), and nesting deeper than
+    :data:`MAX_YAML_DEPTH` is refused before it can exhaust the recursion limit.
+    """
+
+    def compose_node(self, parent, index):
+        depth = getattr(self, "_depth", 0)
+        if depth >= MAX_YAML_DEPTH:
+            raise yaml.composer.ComposerError(
+                None,
+                None,
+                f"nesting deeper than {MAX_YAML_DEPTH} levels (a scenario needs at most 5)",
+                self.peek_event().start_mark,
+            )
+        self._depth = depth + 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth = depth
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first_line: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue  # `<<: *alias` merges are overridden on purpose
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    if key in first_line:
+                        raise yaml.constructor.ConstructorError(
+                            None,
+                            None,
+                            f"duplicate key {key!r} (first given at line {first_line[key]}); "
+                            "keep one of them",
+                            key_node.start_mark,
+                        )
+                    first_line[key] = key_node.start_mark.line + 1
+                except TypeError:
+                    continue  # an unhashable key: the base class reports it
+        return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(
@@ -444,6 +779,11 @@ _Loader.add_implicit_resolver(
     ),
     list("-+0123456789."),
 )
+
+
+def _as_yaml(value: Any) -> str:
+    """A scalar as it would be written in the scenario file (true, "5", 2.5)."""
+    return yaml.safe_dump(value, default_flow_style=True).removesuffix("\n...\n").strip()
 
 
 def _format_validation_error(source: str, err: ValidationError) -> str:
@@ -465,8 +805,10 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
             )
         elif item["type"] == "union_tag_not_found":
             message = "missing 'shape' (rectangle, circle or polygon)"
+        elif item["type"].endswith("_type") and not isinstance(item["input"], dict | list):
+            message += f", got {_as_yaml(item['input'])}"  # e.g. "seed: ... integer, got true"
         for i, line in enumerate(message.splitlines()):
-            if ":" in line and line.startswith(("agent.", "workspace.")) and not loc:
+            if not loc and line.split(".", 1)[0] in ScenarioConfig.model_fields:
                 lines.append(f"  {line}")
             elif i == 0:
                 lines.append(f"  {loc or '(top level)'}: {line}")
@@ -485,13 +827,22 @@ def load_config_text(
     """
     if not text.strip():
         raise ConfigError(f"{source}: the file is empty; see configs/paper-cluttered.yaml")
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            f"{source}: {len(text):,} characters, more than the {MAX_CONFIG_BYTES:,} a scenario "
+            "may have; is it the right file?"
+        )
     try:
         data = yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = err.problem or str(err)
+        if isinstance(err, yaml.constructor.ConstructorError | yaml.composer.ComposerError):
+            raise ConfigError(f"{source}: {where}{problem}") from None
+        raise ConfigError(f"{source}: YAML syntax error at {where}{problem}") from None
     except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or str(err)
-        raise ConfigError(f"{source}: YAML syntax error{where}: {problem}") from None
+        raise ConfigError(f"{source}: YAML error: {err}") from None
     if data is None:
         raise ConfigError(f"{source}: the file holds no settings; see configs/paper-cluttered.yaml")
     return parse_config(data, source=source, seed=seed, base_dir=base_dir)
@@ -500,14 +851,18 @@ def load_config_text(
 def parse_config(
     data: Any, source: str = "<dict>", seed: int | None = None, base_dir: Path | None = None
 ) -> ScenarioConfig:
-    """Validate already-parsed scenario data (a mapping); errors as for :func:`load_config`."""
+    """Validate already-parsed scenario data (a mapping); errors as for :func:`load_config`.
+
+    The returned config remembers `source` (:attr:`ScenarioConfig.source`), so that later
+    errors about its contents (e.g. a start inside an obstacle) can name the file.
+    """
     if not isinstance(data, dict):
         raise ConfigError(
             f"{source}: the scenario must be a mapping of sections, got {type(data).__name__}"
         )
     if seed is not None:
-        if seed < 0:
-            raise ConfigError(f"--seed: must be a non-negative integer, got {seed}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise ConfigError(f"--seed: must be an integer from 0 to {MAX_SEED}, got {seed}")
         data = {**data, "seed": seed}
     try:
         cfg = ScenarioConfig.model_validate(data)
@@ -515,23 +870,22 @@ def parse_config(
         raise ConfigError(_format_validation_error(source, err)) from None
     if base_dir is not None and cfg.channel.path is not None:
         cfg = cfg.model_copy(update={"channel": cfg.channel.with_base_dir(base_dir)})
-        if not Path(cfg.channel.path).is_file():
+        if not Path(cfg.channel.path).exists():
             raise ConfigError(
                 f"{source}: channel.path: {cfg.channel.path}: no such file (a relative path is "
                 f"resolved against the scenario's folder {base_dir})"
             )
-    return cfg
+    if cfg.channel.path is not None and Path(cfg.channel.path).exists():
+        check_input_file(cfg.channel.path, MAX_MAP_BYTES, f"{source}: channel.path")
+    return cfg.with_source(source)
 
 
 def load_config(path: str | Path | None = None, seed: int | None = None) -> ScenarioConfig:
-    """Read and validate a scenario file (the shipped default when `path` is None)."""
+    """Read and validate a scenario file (the shipped default when `path` is None).
+
+    Only a regular file of at most :data:`MAX_CONFIG_BYTES` is read (see
+    :mod:`hpfcan.scenario.files`).
+    """
     path = default_config_path() if path is None else Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, expected a YAML scenario file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{path}: cannot read the file ({err})") from None
+    text = read_input_text(path, MAX_CONFIG_BYTES)
     return load_config_text(text, source=str(path), seed=seed, base_dir=path.parent)

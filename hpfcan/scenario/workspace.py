@@ -108,7 +108,10 @@ def build_workspace(cfg: WorkspaceConfig) -> Workspace:
 
 
 def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -> None:
-    """Raise WorkspaceError unless start and goal lie in free cells of one free region."""
+    """Raise WorkspaceError unless start and goal lie in free cells of one free region.
+
+    The message names the scenario's file (:attr:`ScenarioConfig.source`) and the field.
+    """
     start = np.asarray(cfg.agent.start_m if start_m is None else start_m, dtype=float)
     goal = np.asarray(cfg.agent.goal_m if goal_m is None else goal_m, dtype=float)
     for name, point in (("start_m", start), ("goal_m", goal)):
@@ -122,10 +125,12 @@ def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -
                 else "outside the workspace"
             )
             raise WorkspaceError(
-                f"agent.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; move it to free space"
+                f"{cfg.source}: agent.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; "
+                "move it to free space"
             )
     if ws.region_of(start) != ws.region_of(goal):
         raise WorkspaceError(
-            f"agent.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from agent.start_m "
+            f"{cfg.source}: agent.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from "
+            f"agent.start_m "
             f"({start[0]:g}, {start[1]:g}): obstacles separate them into different free regions"
         )

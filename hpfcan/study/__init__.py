@@ -7,6 +7,7 @@
 - :mod:`.backend`: the parallel backends (loky processes, Dask).
 - :mod:`.report`: `hpfcan plot`: statistics, intervals, figures and ``report.md``.
 - :mod:`.calibrate`: `hpfcan calibrate`: WINNER II A1 drops against their tables.
+- :mod:`.resources`: the memory and worker estimate every command checks first.
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
 hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.output
