@@ -111,7 +111,8 @@ def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -
     """Raise WorkspaceError unless start and goal lie in free cells of one free region.
 
     Without `start_m` and `goal_m`, every robot of the scenario is checked, and all must share
-    the free region of the first robot's start.
+    the free region of the first robot's start. Messages name the scenario's file
+    (:attr:`ScenarioConfig.source`) and the field.
     """
     if start_m is not None or goal_m is not None:
         agent = cfg.robot_fields[0][1]
@@ -125,8 +126,8 @@ def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -
         _check_pair(ws, cfg, label, start, np.asarray(agent.goal_m, dtype=float))
         if ws.region_of(start) != ws.region_of(first):
             raise WorkspaceError(
-                f"{label}.start_m: ({start[0]:g}, {start[1]:g}) lies in another free region "
-                f"than {cfg.robot_fields[0][0]}.start_m; all robots must share one region"
+                f"{cfg.source}: {label}.start_m: ({start[0]:g}, {start[1]:g}) lies in another "
+                f"free region than {cfg.robot_fields[0][0]}.start_m; all robots must share one"
             )
 
 
@@ -142,10 +143,12 @@ def _check_pair(ws: Workspace, cfg: ScenarioConfig, label: str, start, goal) -> 
                 else "outside the workspace"
             )
             raise WorkspaceError(
-                f"{label}.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; move it to free space"
+                f"{cfg.source}: {label}.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; "
+                "move it to free space"
             )
     if ws.region_of(start) != ws.region_of(goal):
         raise WorkspaceError(
-            f"{label}.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from {label}.start_m "
+            f"{cfg.source}: {label}.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from "
+            f"{label}.start_m "
             f"({start[0]:g}, {start[1]:g}): obstacles separate them into different free regions"
         )

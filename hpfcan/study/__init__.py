@@ -8,6 +8,7 @@
 - :mod:`.report`: `hpfcan plot`: statistics, intervals, figures and ``report.md``.
 - :mod:`.calibrate`: `hpfcan calibrate`: WINNER II A1 drops against their tables.
 - :mod:`.team_solve`: `hpfcan solve` for a multi-robot scenario (``agents:``).
+- :mod:`.resources`: the memory and worker estimate every command checks first.
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
 hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.team, hpfcan.output
