@@ -155,6 +155,8 @@ def test_output_layout_and_metadata(tmp_path):
     out = tmp_path / "mc"
     outcome = run_montecarlo(tiny_config(), out, progress=False)
     assert sorted(p.name for p in out.iterdir()) == [
+        ".hpfcan",
+        "chunks",
         "config.yaml",
         "manifest.json",
         "samples.parquet",
@@ -255,6 +257,8 @@ def test_a_second_run_on_the_same_dir_is_refused(tmp_path):
         run_montecarlo(tiny_config(trajectories=4), out, resume=True, progress=False)
     run_montecarlo(tiny_config(trajectories=4), out, progress=False)
     assert sorted(p.name for p in out.iterdir()) == [
+        ".hpfcan",
+        "chunks",
         "config.yaml",
         "manifest.json",
         "samples.parquet",

@@ -46,7 +46,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
     )
     store = ChunkStore(killed)
     deadline = time.monotonic() + START_TIMEOUT_S
-    while len(store.done_chunks()) < 2:
+    while len(list(store.chunks_dir.glob("trajectories-*.parquet"))) < 2:
         if proc.poll() is not None:
             pytest.fail(f"the run ended before it was killed: {proc.stderr.read().decode()}")
         if time.monotonic() > deadline:
@@ -58,7 +58,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
     proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
     assert not store.is_complete() and store.has_plan()
-    done_at_kill = store.done_chunks()
+    done_at_kill = store.chunk_state(store.load_plan()).done
     chunks = KILL_TRAJECTORIES // KILL_CHUNK
     assert 2 <= len(done_at_kill) < chunks
 
@@ -77,7 +77,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
     )
     _assert_same_tables(killed, reference)
     assert sorted(p.name for p in killed.iterdir()) == sorted(p.name for p in reference.iterdir())
-    assert not list(killed.rglob(".*"))
+    assert [p.name for p in killed.rglob(".*")] == [".hpfcan"]  # the marker, no temporaries
 
 
 class _KilledError(Exception):
@@ -103,7 +103,10 @@ def test_kill_between_the_two_renames_of_a_chunk(tmp_path, monkeypatch):
     with pytest.raises(_KilledError):
         run_montecarlo(cfg, out, progress=False)
     monkeypatch.setattr(ChunkStore, "write_chunk", original)
-    assert ChunkStore(out).done_chunks() == set(calls[:2])
+    store = ChunkStore(out)
+    state = store.chunk_state(store.load_plan())
+    assert state.done == set(calls[:2])
+    assert state.damaged == (f"samples.parquet/part-{calls[2]:05d}.parquet",)
 
     # the resumed session asks for another chunk size: the stored plan's layout is kept
     resumed = run_montecarlo(
@@ -113,4 +116,4 @@ def test_kill_between_the_two_renames_of_a_chunk(tmp_path, monkeypatch):
     reference = tmp_path / "reference"
     run_montecarlo(cfg, reference, progress=False)
     _assert_same_tables(out, reference)
-    assert not list(out.rglob(".*"))
+    assert [p.name for p in out.rglob(".*")] == [".hpfcan"]

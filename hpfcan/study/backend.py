@@ -7,12 +7,17 @@
   without, it starts a local cluster of `workers` single-threaded processes for the run.
   dask is the optional extra ``pip install 'hpfcan[dask]'``, imported only here.
 
+A scheduler address that is not ``[SCHEME://]HOST[:PORT]`` is refused before anything
+starts. Workers are started with SIGINT blocked (:func:`hpfcan.study.workers.sigint_blocked`),
+so a Ctrl-C reaches only the main process.
+
 Nothing here changes any number: every chunk is a pure function of the scenario and its
 index (:func:`hpfcan.study.montecarlo.compute_chunk`).
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
@@ -20,8 +25,14 @@ from typing import Any
 
 from hpfcan.errors import BackendError, MissingDependencyError
 from hpfcan.scenario.config import MonteCarloConfig
+from hpfcan.study.workers import sigint_blocked
 
 __all__ = ["BackendInfo", "parallel_backend", "CONNECT_TIMEOUT_S"]
+
+#: A Dask address: optional scheme, a host name, IPv4 or bracketed IPv6 address, optional port.
+_ADDRESS = re.compile(
+    r"^((tcp|tls|ws|wss|ucx|inproc)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9][A-Za-z0-9._-]*)(:\d{1,5})?/?$"
+)
 
 #: How long to wait for a remote scheduler to answer [s]; a typo'd address fails after this.
 CONNECT_TIMEOUT_S = 10.0
@@ -46,8 +57,16 @@ class BackendInfo:
 def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
     """Set up the backend of `mc` for the duration of the block (and tear it down after)."""
     if mc.backend == "loky":
-        yield BackendInfo("loky", mc.workers, None, {"n_jobs": mc.workers, "backend": "loky"})
+        kwargs = {"n_jobs": mc.workers, "backend": "loky"}
+        if mc.workers > 1:
+            _start_loky_workers(kwargs)
+        yield BackendInfo("loky", mc.workers, None, kwargs)
         return
+    if mc.scheduler and not _ADDRESS.match(mc.scheduler):
+        raise BackendError(
+            f"--scheduler {mc.scheduler!r}: not a Dask scheduler address; give it as "
+            "tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786"
+        )
     try:
         import distributed
         from joblib import parallel_config
@@ -57,36 +76,52 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
             "install it with: pip install 'hpfcan[dask]'"
         ) from None
     with ExitStack() as stack:
-        if mc.scheduler:
-            try:
-                client = stack.enter_context(
-                    distributed.Client(
-                        mc.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False
+        # SIGINT stays blocked until the workers are up: they inherit the mask
+        mask = ExitStack() if mc.scheduler else sigint_blocked()
+        with mask:
+            if mc.scheduler:
+                try:
+                    client = stack.enter_context(
+                        distributed.Client(
+                            mc.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False
+                        )
+                    )
+                except Exception as err:  # noqa: BLE001 - distributed raises many kinds here
+                    raise BackendError(
+                        f"--scheduler {mc.scheduler}: cannot reach a Dask scheduler there ({err}); "
+                        "check the address (tcp://HOST:PORT) and that `dask scheduler` is running"
+                    ) from None
+            else:
+                cluster = stack.enter_context(
+                    distributed.LocalCluster(
+                        n_workers=mc.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
                     )
                 )
-            except (OSError, TimeoutError, ValueError) as err:
+                client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
+            try:
+                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+            except TimeoutError:
+                where = mc.scheduler or "localhost"
                 raise BackendError(
-                    f"--scheduler {mc.scheduler}: cannot reach a Dask scheduler there ({err}); "
-                    "check the address (tcp://HOST:PORT) and that `dask scheduler` is running"
+                    f"the Dask cluster at {where} has no workers after {CONNECT_TIMEOUT_S:g} s; "
+                    f"start some with `dask worker {mc.scheduler or 'ADDRESS'}`"
                 ) from None
-        else:
-            cluster = stack.enter_context(
-                distributed.LocalCluster(
-                    n_workers=mc.workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                )
-            )
-            client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
-        try:
-            client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
-        except TimeoutError:
-            where = mc.scheduler or "localhost"
-            raise BackendError(
-                f"the Dask cluster at {where} has no workers after {CONNECT_TIMEOUT_S:g} s; "
-                f"start some with `dask worker {mc.scheduler or 'ADDRESS'}`"
-            ) from None
         workers = sum(client.nthreads().values())  # task slots: processes x threads
         stack.enter_context(parallel_config(backend="dask", client=client))
         yield BackendInfo("dask", workers, mc.scheduler, {"n_jobs": -1})
+
+
+def _start_loky_workers(kwargs: dict[str, Any]) -> None:
+    """Start joblib's reusable loky workers now, with SIGINT blocked (see the module docstring).
+
+    The run's own ``Parallel`` with the same arguments reuses these processes.
+    """
+    import os
+
+    from joblib import Parallel, delayed
+
+    with sigint_blocked():
+        Parallel(**kwargs)(delayed(os.getpid)() for _ in range(kwargs["n_jobs"]))

@@ -130,7 +130,7 @@ def run_calibration(
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
-    with staged_output(out_dir, overwrite=overwrite) as stage:
+    with staged_output(out_dir, "calibrate", overwrite=overwrite) as stage:
         write_table(frame, stage / "calibration.parquet", meta)
         (stage / "calibration.md").write_text(
             statistics_markdown(frame, condition, drops, seed), encoding="utf-8"

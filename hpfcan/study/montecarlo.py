@@ -20,6 +20,7 @@ Every parquet file carries the scenario, its seed and the versions in its ``hpfc
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -35,17 +36,20 @@ import pandas as pd
 from hpfcan.errors import ConfigError, ResultsError
 from hpfcan.methods import available_extra_methods
 from hpfcan.output.provenance import provenance
+from hpfcan.output.staging import clean_stale, resolve_out_dir
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.workspace import build_workspace, check_agent
 from hpfcan.study.chunkstore import ChunkStore
 from hpfcan.study.tasks import (
     StudySpec,
     compute_chunk,
+    input_digests,
     map_key,
     max_rss_mb,
     study_config,
     study_fingerprint,
 )
+from hpfcan.study.workers import owner
 
 __all__ = ["MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
 
@@ -62,6 +66,8 @@ class MonteCarloOutcome:
     manifest: dict[str, Any]
     computed_chunks: int
     reused_chunks: int
+    #: Files found missing, truncated or corrupt (relative to `out_dir`) and computed again.
+    repaired: tuple[str, ...] = ()
 
 
 def _chunk_size(cfg: ScenarioConfig, workers: int) -> int:
@@ -152,8 +158,9 @@ class _Progress:
 def _plan(cfg: ScenarioConfig, spec: StudySpec) -> dict[str, Any]:
     return {
         "job": "montecarlo",
-        "study_sha256": study_fingerprint(cfg),
+        "study_sha256": study_fingerprint(cfg, dict(spec.inputs)),
         "study": study_config(cfg),
+        "inputs": dict(spec.inputs),
         "trajectories": spec.trajectories,
         "chunk_size": spec.chunk_size,
         "chunks": spec.chunks,
@@ -185,11 +192,10 @@ class _Session:
     worker_rss_mb: dict[int, float] | None = None
 
 
-def _compute_missing(store, plan, spec, backend, progress: bool | None) -> _Session:
-    """Send the chunks not on disk to the backend; write each one as soon as it arrives."""
+def _compute_missing(store, plan, spec, backend, done, progress: bool | None) -> _Session:
+    """Send the chunks not `done` to the backend; write each one as soon as it arrives."""
     from joblib import Parallel, delayed
 
-    done = store.done_chunks()
     session = _Session([k for k in range(spec.chunks) if k not in done], worker_rss_mb={})
     session.trajectories = sum(len(spec.chunk_ids(k)) for k in session.chunks)
     meta = _table_meta(plan)
@@ -271,6 +277,8 @@ def run_montecarlo(
     from hpfcan.study.backend import parallel_backend
 
     t_start = time.perf_counter()
+    out_dir = resolve_out_dir(out_dir)
+    clean_stale(out_dir)
     store = ChunkStore(out_dir)
     store.check_usable(resume)
     ws = build_workspace(cfg.workspace)
@@ -279,15 +287,24 @@ def run_montecarlo(
     in_region = ws.region == region_label
     _check_separation(in_region, ws.resolution_m, cfg.montecarlo.min_separation_m)
     _check_extra_methods(cfg)
+    inputs = input_digests(cfg)
+    fingerprint = {
+        "study_sha256": study_fingerprint(cfg, inputs),
+        "study": study_config(cfg),
+        "inputs": inputs,
+    }
+    repaired: tuple[str, ...] = ()
     with store.locked():
         if store.is_complete():
-            store.check_same_study(
-                {"study_sha256": study_fingerprint(cfg), "study": study_config(cfg)}
-            )
-            store.tidy()
-            manifest = store.read_manifest()
-            table = pd.read_parquet(store.trajectories_path)
-            return MonteCarloOutcome(store.root, table, manifest, 0, manifest["plan"]["chunks"])
+            store.check_same_study(fingerprint)
+            repaired = tuple(store.verify_complete())
+            if not repaired:
+                store.tidy()
+                manifest = store.read_manifest()
+                table = pd.read_parquet(store.trajectories_path)
+                chunks = manifest["plan"]["chunks"]
+                return MonteCarloOutcome(store.root, table, manifest, 0, chunks)
+            store.reopen()
         with parallel_backend(cfg.montecarlo) as backend:
             t_backend = time.perf_counter()
             spec = StudySpec(
@@ -296,32 +313,58 @@ def run_montecarlo(
                 map_key(cfg, region_label),
                 cfg.montecarlo.trajectories,
                 _chunk_size(cfg, backend.workers),
+                tuple(sorted(inputs.items())),
+                owner(),
             )
             if store.has_plan():
-                plan = store.check_same_study(_plan(cfg, spec))
-                spec = StudySpec(
-                    cfg, region_label, spec.map_key, plan["trajectories"], plan["chunk_size"]
+                plan = store.check_same_study(fingerprint)
+                spec = dataclasses.replace(
+                    spec, trajectories=plan["trajectories"], chunk_size=plan["chunk_size"]
                 )
             else:
-                store.create(_plan(cfg, spec), cfg)
+                plan = store.create(_plan(cfg, spec), cfg)
+            state = store.chunk_state(plan)
             plan = store.add_session(
+                plan,
                 {
                     "backend": backend.name,
                     "workers": backend.workers,
                     "scheduler": backend.scheduler,
-                    "resumed": bool(store.done_chunks()),
+                    "resumed": bool(state.done),
+                    "recomputed_damaged": list(state.damaged),
                     "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-                }
+                },
             )
-            session = _compute_missing(store, plan, spec, backend, progress)
+            session = _compute_missing(store, plan, spec, backend, state.done, progress)
         t_merge = time.perf_counter()
+        final = store.chunk_state(plan)
+        if len(final.done) != spec.chunks:
+            raise ResultsError(
+                f"{store.root}: {spec.chunks - len(final.done)} chunk(s) did not verify after "
+                "they were written; resume again"
+            )
         table = store.read_trajectories(plan)
-        if table["trajectory_id"].nunique() != spec.trajectories:
-            raise ResultsError(f"{store.root}: the chunk files do not cover every trajectory")
+        _check_complete(store.root, table, spec)
         timings = {"setup_s": t_backend - t_start, "merge_s": time.perf_counter() - t_merge}
         timings["total_s"] = time.perf_counter() - t_start
         manifest = _manifest(plan, spec, backend, ws, in_region, table, session, timings)
-        store.finish(table, _table_meta(plan), manifest)
+        store.finish(plan, table, _table_meta(plan), manifest)
     return MonteCarloOutcome(
-        store.root, table, manifest, len(session.chunks), spec.chunks - len(session.chunks)
+        store.root,
+        table,
+        manifest,
+        len(session.chunks),
+        spec.chunks - len(session.chunks),
+        repaired or state.damaged,
     )
+
+
+def _check_complete(root: Path, table: pd.DataFrame, spec: StudySpec) -> None:
+    """Every trajectory 0 .. N-1 once per method, nothing else (a complete study is complete)."""
+    methods = table["method"].nunique()
+    counts = table.groupby("trajectory_id").size()
+    if list(counts.index) != list(range(spec.trajectories)) or (counts != methods).any():
+        raise ResultsError(
+            f"{root}: the chunk files hold {len(table)} rows for {counts.size} trajectories, "
+            f"not {spec.trajectories} trajectories x {methods} methods; resume again"
+        )

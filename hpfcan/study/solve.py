@@ -56,7 +56,7 @@ def run_solve(
 ) -> SolveOutcome:
     """Run the whole pipeline for the scenario's agent and write every output into `out_dir`."""
     timings: dict[str, float] = {}
-    with staged_output(out_dir, overwrite=overwrite) as stage:
+    with staged_output(out_dir, "solve", overwrite=overwrite) as stage:
         t0 = time.perf_counter()
         ctx = build_context(cfg)
         for op in ctx.operators.values():

@@ -47,9 +47,11 @@ import pandas as pd
 from hpfcan._version import __version__
 from hpfcan.errors import ConfigError, SolverError
 from hpfcan.methods import EXTRA_METHODS
+from hpfcan.output.marker import file_digest
 from hpfcan.output.tables import SUMMARY_COLUMNS, sample_columns, summary_rows
 from hpfcan.pipeline import METHODS, PlanningContext, build_context, solve_pair
 from hpfcan.scenario.config import ScenarioConfig
+from hpfcan.study.workers import guard_worker
 
 __all__ = [
     "PAIR_STREAM",
@@ -65,6 +67,7 @@ __all__ = [
     "map_key",
     "study_config",
     "study_fingerprint",
+    "input_digests",
     "compute_chunk",
     "max_rss_mb",
 ]
@@ -135,11 +138,36 @@ def _json_sha256(data: Any) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
+def input_digests(cfg: ScenarioConfig) -> dict[str, str]:
+    """SHA-256 of every input file the numbers depend on, by config field.
+
+    Today that is the map of ``channel: {model: file}``: its contents decide the numbers, its
+    path does not (a moved map is the same study, an edited one is another).
+    """
+    if cfg.channel.model != "file" or cfg.channel.path is None:
+        return {}
+    try:
+        return {"channel.path": file_digest(cfg.channel.path)["sha256"]}
+    except OSError as err:
+        raise ConfigError(
+            f"channel.path: {cfg.channel.path}: cannot be read ({err.strerror})"
+        ) from None
+
+
+def _without_input_paths(config: dict[str, Any], inputs: dict[str, str]) -> dict[str, Any]:
+    """`config` with the path of every hashed input file left out (the hash stands for it)."""
+    config = {**config, "channel": dict(config["channel"])}
+    if "channel.path" in inputs:
+        config["channel"].pop("path", None)
+    return config
+
+
 def map_key(cfg: ScenarioConfig, region_label: int) -> str:
     """Hash of everything the planning context depends on (not the montecarlo section)."""
-    config = cfg.to_dict()
+    inputs = input_digests(cfg)
+    config = _without_input_paths(cfg.to_dict(), inputs)
     config.pop("montecarlo")
-    return f"{_json_sha256(config)}:{region_label}:{__version__}"
+    return f"{_json_sha256({'config': config, 'inputs': inputs})}:{region_label}:{__version__}"
 
 
 def study_config(cfg: ScenarioConfig) -> dict[str, Any]:
@@ -150,9 +178,15 @@ def study_config(cfg: ScenarioConfig) -> dict[str, Any]:
     return config
 
 
-def study_fingerprint(cfg: ScenarioConfig) -> str:
-    """Hash that two runs share exactly when they compute the same numbers."""
-    return _json_sha256({"study": study_config(cfg), "hpfcan": __version__})
+def study_fingerprint(cfg: ScenarioConfig, inputs: dict[str, str] | None = None) -> str:
+    """Hash that two runs share exactly when they compute the same numbers.
+
+    It covers the study config (without execution settings and without the paths of input
+    files), the contents of the input files (:func:`input_digests`) and the hpfcan version.
+    """
+    inputs = input_digests(cfg) if inputs is None else inputs
+    study = _without_input_paths(study_config(cfg), inputs)
+    return _json_sha256({"study": study, "inputs": inputs, "hpfcan": __version__})
 
 
 @dataclass(frozen=True)
@@ -164,6 +198,10 @@ class StudySpec:
     map_key: str
     trajectories: int
     chunk_size: int
+    #: :func:`input_digests` at planning time; a worker refuses input files that changed since.
+    inputs: tuple[tuple[str, str], ...] = ()
+    #: ``(host, pid)`` of the process that runs the study: workers stop when it is gone.
+    owner: tuple[str, int] | None = None
 
     @property
     def chunks(self) -> int:
@@ -197,7 +235,9 @@ def _map_state(spec: StudySpec) -> tuple[_MapState, float]:
             _CACHE.move_to_end(spec.map_key)
             return state, 0.0
         t0 = time.perf_counter()
+        _check_inputs(spec)
         ctx = build_context(spec.cfg, region_label=spec.region_label)
+        _check_inputs(spec)  # and after: the file must not change while it is read
         for op in ctx.operators.values():
             op.factor  # noqa: B018 - factor once here, reused by every pair of every chunk
         free_cells = np.flatnonzero(ctx.workspace.region.ravel() == spec.region_label)
@@ -206,6 +246,14 @@ def _map_state(spec: StudySpec) -> tuple[_MapState, float]:
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)
         return state, time.perf_counter() - t0
+
+
+def _check_inputs(spec: StudySpec) -> None:
+    if input_digests(spec.cfg) != dict(spec.inputs):
+        raise ConfigError(
+            f"{spec.cfg.channel.path}: the channel map changed while the study ran, so its "
+            "chunks would mix two maps; restore the file, or run the edited map into a new --out"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -288,6 +336,7 @@ def max_rss_mb() -> float:
 
 def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
     """Draw and solve every pair of `chunk` (runs in a worker; a pure function of its inputs)."""
+    guard_worker(spec.owner)
     t0 = time.perf_counter()
     cpu0 = time.process_time()
     state, context_s = _map_state(spec)
