@@ -1,5 +1,7 @@
 """Command-line interface. This module is the single place that turns an
-:class:`~hpfcan.errors.HpfcanError` into one ``error: ...`` line on stderr and exit code 1.
+:class:`~hpfcan.errors.HpfcanError` or an :class:`OSError` (full disk, read-only folder, a
+name too long, ...) into one ``error: ...`` line on stderr and exit code 1, and a Ctrl-C
+into one ``interrupted: ...`` line and exit code 130.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from hpfcan.errors import HpfcanError
+from hpfcan.errors import HpfcanError, os_error_message
 
 app = typer.Typer(
     add_completion=False,
@@ -38,9 +40,17 @@ class Condition(StrEnum):
     nlos = "nlos"
 
 
-def _fail(err: HpfcanError) -> None:
-    typer.echo(f"error: {err}", err=True)
+def _fail(err: HpfcanError | OSError, then: str = "") -> None:
+    """One ``error:`` line on stderr (an OSError names its path and what to do), exit code 1."""
+    message = os_error_message(err) if isinstance(err, OSError) else str(err)
+    typer.echo(f"error: {message}{then}", err=True)
     raise typer.Exit(code=1)
+
+
+def _interrupted(what: str) -> None:
+    """The one line of a Ctrl-C, exit code 130 (128 + SIGINT)."""
+    typer.echo(f"interrupted: {what}", err=True)
+    raise typer.Exit(code=130)
 
 
 def _format_summary(summary) -> str:
@@ -82,8 +92,10 @@ def solve(
         cfg = load_config(config, seed=seed)
         out_dir = out or Path("results") / f"{cfg.name}-solve"
         outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
-    except HpfcanError as err:
+    except (HpfcanError, OSError) as err:
         _fail(err)
+    except KeyboardInterrupt:
+        _interrupted("nothing was written; the output directory is as it was")
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
@@ -108,7 +120,7 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
         cfg = load_config(config, seed=seed)
         ws = build_workspace(cfg.workspace)
         check_agent(ws, cfg)
-    except HpfcanError as err:
+    except (HpfcanError, OSError) as err:
         _fail(err)
     typer.echo(f"{config or 'default scenario'}: valid scenario '{cfg.name}' (seed {cfg.seed})")
     typer.echo(ws.summary())
@@ -183,13 +195,13 @@ def montecarlo(
         outcome = run_montecarlo(cfg, out_dir, resume=resume)
     except HpfcanError as err:
         _fail(err)
+    except OSError as err:
+        _fail(err, "; the finished chunks are kept: continue with the same command and --resume")
     except KeyboardInterrupt:
-        typer.echo(
-            f"interrupted: the finished chunks are saved in {out_dir}; continue with the same "
-            "command and --resume",
-            err=True,
+        _interrupted(
+            f"the finished chunks are saved in {out or 'the output directory'}; continue with "
+            "the same command and --resume"
         )
-        raise typer.Exit(code=130) from None
     manifest = outcome.manifest
     timings = manifest["timings_s"]
     table = outcome.trajectories
@@ -226,8 +238,10 @@ def plot(
 
     try:
         outcome = run_plot(directory)
-    except HpfcanError as err:
+    except (HpfcanError, OSError) as err:
         _fail(err)
+    except KeyboardInterrupt:
+        _interrupted("the figures and report may be incomplete; run hpfcan plot again")
     typer.echo(outcome.table)
     typer.echo("DCZ share, paper vs this run:")
     for line in outcome.comparison:
@@ -256,8 +270,10 @@ def calibrate(
 
     try:
         outcome = run_calibration(condition.value, drops, seed, out, overwrite=overwrite)
-    except HpfcanError as err:
+    except (HpfcanError, OSError) as err:
         _fail(err)
+    except KeyboardInterrupt:
+        _interrupted("nothing was written; the output directory is as it was")
     typer.echo(
         f"wrote {outcome.out_dir}/ ({drops} {condition.value.upper()} drops) in "
         f"{outcome.elapsed_s:.2f} s; statistics in {outcome.out_dir / 'calibration.md'}"

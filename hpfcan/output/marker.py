@@ -184,10 +184,11 @@ def check_replaceable(directory: str | Path) -> None:
 
 
 @contextmanager
-def directory_lock(directory: str | Path, purpose: str) -> Iterator[None]:
+def directory_lock(directory: str | Path, purpose: str, remove: bool = False) -> Iterator[None]:
     """Hold the exclusive lock of `directory` for the block; refuse if another process holds it.
 
-    `purpose` names what the holder does (shown to a second process that is refused).
+    `purpose` names what the holder does (shown to a second process that is refused); with
+    `remove` the lock file is deleted at the end of the block (while still held).
     """
     import fcntl
 
@@ -207,7 +208,11 @@ def directory_lock(directory: str | Path, purpose: str) -> Iterator[None]:
         handle.truncate(0)
         handle.write(f"hpfcan {purpose} (pid {os.getpid()})\n")
         handle.flush()
-        yield
+        try:
+            yield
+        finally:
+            if remove:
+                path.unlink(missing_ok=True)
 
 
 def lock_holder(directory: str | Path) -> str | None:

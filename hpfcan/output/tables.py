@@ -128,7 +128,23 @@ def write_table(frame: pd.DataFrame, path: str | Path, meta: dict[str, Any]) -> 
 
     table = pa.Table.from_pandas(frame, preserve_index=False)
     merged = {**(table.schema.metadata or {}), b"hpfcan": _metadata_bytes(meta)}
-    pq.write_table(table.replace_schema_metadata(merged), path)
+    try:
+        pq.write_table(table.replace_schema_metadata(merged), path)
+    except OSError as err:
+        if err.filename is not None:
+            raise
+        raise _named_os_error(err, path) from None
+
+
+def _named_os_error(err: OSError, path: str | Path) -> OSError:
+    """Arrow's OSError (reason only in the text, e.g. ``[errno 28] No space left``) with `path`."""
+    import errno
+    import os
+    import re
+
+    found = re.search(r"\[errno (\d+)\]", str(err))
+    code = err.errno or (int(found.group(1)) if found else errno.EIO)
+    return OSError(code, os.strerror(code), str(path))
 
 
 def read_table_metadata(path: str | Path) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from hpfcan.errors import BackendError, MissingDependencyError
 from hpfcan.scenario.config import MonteCarloConfig
 from hpfcan.study.workers import sigint_blocked
 
-__all__ = ["BackendInfo", "parallel_backend", "CONNECT_TIMEOUT_S"]
+__all__ = ["BackendInfo", "check_backend", "parallel_backend", "CONNECT_TIMEOUT_S"]
 
 #: A Dask address: optional scheme, a host name, IPv4 or bracketed IPv6 address, optional port.
 _ADDRESS = re.compile(
@@ -53,6 +53,24 @@ class BackendInfo:
         return f"{self.name}{where}, {self.workers} worker{'s' if self.workers != 1 else ''}"
 
 
+def check_backend(mc: MonteCarloConfig) -> None:
+    """Refuse, before anything starts, a malformed scheduler address or a missing dask."""
+    if mc.backend != "dask":
+        return
+    if mc.scheduler and not _ADDRESS.match(mc.scheduler):
+        raise BackendError(
+            f"--scheduler {mc.scheduler!r}: not a Dask scheduler address; give it as "
+            "tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786"
+        )
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise MissingDependencyError(
+            "montecarlo.backend: dask needs the optional dependency; "
+            "install it with: pip install 'hpfcan[dask]'"
+        ) from None
+
+
 @contextmanager
 def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
     """Set up the backend of `mc` for the duration of the block (and tear it down after)."""
@@ -62,19 +80,10 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
             _start_loky_workers(kwargs)
         yield BackendInfo("loky", mc.workers, None, kwargs)
         return
-    if mc.scheduler and not _ADDRESS.match(mc.scheduler):
-        raise BackendError(
-            f"--scheduler {mc.scheduler!r}: not a Dask scheduler address; give it as "
-            "tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786"
-        )
-    try:
-        import distributed
-        from joblib import parallel_config
-    except ImportError:
-        raise MissingDependencyError(
-            "montecarlo.backend: dask needs the optional dependency; "
-            "install it with: pip install 'hpfcan[dask]'"
-        ) from None
+    check_backend(mc)
+    import distributed
+    from joblib import parallel_config
+
     with ExitStack() as stack:
         # SIGINT stays blocked until the workers are up: they inherit the mask
         mask = ExitStack() if mc.scheduler else sigint_blocked()

@@ -29,6 +29,7 @@ the digests. The chunk layout of the plan is kept, whatever the current settings
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -45,6 +46,7 @@ import pandas as pd
 from hpfcan.errors import ResultsError
 from hpfcan.output.marker import (
     LOCK,
+    MARKER,
     directory_lock,
     file_digest,
     read_marker,
@@ -149,15 +151,20 @@ class ChunkStore:
 
         A second run on the same directory (a --resume while the first is still going, a
         ``solve --overwrite`` aimed at it) is refused. The lock file is removed once the run is
-        complete.
+        complete; a directory this run created is removed again if it failed before planning.
         """
+        created = not self.root.exists()
         self.root.mkdir(parents=True, exist_ok=True)
         try:
             with directory_lock(self.root, "montecarlo"):
                 yield
         finally:
-            if self.is_complete():
+            if self.is_complete() or (created and not self.has_plan()):
                 (self.root / LOCK).unlink(missing_ok=True)
+            if created and not self.has_plan():  # failed before it started: leave no trace
+                (self.root / MARKER).unlink(missing_ok=True)
+                with contextlib.suppress(OSError):
+                    self.root.rmdir()
 
     def check_usable(self, resume: bool) -> None:
         """Refuse a directory that this run must not write into."""

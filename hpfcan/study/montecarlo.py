@@ -25,7 +25,9 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections import Counter
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -206,14 +208,18 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
             parallel = Parallel(
                 return_as="generator_unordered", batch_size=1, **backend.parallel_kwargs
             )
-            for result in parallel(tasks):
-                store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
-                session.worker_busy_s += result.compute_s
-                session.worker_cpu_s += result.cpu_s
-                session.worker_context_s += result.context_s
-                rss = session.worker_rss_mb
-                rss[result.pid] = max(rss.get(result.pid, 0.0), result.max_rss_mb)
-                bar.advance(len(spec.chunk_ids(result.chunk)))
+            # closing cancels what is left on an error or a Ctrl-C, and joblib's warning
+            # about the cancelled tasks is not shown: one message, not two
+            with warnings.catch_warnings(), closing(parallel(tasks)) as results:
+                warnings.filterwarnings("ignore", "[0-9]+ tasks which were still being processed")
+                for result in results:
+                    store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
+                    session.worker_busy_s += result.compute_s
+                    session.worker_cpu_s += result.cpu_s
+                    session.worker_context_s += result.context_s
+                    rss = session.worker_rss_mb
+                    rss[result.pid] = max(rss.get(result.pid, 0.0), result.max_rss_mb)
+                    bar.advance(len(spec.chunk_ids(result.chunk)))
     session.compute_wall_s = time.perf_counter() - t0
     return session
 
@@ -274,7 +280,7 @@ def run_montecarlo(
     not on disk are computed, and a finished run is returned as it is. `progress` shows a
     progress bar (None: only on a terminal outside CI).
     """
-    from hpfcan.study.backend import parallel_backend
+    from hpfcan.study.backend import check_backend, parallel_backend
 
     t_start = time.perf_counter()
     out_dir = resolve_out_dir(out_dir)
@@ -287,6 +293,7 @@ def run_montecarlo(
     in_region = ws.region == region_label
     _check_separation(in_region, ws.resolution_m, cfg.montecarlo.min_separation_m)
     _check_extra_methods(cfg)
+    check_backend(cfg.montecarlo)
     inputs = input_digests(cfg)
     fingerprint = {
         "study_sha256": study_fingerprint(cfg, inputs),
@@ -304,6 +311,8 @@ def run_montecarlo(
                 table = pd.read_parquet(store.trajectories_path)
                 chunks = manifest["plan"]["chunks"]
                 return MonteCarloOutcome(store.root, table, manifest, 0, chunks)
+            if store.has_plan():
+                store.chunk_state(store.load_plan())  # refuses foreign and stray files first
             store.reopen()
         with parallel_backend(cfg.montecarlo) as backend:
             t_backend = time.perf_counter()

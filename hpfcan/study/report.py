@@ -23,6 +23,7 @@ with the DCZ shares the paper reports).
 from __future__ import annotations
 
 import json
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -123,6 +124,7 @@ def load_result_dir(path: str | Path) -> ResultDir:
         raise ResultsError(
             f"{root}: `hpfcan plot` reads solve and montecarlo outputs, not {kind!r}"
         )
+    _check_seal(root, kind)
     try:
         trajectories = pd.read_parquet(root / table_name)
         samples = pd.read_parquet(
@@ -139,6 +141,21 @@ def load_result_dir(path: str | Path) -> ResultDir:
         trajectories = trajectories.assign(trajectory_id=0)
         samples = samples.assign(trajectory_id=0)
     return ResultDir(root, kind, manifest, trajectories, samples)
+
+
+def _check_seal(root: Path, kind: str) -> None:
+    """Refuse a result directory whose files do not verify against the seal of its marker."""
+    from hpfcan.output.marker import verify_seal
+
+    problems = verify_seal(root, strict_folders=("samples.parquet",) * (kind == "montecarlo"))
+    if problems:
+        redo = (
+            f"recompute it with `hpfcan montecarlo CONFIG --out {root} --resume`"
+            if kind == "montecarlo"
+            else "write it again with `hpfcan solve CONFIG --out DIR --overwrite`"
+        )
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise ResultsError(f"{problems[0]}{more}; the results do not verify, so {redo}")
 
 
 def bootstrap_share_interval(
@@ -336,7 +353,16 @@ class PlotOutcome:
 def run_plot(path: str | Path) -> PlotOutcome:
     """Figures into DIR/figures/, the report into DIR/report.md; return the table."""
     from hpfcan.output.figures import save_figure, snr_distribution_figure
+    from hpfcan.output.marker import add_to_seal, directory_lock
 
+    root = Path(path)
+    with directory_lock(root, "plot", remove=True) if root.is_dir() else nullcontext():
+        outcome = _plot(path, save_figure, snr_distribution_figure)
+        add_to_seal(path, [*outcome.figures, outcome.report_path])
+    return outcome
+
+
+def _plot(path, save_figure, snr_distribution_figure) -> PlotOutcome:
     result = load_result_dir(path)
     stats = method_statistics(result)
     by_method = {

@@ -89,7 +89,20 @@ def guard_worker(study_owner: tuple[str, int] | None) -> None:
 
 @contextmanager
 def sigint_blocked() -> Iterator[None]:
-    """Block SIGINT in this thread for the block (workers started meanwhile inherit it)."""
+    """Block SIGINT in this thread for the block (workers started meanwhile inherit it).
+
+    The resource trackers of multiprocessing and loky are started first: CPython 3.11's
+    starts with ``SIG_UNBLOCK`` of SIGINT in the calling thread, which would undo the block.
+    """
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    try:
+        from joblib.externals.loky.backend import resource_tracker as loky_tracker
+
+        loky_tracker.ensure_running()
+    except ImportError:  # joblib without its vendored loky: nothing to start
+        pass
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
