@@ -180,7 +180,7 @@ def _move_into_place(staging: Path, out_dir: Path, kind: str) -> None:
         return
     with ExitStack() as stack:
         if any(out_dir.iterdir()):
-            stack.enter_context(directory_lock(out_dir, f"{kind} --overwrite"))
+            stack.enter_context(directory_lock(out_dir, f"{kind} --overwrite", remove=True))
             check_replaceable(out_dir)  # again: files may have arrived while this job ran
         retired = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
         os.replace(out_dir, retired)

@@ -211,7 +211,7 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
             # closing cancels what is left on an error or a Ctrl-C, and joblib's warning
             # about the cancelled tasks is not shown: one message, not two
             with warnings.catch_warnings(), closing(parallel(tasks)) as results:
-                warnings.filterwarnings("ignore", "[0-9]+ tasks which were still being processed")
+                warnings.filterwarnings("ignore", ".* tasks which were still being processed")
                 for result in results:
                     store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
                     session.worker_busy_s += result.compute_s
