@@ -565,9 +565,9 @@ def _wait_gone(pids: list[int]) -> list[int]:
     return alive
 
 
-def _start_study(config: Path, out: Path) -> subprocess.Popen:
+def _start_study(config: Path, out: Path, *options: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "hpfcan", "montecarlo", str(config), "--out", str(out)],
+        [sys.executable, "-m", "hpfcan", "montecarlo", str(config), "--out", str(out), *options],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         cwd=REPO,
@@ -590,13 +590,13 @@ KILL_TRAJECTORIES = 240
 KILL_CHUNK = 8
 
 
-def _signal_study_and_resume(tmp_path, sig: int, after_chunks: int) -> None:
+def _signal_study_and_resume(tmp_path, sig: int, after_chunks: int, *options: str) -> None:
     """Signal the main process after `after_chunks` chunks; workers go, resume equals clean."""
     config = write_tiny_config(
         tmp_path / "tiny.yaml", trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=2
     )
     out = tmp_path / "killed"
-    proc = _start_study(config, out)
+    proc = _start_study(config, out, *options)
     _wait_for_chunks(proc, out, after_chunks)
     workers = _children(proc.pid)
     os.kill(proc.pid, sig)
@@ -618,8 +618,9 @@ def _signal_study_and_resume(tmp_path, sig: int, after_chunks: int) -> None:
 _MOMENTS = np.random.default_rng(20261216).integers(1, KILL_TRAJECTORIES // KILL_CHUNK, 6)
 
 
-def test_sigkill_of_the_main_process_stops_the_workers(tmp_path):
-    _signal_study_and_resume(tmp_path, signal.SIGKILL, int(_MOMENTS[0]))
+@pytest.mark.parametrize("backend", ["loky", "dask"])
+def test_sigkill_of_the_main_process_stops_the_workers(tmp_path, backend):
+    _signal_study_and_resume(tmp_path, signal.SIGKILL, int(_MOMENTS[0]), "--backend", backend)
 
 
 @pytest.mark.slow
@@ -629,12 +630,13 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
     _signal_study_and_resume(tmp_path, sig, moment)
 
 
+@pytest.mark.parametrize("backend", ["loky", "dask"])
 @pytest.mark.parametrize("after_chunks", [0, 2])
-def test_ctrl_c_prints_one_line(tmp_path, after_chunks):
+def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
     """SIGINT to the whole process group, as a terminal sends it; 0: while workers start."""
     config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=400, workers=2)
     out = tmp_path / "mc"
-    proc = _start_study(config, out)
+    proc = _start_study(config, out, "--backend", backend)
     if after_chunks:
         _wait_for_chunks(proc, out, after_chunks)
     else:

@@ -17,6 +17,7 @@ index (:func:`hpfcan.study.montecarlo.compute_chunk`).
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
@@ -107,6 +108,8 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
+                        # a Ctrl-C or an error ends the run with one message, not worker logs
+                        silence_logs=logging.CRITICAL,
                     )
                 )
                 client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
