@@ -2,7 +2,9 @@
 
 - :mod:`.tables`: column contracts and the frames of a pair's results; parquet I/O.
 - :mod:`.provenance`: the resolved scenario, its hash, seed, versions and command.
-- :mod:`.staging`: output folders filled atomically; atomic JSON.
+- :mod:`.staging`: output folders filled atomically, replacing only what hpfcan wrote.
+- :mod:`.marker`: the ``.hpfcan`` marker, the seal (SHA-256 of every file) and the folder lock.
+- :mod:`.atomic`: files replaced atomically (JSON).
 - :mod:`.figures`: every matplotlib figure (matplotlib is imported only here).
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,

@@ -30,6 +30,7 @@ from typing import Any
 
 from hpfcan._version import __version__
 from hpfcan.errors import ResultsError
+from hpfcan.output.atomic import write_json_atomic
 
 __all__ = [
     "MARKER",
@@ -63,16 +64,10 @@ def file_digest(path: str | Path) -> dict[str, Any]:
     return {"sha256": digest.hexdigest(), "bytes": size}
 
 
-def _write_json(data: dict[str, Any], path: Path) -> None:
-    from hpfcan.output.staging import write_json_atomic
-
-    write_json_atomic(data, path)
-
-
 def write_marker(directory: str | Path, kind: str, files: dict[str, Any] | None = None) -> None:
     """Mark `directory` as an hpfcan `kind` output whose sealed files are `files`."""
     data = {"kind": kind, "format": MARKER_FORMAT, "hpfcan": __version__, "files": files or {}}
-    _write_json(data, Path(directory) / MARKER)
+    write_json_atomic(data, Path(directory) / MARKER)
 
 
 def read_marker(directory: str | Path) -> dict[str, Any] | None:

@@ -1,4 +1,4 @@
-"""Output directories filled atomically, and JSON files replaced atomically.
+"""Output directories filled atomically, replacing only what hpfcan wrote.
 
 Everything is written into a hidden staging folder ``.NAME.partial-PID-XXXX`` beside the
 target and moved into place only when complete and sealed (:mod:`hpfcan.output.marker`), so
@@ -18,14 +18,12 @@ the link stays. A link that points nowhere is refused.
 from __future__ import annotations
 
 import errno
-import json
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Any
 
 from hpfcan.errors import ResultsError
 from hpfcan.output.marker import (
@@ -37,25 +35,10 @@ from hpfcan.output.marker import (
     seal,
 )
 
-__all__ = ["staged_output", "write_json_atomic", "resolve_out_dir"]
+__all__ = ["staged_output", "resolve_out_dir", "clean_stale"]
 
 #: Longest target name whose staging name still fits a 255-byte file name.
 _STAGING_NAME_ROOM = 32
-
-
-def write_json_atomic(data: dict[str, Any], path: str | Path) -> None:
-    """Write JSON to a temporary file beside `path`, then rename it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:200]}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            json.dump(data, handle, indent=2, sort_keys=True, default=str)
-            handle.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def resolve_out_dir(out_dir: str | Path) -> Path:

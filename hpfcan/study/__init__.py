@@ -5,6 +5,7 @@
 - :mod:`.tasks`: what a worker computes: pair draws, the map cache, one chunk.
 - :mod:`.chunkstore`: the on-disk chunk store that makes studies resumable.
 - :mod:`.backend`: the parallel backends (loky processes, Dask).
+- :mod:`.workers`: worker processes that stop with their study and ignore Ctrl-C.
 - :mod:`.report`: `hpfcan plot`: statistics, intervals, figures and ``report.md``.
 - :mod:`.calibrate`: `hpfcan calibrate`: WINNER II A1 drops against their tables.
 

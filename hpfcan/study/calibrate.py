@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 
 from hpfcan._version import __version__
+from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.figures import save_figure
-from hpfcan.output.staging import staged_output, write_json_atomic
+from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import write_table
 from hpfcan.radio.models.winner.calibration import draw_calibration, statistics_markdown
 from hpfcan.radio.models.winner.tables import A1_TABLES, LSP_NAMES

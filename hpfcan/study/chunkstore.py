@@ -44,6 +44,7 @@ from typing import Any
 import pandas as pd
 
 from hpfcan.errors import ResultsError
+from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.marker import (
     LOCK,
     MARKER,
@@ -54,7 +55,6 @@ from hpfcan.output.marker import (
     verify_seal,
     write_marker,
 )
-from hpfcan.output.staging import write_json_atomic
 from hpfcan.output.tables import read_table_metadata, write_config, write_table
 from hpfcan.scenario.config import ScenarioConfig
 

@@ -24,8 +24,9 @@ from pathlib import Path
 import pandas as pd
 
 from hpfcan.methods import available_extra_methods
+from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.provenance import provenance
-from hpfcan.output.staging import staged_output, write_json_atomic
+from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import (
     candidates_frame,
     samples_frame,
