@@ -64,8 +64,8 @@ def _team_rows(k: int, draws: int) -> tuple[pd.DataFrame, dict, object]:
     from joblib.externals.loky import get_reusable_executor
 
     get_reusable_executor().shutdown(wait=True)
+    plot = run_team_plot(target)
     result = load_result_dir(target)
-    plot = run_team_plot(result)
     stats = team_statistics(result).assign(K=k)
     return stats, price_of_ignoring(result), plot
 

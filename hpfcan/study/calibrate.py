@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 
 from hpfcan._version import __version__
+from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.figures import save_figure
-from hpfcan.output.staging import staged_output, write_json_atomic
+from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import write_table
 from hpfcan.radio.models.winner.calibration import draw_calibration, statistics_markdown
 from hpfcan.radio.models.winner.tables import A1_TABLES, LSP_NAMES
@@ -130,7 +131,7 @@ def run_calibration(
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
-    with staged_output(out_dir, overwrite=overwrite) as stage:
+    with staged_output(out_dir, "calibrate", overwrite=overwrite) as stage:
         write_table(frame, stage / "calibration.parquet", meta)
         (stage / "calibration.md").write_text(
             statistics_markdown(frame, condition, drops, seed), encoding="utf-8"

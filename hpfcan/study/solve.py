@@ -24,8 +24,9 @@ from pathlib import Path
 import pandas as pd
 
 from hpfcan.methods import available_extra_methods
+from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.provenance import provenance
-from hpfcan.output.staging import staged_output, write_json_atomic
+from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import (
     candidates_frame,
     samples_frame,
@@ -56,7 +57,7 @@ def run_solve(
 ) -> SolveOutcome:
     """Run the whole pipeline for the scenario's agent and write every output into `out_dir`."""
     timings: dict[str, float] = {}
-    with staged_output(out_dir, overwrite=overwrite) as stage:
+    with staged_output(out_dir, "solve", overwrite=overwrite) as stage:
         t0 = time.perf_counter()
         ctx = build_context(cfg)
         for op in ctx.operators.values():

@@ -10,6 +10,7 @@ precoder), the mean differences with intervals and the share of draws where coup
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +23,16 @@ from hpfcan.study.report import (
     PlotOutcome,
     ResultDir,
     bootstrap_share_interval,
+    load_result_dir,
 )
 
-__all__ = ["per_draw_rates", "price_of_ignoring", "run_team_plot", "team_statistics"]
+__all__ = [
+    "is_team_result",
+    "per_draw_rates",
+    "price_of_ignoring",
+    "run_team_plot",
+    "team_statistics",
+]
 
 
 def _rng(result: ResultDir) -> np.random.Generator:
@@ -143,8 +151,26 @@ def _price_lines(price: dict[str, float]) -> list[str]:
     ]
 
 
-def run_team_plot(result: ResultDir) -> PlotOutcome:
-    """Figures into DIR/figures/ and DIR/report.md for a multi-robot study."""
+def is_team_result(path: str | Path) -> bool:
+    """True when `path` holds a multi-robot study (its manifest names the team)."""
+    try:
+        manifest = json.loads((Path(path) / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False  # load_result_dir explains what is wrong
+    return isinstance(manifest, dict) and bool(manifest.get("team"))
+
+
+def run_team_plot(path: str | Path) -> PlotOutcome:
+    """Figures into DIR/figures/ and DIR/report.md for a multi-robot study (verified first)."""
+    from hpfcan.output.marker import add_to_seal, directory_lock
+
+    with directory_lock(Path(path), "plot", remove=True):
+        outcome = _team_plot(load_result_dir(path))
+        add_to_seal(path, [*outcome.figures, outcome.report_path])
+    return outcome
+
+
+def _team_plot(result: ResultDir) -> PlotOutcome:
     from hpfcan.output.figures import save_figure
     from hpfcan.output.team_figures import team_rate_figure, team_sinr_figure
 

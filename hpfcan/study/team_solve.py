@@ -21,7 +21,8 @@ from pathlib import Path
 import pandas as pd
 
 from hpfcan.output.provenance import provenance
-from hpfcan.output.staging import staged_output, write_json_atomic
+from hpfcan.output.atomic import write_json_atomic
+from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import write_config, write_table
 from hpfcan.pipeline import PlanningContext, build_context
 from hpfcan.scenario.config import ScenarioConfig
@@ -58,7 +59,7 @@ def run_team_solve(
 ) -> TeamOutcome:
     """Plan every robot with every team method and write every output into `out_dir`."""
     timings: dict[str, float] = {}
-    with staged_output(out_dir, overwrite=overwrite) as stage:
+    with staged_output(out_dir, "solve", overwrite=overwrite) as stage:
         t0 = time.perf_counter()
         ctx = build_context(cfg)
         timings["context_s"] = time.perf_counter() - t0
