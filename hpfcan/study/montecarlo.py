@@ -375,11 +375,12 @@ def run_montecarlo(
 
 
 def _check_complete(root: Path, table: pd.DataFrame, spec: StudySpec) -> None:
-    """Every trajectory 0 .. N-1 once per method, nothing else (a complete study is complete)."""
-    methods = table["method"].nunique()
+    """Every trajectory 0 .. N-1 once per method and robot, nothing else."""
+    per_trajectory = table["method"].nunique() * len(spec.cfg.robots)
     counts = table.groupby("trajectory_id").size()
-    if list(counts.index) != list(range(spec.trajectories)) or (counts != methods).any():
+    if list(counts.index) != list(range(spec.trajectories)) or (counts != per_trajectory).any():
         raise ResultsError(
             f"{root}: the chunk files hold {len(table)} rows for {counts.size} trajectories, "
-            f"not {spec.trajectories} trajectories x {methods} methods; resume again"
+            f"not {spec.trajectories} trajectories x {per_trajectory} rows (methods x robots); "
+            "resume again"
         )

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from hpfcan.output.provenance import provenance
 from hpfcan.output.atomic import write_json_atomic
+from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import write_config, write_table
 from hpfcan.pipeline import PlanningContext, build_context
