@@ -74,7 +74,7 @@ def test_solve_writes_robot_table_rows_and_figures(tmp_path):
     assert manifest["notes"] == []
 
 
-def test_solve_without_scikit_fmm_skips_the_geodesic_with_a_note(tmp_path, monkeypatch):
+def test_solve_skips_an_unavailable_extra_method_with_a_note(tmp_path, monkeypatch):
     geodesic = EXTRA_METHODS["geodesic"]
     unavailable = dataclasses.replace(geodesic, available=lambda: False)
     monkeypatch.setitem(EXTRA_METHODS, "geodesic", unavailable)
@@ -82,5 +82,5 @@ def test_solve_without_scikit_fmm_skips_the_geodesic_with_a_note(tmp_path, monke
     assert "geodesic" not in set(outcome.summary["method"])
     assert "aware_robot" in set(outcome.summary["method"])
     assert outcome.notes == (
-        "method geodesic skipped: scikit-fmm is not installed (pip install 'hpfcan[geodesic]')",
+        "method geodesic skipped: its optional dependencies are not installed",
     )

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hpfcan.errors import MissingDependencyError
 from hpfcan.pipeline import build_context, evaluate_path, solve_pair
 from hpfcan.pipeline.metrics import path_metrics
 from hpfcan.planning.geodesic import eikonal_speed, geodesic_path, solve_travel_time, trace_geodesic
@@ -17,8 +15,8 @@ from hpfcan.scenario.config import load_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 H = 0.05
-#: Second-order fast marching from a one-cell source circle: about 0.2 % on a 4.6 m segment
-#: at h = 0.05 m (measured 0.15 %); a first-order or wrongly scaled march is off by > 1 %.
+#: Second-order fast marching from an exact 4-cell source disc: about 0.2 % on a 4.6 m segment
+#: at h = 0.05 m (measured 0.14 %); a first-order or wrongly scaled march is off by > 1 %.
 STRAIGHT_RTOL = 5e-3
 #: The wall detour passes two corner singularities of T, where fast marching is first order,
 #: and the discrete hops around them: measured +0.9 % on T and +1.8 % on the path length.
@@ -58,14 +56,14 @@ def _cost_integral(xy, speed):
 
 
 def _goal_value(T, goal):
-    return float(T[int(goal[1] / H), int(goal[0] / H)] + H)  # + the source circle (speed 1)
+    return float(T.value[int(goal[1] / H), int(goal[0] / H)])
 
 
 def test_uniform_metric_gives_the_straight_segment():
     _, _, free = _room()
     start, goal = np.array([0.5, 0.5]), np.array([4.2, 3.3])
     T = solve_travel_time(np.ones(free.shape), free, H, start)
-    xy, status = trace_geodesic(T, H, start, goal, H / 4, 1.5 * H, 100.0)
+    xy, status = trace_geodesic(T, start, goal, H / 4, 1.5 * H, 100.0)
     assert status == "reached"
     np.testing.assert_allclose(xy[0], start)
     np.testing.assert_allclose(xy[-1], goal)
@@ -83,7 +81,7 @@ def test_wall_gives_the_known_detour_around_its_end():
     free &= ~wall
     start, goal = np.array([1.0, 1.0]), np.array([4.0, 1.0])
     T = solve_travel_time(np.ones(free.shape), free, H, start)
-    xy, status = trace_geodesic(T, H, start, goal, H / 4, 1.5 * H, 100.0)
+    xy, status = trace_geodesic(T, start, goal, H / 4, 1.5 * H, 100.0)
     assert status == "reached"
     # the optimum runs straight to the wall's top corners, across the top, straight down
     optimum = 2 * math.hypot(2.4 - 1.0, 3.0 - 1.0) + 0.2
@@ -101,7 +99,7 @@ def test_fast_lane_gives_the_snell_optimum():
     speed = np.where((yy > 2.0) & (yy < 2.5), lane_speed, 1.0)
     start, goal = np.array([0.5, 1.0]), np.array([4.5, 1.0])
     T = solve_travel_time(speed, free, H, start)
-    xy, status = trace_geodesic(T, H, start, goal, H / 4, 1.5 * H, 100.0)
+    xy, status = trace_geodesic(T, start, goal, H / 4, 1.5 * H, 100.0)
     assert status == "reached"
     # enter the lane at the critical angle (sin a = 1 / lane_speed), ride it, leave it
     angle = math.asin(1.0 / lane_speed)
@@ -149,13 +147,6 @@ def test_eikonal_speed_is_eta_or_gamma():
     np.testing.assert_allclose(eikonal_speed(snr_db, "eta"), np.log2(1 + np.array([[0.1, 1, 10]])))
     with pytest.raises(ValueError, match="unknown geodesic metric"):
         eikonal_speed(snr_db, "snr")
-
-
-def test_missing_scikit_fmm_gives_an_install_hint(monkeypatch):
-    monkeypatch.setitem(sys.modules, "skfmm", None)  # makes `import skfmm` fail
-    _, _, free = _room(10, 10)
-    with pytest.raises(MissingDependencyError, match=r"pip install 'hpfcan\[geodesic\]'"):
-        solve_travel_time(np.ones(free.shape), free, H, (0.2, 0.2))
 
 
 @pytest.fixture(scope="module")
@@ -215,3 +206,50 @@ def test_geodesic_is_no_worse_than_the_aware_path_on_random_pairs(cluttered_pair
         compared += 1
         optimum = pair.methods["geodesic"].metrics["upsilon"]
         assert optimum <= (1 + GEODESIC_MAP_RTOL) * pair.methods["aware"].metrics["upsilon"]
+
+
+def _l_block_config(loss_db: float):
+    """An L-shaped block between the BS and the top right of the room (issue 10's map)."""
+    from hpfcan.scenario.config import parse_config
+
+    return parse_config(
+        {
+            "name": "l-block",
+            "workspace": {
+                "size_m": [10.0, 10.0],
+                "obstacles": [
+                    {"shape": "rectangle", "min_m": [2, 3], "max_m": [8, 3.6], "loss_db": loss_db},
+                    {"shape": "rectangle", "min_m": [7.4, 3.6], "max_m": [8, 8], "loss_db": loss_db},
+                ],
+            },
+            "base_station": {"position_m": [5.0, 0.0]},
+            "agent": {"start_m": [1.0, 1.0], "goal_m": [6.0, 6.0]},
+        }
+    )
+
+
+#: Pairs on which a march that forms its quadratic in absolute T (scikit-fmm) left T flat over
+#: the bright part and the descent stagnated (issue 10: length 0, one sample at the goal).
+HIGH_CONTRAST_PAIRS = [
+    ((8.29097241, 7.67222546), (9.86671769, 2.29485665)),
+    ((8.26570177, 5.23453946), (1.31109988, 8.94025202)),
+    ((9.90789369, 7.61254202), (8.83917373, 4.8839934)),
+]
+
+
+@pytest.mark.parametrize("loss_db", [30.0, 250.0])
+def test_geodesic_reaches_the_goal_on_maps_of_any_dynamic_range(loss_db):
+    # 30 dB walls: SNR down to -66 dB, eta spans 3e7; 250 dB walls: cells near -290 dB, where
+    # log2(1 + gamma) is 0 and the speed used to be refused
+    ctx = build_context(_l_block_config(loss_db))
+    assert np.nanmin(ctx.channel.snr_db) < (-60 if loss_db == 30 else -250)
+    for start, goal in HIGH_CONTRAST_PAIRS:
+        pair = solve_pair(ctx, start, goal, extra_methods=("geodesic",))
+        geodesic = pair.methods["geodesic"]
+        assert geodesic.status == "reached"
+        assert geodesic.metrics["length_m"] >= math.dist(start, goal)
+        # the cost cap (20 orders of magnitude) binds on the 250 dB map only
+        assert (pair.extras["geodesic"].capped_cells > 0) == (loss_db > 100)
+        if pair.methods["aware"].status == "reached":
+            optimum = geodesic.metrics["upsilon"]
+            assert optimum <= (1 + GEODESIC_MAP_RTOL) * pair.methods["aware"].metrics["upsilon"]

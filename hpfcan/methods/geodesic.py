@@ -2,7 +2,7 @@
 
 The fast-marching minimiser of ``integral ds / eta`` (or ``/ gamma``) of
 :mod:`hpfcan.planning.geodesic`, scored on the aware planner's map (reference antenna, or ZF
-when ``plan_on: snr_zf``). Needs scikit-fmm (the ``hpfcan[geodesic]`` extra).
+when ``plan_on: snr_zf``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from hpfcan.pipeline.methods import (
     method_result,
     register_extra_method,
 )
-from hpfcan.planning.geodesic import GeodesicPath, fmm_available, geodesic_path
+from hpfcan.planning.geodesic import GeodesicPath, geodesic_path
 
 __all__ = ["solve_geodesic"]
 
@@ -33,4 +33,4 @@ def solve_geodesic(
     return result, path
 
 
-register_extra_method("geodesic", "geodesic", solve_geodesic, available=fmm_available)
+register_extra_method("geodesic", "geodesic", solve_geodesic)

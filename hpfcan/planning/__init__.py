@@ -3,6 +3,7 @@
 - :mod:`.potential`: ``div(gamma grad phi) = 0`` by finite volumes, factored once per map,
   one dipole solve per start/goal pair.
 - :mod:`.trajectory`: rho on the start circle S, streamlines of ``-grad phi``, resampling.
+- :mod:`.fast_marching`: ``|grad T| = c`` by fast marching in double-double (any cost range).
 - :mod:`.geodesic`: the fast-marching minimiser of ``integral ds / eta`` (the Upsilon optimum).
 - :mod:`.analysis`: rho and phi along paths, the Upsilon identity, path distances.
 

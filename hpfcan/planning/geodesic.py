@@ -8,32 +8,37 @@ conductivity floor, because the summary integrates the raw SNR too.
 
 Eikonal. The value function ``T(p) = min_q U[q]`` over paths from the start to p inside the
 planner's free region solves ``|grad T| = c`` with ``T = 0`` at the start. It is computed by
-fast marching (scikit-fmm ``travel_time``, speed ``1 / c``, second order by default) on a grid
-`refinement` times finer than the workspace (default 2), with every fine cell of a cell outside
-the region masked, so no path crosses an obstacle. The speed at the fine cell centres is the
-SNR sampled exactly as the path metrics sample it (bilinear in dB,
+fast marching (:mod:`hpfcan.planning.fast_marching`, second order by default) on a grid `refinement`
+times finer than the workspace (default 2), with every fine cell of a cell outside the region
+masked, so no path crosses an obstacle. The cost at the fine cell centres is the SNR sampled
+exactly as the path metrics sample it (bilinear in dB,
 :meth:`~hpfcan.radio.channel.ChannelMap.sample_snr_db`): on the workspace grid itself the march
 would see only cell-centre values and put the geodesic along shadow edges and walls, where the
 metrics' interpolation blends in the dark side, so that the reported ``upsilon`` of the
 "optimum" exceeded the HPF path's in about 2 % of random pairs; at refinement 2 the march and
-the metric agree. The zero level is the circle of one (fine) cell around the start (a point has
-no zero level on a grid); inside it T is set to minus the marched distance, so T keeps
-decreasing into the start.
+the metric agree.
+
+Dynamic range. ``eta = log1p(gamma) / ln 2`` keeps eta accurate for any gamma (``log2(1 +
+gamma)`` is 0 below gamma = 1e-16, i.e. -160 dB), and the march keeps its steps on any T (its
+module docstring): on maps whose cost spans 1e7 and more, a fast-marching code that forms the
+upwind quadratic in absolute values loses every step behind a dark region, and the descent
+stagnates on the flat T it leaves. The cost is capped at :data:`MAX_COST_RATIO` times its
+smallest value on the region: beyond that ratio a step of the cheapest cell falls below the
+32 digits of T on the largest grid. The cap binds only where eta is 20 orders of magnitude
+below its best value (an SNR about 200 dB under the best cell's);
+:attr:`GeodesicPath.capped_cells` counts the cells it changed.
 
 Backtracking. The minimiser ends at the goal and is recovered by descending T from the goal,
 ``dp/ds = -grad T / |grad T|``, until it is within the goal tolerance of the start. The face
 differences of T between two cells of the region form a staggered gradient, the layout of
 :class:`~hpfcan.planning.potential.PotentialField` (zero on closed faces, so the descent cannot
 cross a wall), and the descent reuses the streamline kernel of :mod:`hpfcan.planning.trajectory`
-(fixed-step
-RK4, step halving at walls); its status has the same meaning. At a convex obstacle corner,
+(fixed-step RK4, step halving at walls); its status has the same meaning. At a convex obstacle corner,
 where the geodesic wraps around the cone tip of T, that kernel stops as ``blocked``; the trace
 then takes :data:`CORNER_HOPS` steps of discrete descent over cell values (to the lowest
 8-neighbour, never cutting a blocked corner) and resumes. The path is returned from start
 to goal.
 
-scikit-fmm is the optional extra ``hpfcan[geodesic]``; without it :func:`solve_travel_time`
-raises :class:`~hpfcan.errors.MissingDependencyError` with the command that installs it.
 """
 
 from __future__ import annotations
@@ -43,15 +48,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hpfcan.errors import MissingDependencyError, SolverError
+from hpfcan.planning.fast_marching import MarchedField, march
 from hpfcan.planning.trajectory import _trace
 from hpfcan.scenario.grid import cell_index
 
 __all__ = [
     "GeodesicPath",
     "METRICS",
-    "fmm_available",
+    "MAX_COST_RATIO",
     "eikonal_speed",
+    "marching_cost",
     "solve_travel_time",
     "trace_geodesic",
     "geodesic_path",
@@ -63,6 +69,8 @@ _STATUS = ("reached", "stagnated", "max_steps", "blocked", "start_blocked")
 #: Cells of discrete descent taken past an obstacle corner before the continuous descent resumes.
 CORNER_HOPS = 2
 _MAX_RESTARTS = 1000
+#: Largest ratio of the marching cost to its smallest value (see the module docstring).
+MAX_COST_RATIO = 1e20
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,11 +86,13 @@ class GeodesicPath:
     metric : str
         ``"eta"`` or ``"gamma"`` (see :data:`METRICS`).
     travel_time : float
-        The fast-marching value ``T(goal)`` plus the cost of the first cell around the start:
-        the eikonal's estimate of the minimum cost [m / (bit/s/Hz)] or [m].
+        The fast-marching value ``T(goal)``: the eikonal's estimate of the minimum cost
+        [m / (bit/s/Hz)] or [m].
     T : (ny r, nx r) ndarray
         The value function at the centres of the refined cells (refinement r; NaN outside the
         region).
+    capped_cells : int
+        Fine cells whose cost was capped at :data:`MAX_COST_RATIO` times the smallest.
     """
 
     xy_m: np.ndarray
@@ -90,6 +100,7 @@ class GeodesicPath:
     metric: str
     travel_time: float
     T: np.ndarray
+    capped_cells: int = 0
 
     @property
     def length_m(self) -> float:
@@ -97,92 +108,66 @@ class GeodesicPath:
         return float(np.sum(np.hypot(*np.diff(self.xy_m, axis=0).T)))
 
 
-def fmm_available() -> bool:
-    """True when scikit-fmm can be imported."""
-    try:
-        import skfmm  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def eikonal_speed(snr_db: np.ndarray, metric: str) -> np.ndarray:
-    """The marching speed ``1 / c``: eta = log2(1 + gamma) or gamma, from SNR [dB] (ny, nx)."""
+    """The marching speed ``1 / c``: eta = log2(1 + gamma) or gamma, from SNR [dB] (ny, nx).
+
+    eta is evaluated as ``log1p(gamma) / ln 2``, accurate down to the smallest float gamma.
+    """
     gamma = 10.0 ** (np.asarray(snr_db, dtype=float) / 10.0)
     if metric == "eta":
-        return np.log2(1.0 + gamma)
+        return np.log1p(gamma) / math.log(2.0)
     if metric == "gamma":
         return gamma
     raise ValueError(f"unknown geodesic metric {metric!r}; use one of {sorted(METRICS)}")
 
 
+def marching_cost(speed: np.ndarray, in_region: np.ndarray) -> tuple[np.ndarray, int]:
+    """The cost ``1 / speed`` capped at :data:`MAX_COST_RATIO` times its smallest value on the
+    region, and the number of region cells the cap changed (a zero speed is capped too)."""
+    in_region = np.asarray(in_region, dtype=bool)
+    with np.errstate(divide="ignore"):
+        cost = 1.0 / np.asarray(speed, dtype=float)
+    cheapest = float(np.min(cost[in_region])) if np.any(in_region) else 1.0
+    cap = cheapest * MAX_COST_RATIO
+    capped = in_region & ~(cost <= cap)
+    return np.where(capped, cap, cost), int(np.count_nonzero(capped))
+
+
 def solve_travel_time(
     speed: np.ndarray, in_region: np.ndarray, resolution_m: float, source_m, order: int = 2
-) -> np.ndarray:
-    """Value function T (ny, nx) of ``|grad T| = 1 / speed``, T = 0 one cell around `source_m`.
+) -> MarchedField:
+    """Value function T of ``|grad T| = 1 / speed`` with T = 0 at the point `source_m`.
 
-    Cells outside `in_region` are obstacles (masked); cells the front cannot reach are NaN.
+    Cells outside `in_region` are obstacles; cells the front cannot reach are NaN. The cost is
+    capped as :func:`marching_cost` says.
     """
-    try:
-        import skfmm
-    except ImportError:
-        raise MissingDependencyError(
-            "the geodesic baseline needs scikit-fmm; install it with "
-            "pip install 'hpfcan[geodesic]' (or pip install scikit-fmm)"
-        ) from None
-    in_region = np.asarray(in_region, dtype=bool)
-    ny, nx = in_region.shape
-    h = float(resolution_m)
-    xx, yy = np.meshgrid((np.arange(nx) + 0.5) * h, (np.arange(ny) + 0.5) * h)
-    distance = np.hypot(xx - source_m[0], yy - source_m[1]) - h
-    if not np.any(in_region & (distance < 0)):
-        raise SolverError(
-            f"the geodesic source ({source_m[0]:g}, {source_m[1]:g}) has no free cell around it"
-        )
-    speed = np.where(in_region, np.asarray(speed, dtype=float), 1.0)
-    if np.any(speed[in_region] <= 0) or not np.all(np.isfinite(speed[in_region])):
-        raise SolverError("the geodesic speed must be finite and positive on free cells")
-    phi = np.ma.MaskedArray(distance, mask=~in_region)
-    T = skfmm.travel_time(phi, speed, dx=h, order=order)
-    values = np.ma.filled(T.astype(float), np.nan)
-    return np.where(distance < 0, -values, values)
+    cost, _ = marching_cost(speed, in_region)
+    return march(cost, in_region, resolution_m, source_m, order=order)
 
 
-def _face_gradients(T: np.ndarray, resolution_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Staggered d T/dx (ny, nx + 1) and d T/dy (ny + 1, nx), zero on faces without two values."""
-    ny, nx = T.shape
-    grad_x = np.zeros((ny, nx + 1))
-    grad_y = np.zeros((ny + 1, nx))
-    with np.errstate(invalid="ignore"):
-        dx = np.diff(T, axis=1) / resolution_m
-        dy = np.diff(T, axis=0) / resolution_m
-    grad_x[:, 1:-1] = np.where(np.isfinite(dx), dx, 0.0)
-    grad_y[1:-1, :] = np.where(np.isfinite(dy), dy, 0.0)
-    return grad_x, grad_y
-
-
-def _descend_cells(T: np.ndarray, resolution_m: float, point, hops: int) -> np.ndarray | None:
+def _descend_cells(T: MarchedField, point, hops: int) -> np.ndarray | None:
     """Cell centres (k, 2) from the cell holding `point` down `hops` steps of T.
 
     Each step goes to the 8-neighbour with the smallest T below the current one; a diagonal
     step needs both cells beside it free, so the straight hop never cuts a blocked corner.
     Returns None when no neighbour is lower (the source).
     """
-    ny, nx = T.shape
-    h = resolution_m
+    ny, nx = T.hi.shape
+    h = T.resolution_m
+    free = np.isfinite(T.hi)
     iy, ix = (int(i) for i in cell_index(point, h, (ny, nx)))
     centres = [((ix + 0.5) * h, (iy + 0.5) * h)]
     for _ in range(hops):
-        best, step = T[iy, ix], None
+        best, step = (iy, ix), None
         for di in (-1, 0, 1):
             for dj in (-1, 0, 1):
                 jx, jy = ix + di, iy + dj
                 if (di, dj) == (0, 0) or not (0 <= jx < nx and 0 <= jy < ny):
                     continue
-                if di and dj and not (np.isfinite(T[iy, jx]) and np.isfinite(T[jy, ix])):
+                if di and dj and not (free[iy, jx] and free[jy, ix]):
                     continue
-                if np.isfinite(T[jy, jx]) and T[jy, jx] < best:
-                    best, step = T[jy, jx], (jx, jy)
+                if free[jy, jx] and T.lower((jy, jx), best):
+                    best, step = (jy, jx), (jx, jy)
         if step is None:
             return None if len(centres) == 1 else np.asarray(centres)
         ix, iy = step
@@ -191,8 +176,7 @@ def _descend_cells(T: np.ndarray, resolution_m: float, point, hops: int) -> np.n
 
 
 def trace_geodesic(
-    T: np.ndarray,
-    resolution_m: float,
+    T: MarchedField,
     start_m,
     goal_m,
     step_m: float,
@@ -207,8 +191,9 @@ def trace_geodesic(
     descent on the cell values and resumes; on a converged march every cell but the source has
     a lower neighbour, so this always makes progress.
     """
-    grad_x, grad_y = _face_gradients(T, resolution_m)
-    blocked = ~np.isfinite(T)
+    grad_x, grad_y = T.face_gradients()
+    resolution_m = T.resolution_m
+    blocked = ~np.isfinite(T.hi)
     max_steps = int(math.ceil(max_length_m / step_m))
     out = np.empty((max_steps + 2, 2))
     pieces = []
@@ -233,7 +218,7 @@ def trace_geodesic(
         status = _STATUS[code]
         if status not in ("blocked", "stagnated"):
             break
-        hops = _descend_cells(T, resolution_m, pieces[-1][-1], CORNER_HOPS)
+        hops = _descend_cells(T, pieces[-1][-1], CORNER_HOPS)
         if hops is None:
             break
         pieces.append(hops)
@@ -269,12 +254,10 @@ def geodesic_path(ctx, start_m, goal_m) -> GeodesicPath:
     )
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
-    T = solve_travel_time(speed, in_region, h, start, order=cfg.geodesic.fmm_order)
-    fine = (ny * refinement, nx * refinement)
-    iy, ix = (min(int(c / h), n - 1) for c, n in zip(goal[::-1], fine, strict=True))
-    jy, jx = (min(int(c / h), n - 1) for c, n in zip(start[::-1], fine, strict=True))
-    travel_time = float(T[iy, ix] + h / speed[jy, jx])
+    cost, capped = marching_cost(speed, in_region)
+    T = march(cost, in_region, h, start, order=cfg.geodesic.fmm_order)
+    iy, ix = (int(i) for i in cell_index(goal, h, in_region.shape))
     xy, status = trace_geodesic(
-        T, h, start, goal, ctx.step_m / refinement, ctx.goal_tolerance_m, ctx.max_length_m
+        T, start, goal, ctx.step_m / refinement, ctx.goal_tolerance_m, ctx.max_length_m
     )
-    return GeodesicPath(xy, status, metric, travel_time, T)
+    return GeodesicPath(xy, status, metric, float(T.value[iy, ix]), T.value, capped)

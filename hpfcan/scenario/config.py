@@ -358,7 +358,7 @@ class RobotConfig(_Section):
 
 
 class GeodesicConfig(_Section):
-    """Optimal-Upsilon baseline (`hpfcan.planning.geodesic`, needs ``hpfcan[geodesic]``).
+    """Optimal-Upsilon baseline (`hpfcan.planning.geodesic`).
 
     `metric` ``eta`` minimises ``integral ds / eta`` (the summary's ``upsilon``), ``gamma``
     minimises ``integral ds / gamma`` (``upsilon_gamma``), both on the SNR map the aware planner

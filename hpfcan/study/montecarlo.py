@@ -83,8 +83,8 @@ def _check_extra_methods(cfg: ScenarioConfig) -> None:
     missing = set(cfg.montecarlo.extra_methods) - set(available_extra_methods())
     if missing:
         raise ConfigError(
-            f"montecarlo.extra_methods: {', '.join(sorted(missing))} needs scikit-fmm; "
-            "install it with pip install 'hpfcan[geodesic]' or drop the method"
+            f"montecarlo.extra_methods: {', '.join(sorted(missing))}: optional dependencies "
+            "not installed; install them or drop the method"
         )
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hpfcan.methods import available_extra_methods
+from hpfcan.methods import EXTRA_METHODS, available_extra_methods
 from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import staged_output, write_json_atomic
 from hpfcan.output.tables import (
@@ -63,13 +63,10 @@ def run_solve(
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
         timings["context_s"] = time.perf_counter() - t0
         extra = available_extra_methods()
-        notes = (
-            ()
-            if "geodesic" in extra
-            else (
-                "method geodesic skipped: scikit-fmm is not installed "
-                "(pip install 'hpfcan[geodesic]')",
-            )
+        notes = tuple(
+            f"method {name} skipped: its optional dependencies are not installed"
+            for name in EXTRA_METHODS
+            if name not in extra
         )
         t0 = time.perf_counter()
         pair = solve_pair(
