@@ -1,6 +1,8 @@
 # The default scenario: a 10 m x 10 m cluttered room lit by a 4-antenna BS at (5, 0), in the
-# spirit of Fig. 3 of Afzal & Masoud. Heavy walls (12 dB) cast dead zones behind them; the
-# light pillar (5 dB) only dims its shadow. Link budget: see README, "Link budget".
+# spirit of Fig. 3 of Afzal & Masoud. Every obstacle casts an NLOS shadow (the A1 NLOS fit holds
+# the first wall; each further obstacle on the ray adds its loss_db, channel.wall_rule: a1):
+# about 7 m or more from the BS a shadow is a dead zone, the light pillar's (5 dB) too.
+# Link budget: see README, "Link budget".
 name: paper-cluttered
 seed: 2016
 workspace:

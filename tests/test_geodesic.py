@@ -219,7 +219,12 @@ def _l_block_config(loss_db: float):
                 "size_m": [10.0, 10.0],
                 "obstacles": [
                     {"shape": "rectangle", "min_m": [2, 3], "max_m": [8, 3.6], "loss_db": loss_db},
-                    {"shape": "rectangle", "min_m": [7.4, 3.6], "max_m": [8, 8], "loss_db": loss_db},
+                    {
+                        "shape": "rectangle",
+                        "min_m": [7.4, 3.6],
+                        "max_m": [8, 8],
+                        "loss_db": loss_db,
+                    },
                 ],
             },
             "base_station": {"position_m": [5.0, 0.0]},

@@ -65,7 +65,8 @@ def test_path_loss_slope_intercept_and_wall_term(walled_map):
     xx, yy = np.meshgrid(ch.x_m, ch.y_m)
     d = np.hypot(xx - 5.0, yy)
     far = d > 3.0
-    for los, slope, intercept in ((True, 18.7, 40.779), (False, 36.8, 37.779 + 12.0)):
+    # one wall crossed: A1's X_w (n_w - 1) is 0, the NLOS fit alone (wall_rule: a1)
+    for los, slope, intercept in ((True, 18.7, 40.779), (False, 36.8, 37.779)):
         sel = far & (ch.los == los) & (ch.walls == (0 if los else 1))
         fit = np.polyfit(np.log10(d[sel]), ch.path_loss_db[sel], 1)
         # exact regression of the deterministic part; the intercepts are quoted to 1e-3 dB
@@ -82,19 +83,23 @@ def test_near_field_rule(walled_map):
     np.testing.assert_allclose(ch.path_loss_db[close], expected, atol=EXACT)
 
 
-def test_nlos_loss_never_below_los_and_walls_add_their_loss():
+@pytest.mark.parametrize(("rule", "wall_terms_db"), [("a1", [0, 7]), ("every_wall", [7, 19])])
+def test_nlos_loss_never_below_los_and_walls_add_their_loss(rule, wall_terms_db):
     two_walls = [
         {"shape": "rectangle", "min_m": [4.0, 0.3], "max_m": [6.0, 0.5], "loss_db": 7},
         {"shape": "rectangle", "min_m": [4.0, 2.0], "max_m": [6.0, 2.2], "loss_db": 12},
     ]
     cfg = scenario(obstacles=two_walls, resolution=0.05)
+    cfg = cfg.model_copy(update={"channel": cfg.channel.model_copy(update={"wall_rule": rule})})
     field = build_winner_field(cfg)
     ls = field.large_scale_at(np.array([[5.0, 0.6], [5.0, 4.0]]))
     assert list(ls.walls) == [1, 2]
     d = ls.distance_m
     pl_nlos = winner_a1_path_loss_db(np.maximum(d, 1.0), 2.5e9, False)
     pl_los = winner_a1_path_loss_db(np.maximum(d, 1.0), 2.5e9, True)
-    np.testing.assert_allclose(ls.path_loss_db, np.maximum(pl_nlos, pl_los) + [7, 19], atol=EXACT)
+    np.testing.assert_allclose(
+        ls.path_loss_db, np.maximum(pl_nlos, pl_los) + wall_terms_db, atol=EXACT
+    )
 
 
 def test_total_loss_regression_and_shadow_fading_spread():

@@ -19,6 +19,7 @@ the quadratic ``sum_d a_d (delta - b_d)^2 = (h c)^2`` (``a = 1, b = T1 - m`` or
 (``delta >= max b_d``), else the best one-axis update. Cells within ``SOURCE_RADIUS_CELLS`` of
 the source start accepted with ``T = c |p - source|``.
 """
+
 from __future__ import annotations
 
 import math
@@ -122,11 +123,15 @@ def _trial(hi, lo, known, cost, h, iy, ix, order):
                 if order == 2:
                     ky = jy + step * (axis == 1)
                     kx = jx + step * (axis == 0)
-                    if 0 <= ky < ny and 0 <= kx < nx and known[ky, kx]:
-                        if not _less(hi[jy, jx], lo[jy, jx], hi[ky, kx], lo[ky, kx]):
-                            has2[axis] = True
-                            t2h[axis] = hi[ky, kx]
-                            t2l[axis] = lo[ky, kx]
+                    inside = 0 <= ky < ny and 0 <= kx < nx
+                    if (
+                        inside
+                        and known[ky, kx]
+                        and not _less(hi[jy, jx], lo[jy, jx], hi[ky, kx], lo[ky, kx])
+                    ):
+                        has2[axis] = True
+                        t2h[axis] = hi[ky, kx]
+                        t2l[axis] = lo[ky, kx]
     # reference m: the smallest T1
     first = True
     mh = 0.0

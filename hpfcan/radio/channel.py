@@ -49,6 +49,7 @@ __all__ = [
     "register_channel_model",
 ]
 
+
 class ChannelEvaluator(Protocol):
     """A channel model that can evaluate h exactly at arbitrary points."""
 

@@ -175,15 +175,20 @@ WINNER_ONLY_FIELDS = (
     "local_mean_radius_m",
 )
 
+#: Models that read `channel.wall_rule` (Friis and outside maps hold no NLOS fit).
+WALL_RULE_MODELS = ("log_distance", "winner2_a1")
+
 
 class ChannelConfig(_Section):
     """Radio channel model.
 
     - ``free_space``: Friis path loss 20 log10(4 pi d f / c) plus the `loss_db` of every
-      obstacle the straight BS-to-cell ray crosses.
+      obstacle the straight BS-to-cell ray crosses (Friis holds no wall).
     - ``log_distance``: WINNER II A1 path loss, LOS ``18.7 log10 d + 46.8 + 20 log10(f/5 GHz)``,
       NLOS (the ray crosses an obstacle) ``36.8 log10 d + 43.8 + 20 log10(f/5 GHz)`` plus the
-      `loss_db` of every crossed obstacle (it replaces the table's per-wall term).
+      wall term of `wall_rule`: ``a1`` (default) the `loss_db` of every crossed obstacle but
+      the largest, which the NLOS fit already holds (A1's ``X_w (n_w - 1)``); ``every_wall``
+      the `loss_db` of every crossed obstacle.
 
     - ``winner2_a1``: the WINNER II A1 model with small-scale fading
       (:mod:`hpfcan.radio.models.winner`,
@@ -192,6 +197,9 @@ class ChannelConfig(_Section):
       ``channel.npz`` written by hpfcan or a CSV/parquet table ``x_m, y_m, snr_db`` with
       optional per-antenna columns ``h{s}_re, h{s}_im``. A relative `path` is resolved against
       the folder of the scenario file.
+
+    `wall_rule` is read by ``log_distance`` and ``winner2_a1`` only (:mod:`hpfcan.radio.pathloss`
+    says why the largest loss is the one the fit holds).
 
     Distances below `min_distance_m` are clipped to it (the A1 fit is valid from 3 m; closer
     cells are extrapolated down to this floor and flagged ``near_field`` in the channel map).
@@ -215,6 +223,7 @@ class ChannelConfig(_Section):
     los_decorrelation_m: PositiveFloat = 10.0
     plan_map: Literal["instantaneous", "local_mean"] = "local_mean"
     local_mean_radius_m: PositiveFloat = 0.3
+    wall_rule: Literal["a1", "every_wall"] = "a1"
     path: str | None = None
 
     @model_validator(mode="after")
@@ -226,6 +235,11 @@ class ChannelConfig(_Section):
                 problems.append(
                     f"{', '.join(stray)}: only used with model: winner2_a1 (model is {self.model})"
                 )
+        if self.model not in WALL_RULE_MODELS and "wall_rule" in self.model_fields_set:
+            problems.append(
+                f"wall_rule: only used with model: {' or '.join(WALL_RULE_MODELS)} "
+                f"(model is {self.model})"
+            )
         if self.model == "file" and not self.path:
             problems.append("path: model: file needs the path of a channel.npz, CSV or parquet map")
         if self.model != "file" and self.path is not None:
@@ -420,6 +434,8 @@ class ScenarioConfig(_Section):
         is itself a valid scenario file.
         """
         unused = set() if self.channel.model == "winner2_a1" else set(WINNER_ONLY_FIELDS)
+        if self.channel.model not in WALL_RULE_MODELS:
+            unused.add("wall_rule")
         if self.channel.path is None:
             unused.add("path")
         return self.model_dump(mode="json", exclude={"channel": unused})

@@ -233,4 +233,4 @@ def file_channel(cfg: ScenarioConfig, ws) -> dict:
     }
 
 
-register_channel_model('file', file_channel)
+register_channel_model("file", file_channel)

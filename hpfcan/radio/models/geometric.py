@@ -1,7 +1,8 @@
 """Deterministic direct-ray channels: ``free_space`` and ``log_distance`` (no fading).
 
 LOS/NLOS is decided by whether the straight ray from the BS array centre to the cell centre
-crosses an obstacle; the `loss_db` of every crossed obstacle is added to the path loss of
+crosses an obstacle; the wall term of the crossed obstacles (``channel.wall_rule`` for
+``log_distance``, every wall for ``free_space``: Friis holds none) is added to the path loss of
 :mod:`hpfcan.radio.pathloss`; each element carries the phase of the direct ray:
 ``h_s = 10^(-L/20) exp(-j k d) exp(j k x_s u_x)``.
 """
@@ -31,7 +32,8 @@ def geometric_channel(cfg: ScenarioConfig, ws: Workspace, model: str) -> dict:
     dx, dy = xx - bs_x, yy - bs_y
     distance = np.hypot(dx, dy)
     clipped = np.maximum(distance, cfg.channel.min_distance_m)
-    walls, wall_loss_db = wall_crossings(cfg, xx, yy)
+    rule = "every_wall" if model == "free_space" else cfg.channel.wall_rule
+    walls, wall_loss_db = wall_crossings(cfg, xx, yy, rule)
     los = walls == 0
     freq = cfg.radio.frequency_hz
     if model == "free_space":

@@ -15,12 +15,13 @@ Per cell (or any point p), as in WINNER II:
   TR 38.901 InH value, as WINNER II gives no LOS-state correlation) or, with
   ``consistency: independent``, independently per cell as in the WINNER code.
 - **Path loss** ``PL = A log10 d + B + C log10(f / 5 GHz) + X``, A1 LOS (18.7, 46.8, 20) and
-  NLOS corridor-to-room (36.8, 43.8, 20). The wall term X is the sum of the `loss_db` of every
-  obstacle the BS-p segment crosses: it replaces the table's ``X_w (n_w - 1)`` with the
-  scenario's own per-obstacle losses (the same rule as ``log_distance``); a cell drawn LOS
-  in ``probability`` mode has X = 0. **Near field**: A1 is fitted for 3 m < d < 100 m. Closer
-  cells are flagged ``near_field`` and their distance is clipped to ``min_distance_m``
-  (default 1 m; the LOS fit gives 40.8 dB at 1 m against 40.4 dB free-space loss), and the
+  NLOS corridor-to-room (36.8, 43.8, 20). The wall term X is the table's ``X_w (n_w - 1)``
+  with the scenario's own per-obstacle losses: the `loss_db` of every obstacle the BS-p
+  segment crosses except the largest, which the NLOS fit holds (``wall_rule: a1``, the same
+  rule as ``log_distance``; :mod:`hpfcan.radio.pathloss` says why the largest);
+  ``wall_rule: every_wall`` adds them all. A cell drawn LOS in ``probability`` mode has
+  X = 0. **Near field**: A1 is fitted for 3 m < d < 100 m. Closer cells are flagged
+  ``near_field`` and their distance is clipped to ``min_distance_m`` (default 1 m; the LOS fit gives 40.8 dB at 1 m against 40.4 dB free-space loss), and the
   NLOS loss is never taken below the LOS loss (it would be below 1.47 m).
 - **Shadow fading and LSPs**: DS, ASD, ASA, SF and K from unit Gaussian fields with the
   Euclidean exponential auto-correlation at the tabulated decorrelation distances
@@ -283,7 +284,7 @@ class _LargeScaleModel:
         y = np.ravel(np.asarray(y, dtype=float))
         bs_x, bs_y = cfg.base_station.position_m
         distance = np.hypot(x - bs_x, y - bs_y)
-        walls, wall_loss_db = wall_crossings(cfg, x, y)
+        walls, wall_loss_db = wall_crossings(cfg, x, y, cfg.channel.wall_rule)
         if cfg.channel.los_mode == "geometry":
             los = walls == 0
         else:
@@ -551,4 +552,4 @@ def winner_a1_channel(cfg: ScenarioConfig, ws) -> dict:
     return arrays
 
 
-register_channel_model('winner2_a1', winner_a1_channel)
+register_channel_model("winner2_a1", winner_a1_channel)
