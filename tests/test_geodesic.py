@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import hpfcan.methods  # noqa: F401 - registers the geodesic method
 from hpfcan.pipeline import build_context, evaluate_path, solve_pair
 from hpfcan.pipeline.metrics import path_metrics
 from hpfcan.planning.geodesic import eikonal_speed, geodesic_path, solve_travel_time, trace_geodesic

@@ -34,8 +34,8 @@ differences of T between two cells of the region form a staggered gradient, the 
 :class:`~hpfcan.planning.potential.PotentialField` (zero on closed faces, so the descent cannot
 cross a wall), and the descent reuses the streamline kernel of :mod:`hpfcan.planning.trajectory`
 (fixed-step RK4, step halving at walls); its status has the same meaning. At a convex obstacle
-corner, where the geodesic wraps around the cone tip of T, that kernel stops as ``blocked``; the trace
-then takes :data:`CORNER_HOPS` steps of discrete descent over cell values (to the lowest
+corner, where the geodesic wraps around the cone tip of T, that kernel stops as ``blocked``;
+the trace then takes :data:`CORNER_HOPS` steps of discrete descent over cell values (to the lowest
 8-neighbour, never cutting a blocked corner) and resumes. The path is returned from start
 to goal.
 
