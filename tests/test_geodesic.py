@@ -229,6 +229,8 @@ def _l_block_config(loss_db: float):
                 ],
             },
             "base_station": {"position_m": [5.0, 0.0]},
+            # every wall charged on top of the NLOS fit, as the issue measured it
+            "channel": {"wall_rule": "every_wall"},
             "agent": {"start_m": [1.0, 1.0], "goal_m": [6.0, 6.0]},
         }
     )
