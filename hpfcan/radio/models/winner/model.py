@@ -22,7 +22,8 @@ Per cell (or any point p), as in WINNER II:
   ``wall_rule: every_wall`` adds them all. A cell drawn LOS in ``probability`` mode has
   X = 0. **Near field**: A1 is fitted for 3 m < d < 100 m. Closer cells are flagged
   ``near_field`` and their distance is clipped to ``min_distance_m`` (default 1 m; the LOS
-  fit gives 40.8 dB at 1 m against 40.4 dB free-space loss), and the NLOS loss is never taken below the LOS loss (it would be below 1.47 m).
+  fit gives 40.8 dB at 1 m against 40.4 dB free-space loss), and the NLOS loss is never taken
+  below the LOS loss (it would be below 1.47 m).
 - **Shadow fading and LSPs**: DS, ASD, ASA, SF and K from unit Gaussian fields with the
   Euclidean exponential auto-correlation at the tabulated decorrelation distances
   (:mod:`hpfcan.radio.models.winner.random_field`), mixed by the symmetric square root of the
