@@ -209,6 +209,8 @@ def montecarlo(
     )
     counts["DCZ share"] = pooled_from_trajectories(table).map(lambda v: f"{100 * v:.1f} %")
     typer.echo(counts.to_string())
+    for note in manifest.get("notes", []):
+        typer.echo(f"note: {note}")
     typer.echo(f"wrote {outcome.out_dir}/; figures and report: hpfcan plot {outcome.out_dir}")
 
 

@@ -8,8 +8,9 @@ import yaml
 
 from hpfcan.scenario.config import ScenarioConfig, load_config_text
 
-#: A 3 m x 2 m room at 0.1 m (600 cells) with one 12 dB wall; the -58 dBm noise floor puts
-#: the wall's shadow below 0 dB, so every method has DCZ samples to count.
+#: A 3 m x 2 m room at 0.1 m (600 cells) with one 12 dB wall charged on top of the NLOS fit
+#: (``wall_rule: every_wall``); the -58 dBm noise floor puts the wall's shadow below 0 dB, so
+#: every method has DCZ samples to count.
 TINY_SCENARIO = {
     "name": "tiny",
     "seed": 11,
@@ -22,6 +23,7 @@ TINY_SCENARIO = {
     },
     "base_station": {"position_m": [0.6, 0.0]},
     "radio": {"noise_power_dbm": -58.0},
+    "channel": {"wall_rule": "every_wall"},
     "agent": {"start_m": [0.3, 1.0], "goal_m": [2.7, 1.0]},
     "montecarlo": {"trajectories": 40, "workers": 1, "min_separation_m": 0.5, "chunk_size": 8},
 }

@@ -77,7 +77,8 @@ def test_bootstrap_edge_cases_and_seeding():
 
 
 def _hand_made() -> ResultDir:
-    """Two trajectories, one method, SNR values chosen so every statistic is easy by hand."""
+    """Three trajectories, one method, SNR values chosen so every statistic is easy by hand;
+    the third did not reach the goal (NaN metrics, no samples)."""
     snr_0 = np.array([-2.0, 1.0, 3.0, 5.0])  # 1 of 4 in the DCZ (<= 0 dB)
     snr_1 = np.array([-1.0, 0.0, 10.0, 12.0, 14.0, 20.0])  # 2 of 6
     samples = pd.DataFrame(
@@ -90,12 +91,12 @@ def _hand_made() -> ResultDir:
     samples["in_dcz"] = samples["snr_db"] <= 0.0
     trajectories = pd.DataFrame(
         {
-            "trajectory_id": [0, 1],
+            "trajectory_id": [0, 1, 2],
             "method": "aware",
-            "status": ["reached", "stagnated"],
-            "length_m": [2.0, 7.0],
-            "dcz_fraction": [0.25, 2 / 6],
-            "n_samples": [4, 6],
+            "status": ["reached", "reached", "stagnated"],
+            "length_m": [2.0, 7.0, np.nan],
+            "dcz_fraction": [0.25, 2 / 6, np.nan],
+            "n_samples": [4, 6, 0],
         }
     )
     manifest = {"seed": 3, "config": {"planner": {"dcz_threshold_db": 0.0}}}
@@ -111,8 +112,9 @@ def test_statistics_by_hand():
     assert row["median_snr_db"] == pytest.approx(4.0)  # middle of 3.0 and 5.0
     assert row["p10_snr_db"] == pytest.approx(np.percentile(every, 10))
     assert row["mean_path_dcz"] == pytest.approx((0.25 + 2 / 6) / 2)
-    assert row["reached_share"] == pytest.approx(0.5)
-    assert row["mean_length_m"] == pytest.approx(2.0)  # the stagnated path does not count
+    assert row["reached_share"] == pytest.approx(2 / 3)
+    assert row["paths_by_status"] == "2 reached, 1 stagnated"
+    assert row["mean_length_m"] == pytest.approx(4.5)  # the stagnated path does not count
     assert row["dcz_low"] <= row["dcz_share"] <= row["dcz_high"]
     assert pooled_from_trajectories(result.trajectories)["aware"] == pytest.approx(0.3)
 

@@ -146,6 +146,15 @@ def _mark_start_goal(ax, pair) -> None:
     )
 
 
+def _drawn(xy_m: np.ndarray, status: str) -> np.ndarray:
+    """A path's points if it reached the goal, else none: a failed path is not drawn."""
+    return xy_m if status == "reached" else np.empty((0, 2))
+
+
+def _status_label(status: str) -> str:
+    return status if status == "reached" else f"{status}, not drawn"
+
+
 def solve_figure(ctx, pair):
     """Fig. 3 of the paper for one pair: paths on the SNR map, SNR along them, paths from S."""
     plt = pyplot()
@@ -161,11 +170,11 @@ def solve_figure(ctx, pair):
     for planner in ("blind", "aware"):
         path = pair.planners[planner].trajectory
         ax_map.plot(
-            *path.xy_m.T,
+            *_drawn(path.xy_m, path.status).T,
             color=COLORS[planner],
             linewidth=2.2,
             zorder=4,
-            label=f"{planner} path ({path.status})",
+            label=f"{planner} path ({_status_label(path.status)})",
         )
     for method in ("aware_robot", "geodesic"):
         if method in pair.methods:
@@ -176,7 +185,7 @@ def solve_figure(ctx, pair):
                 linewidth=1.4,
                 linestyle="--",
                 zorder=4,
-                label=f"{method} ({result.status})",
+                label=f"{method} ({_status_label(result.status)})",
             )
     _mark_start_goal(ax_map, pair)
     ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
@@ -193,7 +202,9 @@ def solve_figure(ctx, pair):
             color=color,
             linewidth=1.6,
             label=f"{LABELS[method]}: mean {mean:.1f} dB, "
-            f"DCZ {100 * result.metrics['dcz_fraction']:.0f} %",
+            f"DCZ {100 * result.metrics['dcz_fraction']:.0f} %"
+            if result.status == "reached"
+            else f"{LABELS[method]}: {_status_label(result.status)}",
         )
     ax_snr.axhline(
         threshold,
@@ -214,10 +225,10 @@ def solve_figure(ctx, pair):
     step = max(1, len(candidates) // 12)
     for index in range(0, len(candidates), step):
         path = candidates[index]
-        if path.status != "start_blocked":
+        if path.status == "reached":
             ax_s.plot(*path.xy_m.T, color="white", linewidth=0.9, alpha=0.85, zorder=4)
     ax_s.plot(
-        *aware.trajectory.xy_m.T,
+        *_drawn(aware.trajectory.xy_m, aware.trajectory.status).T,
         color=COLORS["aware"],
         linewidth=2.2,
         zorder=4,
@@ -370,7 +381,11 @@ def geodesic_figure(ctx, pair):
         linewidths=0.5,
         alpha=0.7,
     )
-    shown = [m for m in ("blind", "aware", "geodesic") if m in pair.methods]
+    shown = [
+        m
+        for m in ("blind", "aware", "geodesic")
+        if m in pair.methods and pair.methods[m].status == "reached"
+    ]
     for method in shown:
         result = pair.methods[method]
         ax_map.plot(

@@ -16,7 +16,7 @@ import pandas as pd
 import yaml
 
 from hpfcan.errors import ResultsError
-from hpfcan.pipeline import METRIC_COLUMNS, evaluate_path
+from hpfcan.pipeline import METRIC_COLUMNS, REACHED, evaluate_path
 from hpfcan.scenario.config import ScenarioConfig
 
 __all__ = [
@@ -99,7 +99,8 @@ def summary_frame(pair, extra: dict[str, Any] | None = None) -> pd.DataFrame:
 
 
 def candidates_frame(ctx, pair) -> pd.DataFrame:
-    """One row per planner and point of S: rho there and the metrics of the path it starts."""
+    """One row per planner and point of S: rho there and the metrics of the path it starts
+    (NaN for a path that did not reach the goal)."""
     rows = []
     for planner, result in pair.planners.items():
         best = result.circle.best
@@ -111,8 +112,10 @@ def candidates_frame(ctx, pair) -> pd.DataFrame:
                 "chosen": index == best,
                 "status": path.status,
             }
-            if path.status != "start_blocked":
+            if path.status == REACHED:
                 row.update(evaluate_path(ctx, path.xy_m, "reference")[3])
+            else:
+                row.update(dict.fromkeys(METRIC_COLUMNS, np.nan))
             rows.append(row)
     return pd.DataFrame(rows)
 

@@ -11,6 +11,10 @@ aware      aware    reference antenna
 aware_zf   aware    ZF beamforming
 =========  =======  ============================================
 
+A path that did not reach the goal (any status but :data:`REACHED`) is a failure, not a
+result: its method row keeps the status, its metrics are NaN and it has no SNR samples, so it
+is never drawn or pooled with the paths that arrived (:func:`method_result`).
+
 Extra methods (opt-in per call, e.g. ``aware_robot`` and ``geodesic`` of :mod:`hpfcan.methods`)
 plug in with :func:`register_extra_method`; :func:`~hpfcan.pipeline.pair.solve_pair` calls
 the ones it is asked for and never names them.
@@ -24,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hpfcan.pipeline.metrics import path_metrics
+from hpfcan.pipeline.metrics import METRIC_COLUMNS, path_metrics
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.trajectory import StartCircle, Trajectory, resample_by_arc_length
 
@@ -34,6 +38,7 @@ if TYPE_CHECKING:
 __all__ = [
     "METHODS",
     "PLANNERS",
+    "REACHED",
     "EXTRA_METHODS",
     "ExtraMethod",
     "MethodResult",
@@ -52,6 +57,8 @@ METHODS: dict[str, tuple[str, str]] = {
     "aware_zf": ("aware", "zf"),
 }
 PLANNERS = ("blind", "aware")
+#: The one status of a path that arrived (planners, the robot and the geodesic share it).
+REACHED = "reached"
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,8 +108,15 @@ def method_result(
     rho_start: float,
     start_angle_deg: float,
 ) -> MethodResult:
-    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`."""
-    s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`.
+
+    A path whose `status` is not :data:`REACHED` gets NaN metrics and no samples.
+    """
+    if status == REACHED:
+        s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+    else:
+        s_m, xy, snr_db = np.empty(0), np.empty((0, 2)), np.empty(0)
+        metrics = dict.fromkeys(METRIC_COLUMNS, float("nan"))
     return MethodResult(
         method=method,
         planner=planner,

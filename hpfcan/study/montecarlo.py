@@ -11,9 +11,11 @@ Outputs in DIR:
 - ``trajectories.parquet``: one row per (trajectory, method):
   :data:`~hpfcan.study.tasks.TRAJECTORY_COLUMNS`,
 - ``samples.parquet/``: one part file per chunk, read as one table by ``pandas.read_parquet``:
-  :data:`~hpfcan.study.tasks.SAMPLE_TABLE_COLUMNS` (every SNR sample of every path),
+  :data:`~hpfcan.study.tasks.SAMPLE_TABLE_COLUMNS` (every SNR sample of every path that
+  reached the goal; a path that did not has NaN metrics and no samples),
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, backend,
-  workers, timings, counts by status, peak memory, the plan and its sessions).
+  workers, timings, counts by status, ``notes`` (one per method with paths that did not reach
+  the goal, :func:`failure_notes`), peak memory, the plan and its sessions).
 
 Every parquet file carries the scenario, its seed and the versions in its ``hpfcan`` metadata.
 """
@@ -35,6 +37,7 @@ import pandas as pd
 from hpfcan.errors import ConfigError, ResultsError
 from hpfcan.methods import available_extra_methods
 from hpfcan.output.provenance import provenance
+from hpfcan.pipeline import REACHED
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.workspace import build_workspace, check_agent
 from hpfcan.study.chunkstore import ChunkStore
@@ -47,7 +50,7 @@ from hpfcan.study.tasks import (
     study_fingerprint,
 )
 
-__all__ = ["MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
+__all__ = ["failure_notes", "MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
 
 #: Each worker should get at least this many chunks, so that the load balances.
 CHUNKS_PER_WORKER = 4
@@ -212,6 +215,21 @@ def _compute_missing(store, plan, spec, backend, progress: bool | None) -> _Sess
     return session
 
 
+def failure_notes(status_counts: dict[str, dict[str, int]]) -> list[str]:
+    """One note per method with paths that did not reach the goal (from the status counts)."""
+    notes = []
+    for method, counts in status_counts.items():
+        failed = {status: n for status, n in counts.items() if status != REACHED}
+        if failed:
+            total = sum(counts.values())
+            listed = ", ".join(f"{n} {status}" for status, n in failed.items())
+            notes.append(
+                f"method {method}: {sum(failed.values())} of {total} paths did not reach the "
+                f"goal ({listed}); their metrics are NaN and pooled statistics leave them out"
+            )
+    return notes
+
+
 def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> dict[str, Any]:
     by_method, overall = _status_counts(table)
     per_trajectory = session.trajectories or None
@@ -246,6 +264,7 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
         },
         "status_counts": by_method,
         "counts_by_status": overall,
+        "notes": failure_notes(by_method),
         "peak_rss_mb": {
             "main": round(max_rss_mb(), 1),
             "workers": {

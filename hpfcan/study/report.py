@@ -1,9 +1,10 @@
 """Statistics of a finished result directory and the `hpfcan plot DIR` job.
 
 Reads a `hpfcan montecarlo` or a `hpfcan solve` directory (told apart by ``manifest.json``,
-which both write last) and computes, per method, over every SNR sample of every path
-(samples are equally spaced in arc length, so pooling them weights each path by its length,
-as the paper's Fig. 5 does):
+which both write last) and computes, per method, over every SNR sample of every path that
+reached the goal (samples are equally spaced in arc length, so pooling them weights each path
+by its length, as the paper's Fig. 5 does; a path that did not arrive is a failure, counted in
+``paths_by_status`` and never pooled):
 
 - ``mean_snr_db``, ``median_snr_db``, ``p10_snr_db``: mean, median and 10th percentile [dB],
 - ``dcz_share``: share of samples with SNR <= the DCZ threshold (the paper's "share of the
@@ -12,7 +13,8 @@ as the paper's Fig. 5 does):
   correlated, trajectories are independent); all methods share the resamples (a paired
   bootstrap), drawn from ``SeedSequence(seed, spawn_key=(BOOTSTRAP_STREAM,))``,
 - ``mean_path_dcz``: the mean over trajectories of each path's own DCZ fraction,
-- ``reached_share``: share of trajectories whose path reached the goal,
+- ``reached_share``: share of trajectories whose path reached the goal, and
+  ``paths_by_status``: the count of paths by status (e.g. ``998 reached, 2 stagnated``),
 - ``mean_length_m``: mean length of the paths that reached the goal [m].
 
 Outputs: ``DIR/figures/snr_distribution.{pdf,png}`` (PDF and CDF of the SNR per method with
@@ -63,6 +65,7 @@ STAT_COLUMNS = {
     "method": "method",
     "trajectories": "trajectories",
     "reached_share": "reached",
+    "paths_by_status": "paths by status",
     "mean_snr_db": "mean SNR [dB]",
     "median_snr_db": "median SNR [dB]",
     "p10_snr_db": "10th pct SNR [dB]",
@@ -138,6 +141,9 @@ def load_result_dir(path: str | Path) -> ResultDir:
     if kind == "solve":
         trajectories = trajectories.assign(trajectory_id=0)
         samples = samples.assign(trajectory_id=0)
+    # samples of the paths that reached the goal only (older outputs kept those of failures)
+    arrived = trajectories.loc[trajectories["status"] == "reached", ["trajectory_id", "method"]]
+    samples = samples.merge(arrived, on=["trajectory_id", "method"])
     return ResultDir(root, kind, manifest, trajectories, samples)
 
 
@@ -185,8 +191,8 @@ def pooled_from_trajectories(trajectories: pd.DataFrame) -> pd.Series:
 
 def method_statistics(result: ResultDir) -> pd.DataFrame:
     """One row per method: the statistics listed in the module docstring."""
-    samples = result.samples
     traj = result.trajectories
+    samples = result.samples
     methods = list(dict.fromkeys(traj["method"]))
     ids = np.sort(traj["trajectory_id"].unique())
     grouped = samples.groupby(["trajectory_id", "method"], sort=False)["in_dcz"]
@@ -207,13 +213,16 @@ def method_statistics(result: ResultDir) -> pd.DataFrame:
                 "method": method,
                 "trajectories": len(paths),
                 "reached_share": float(reached.mean()),
+                "paths_by_status": ", ".join(
+                    f"{n} {status}" for status, n in paths["status"].value_counts().items()
+                ),
                 "mean_snr_db": float(np.mean(snr)) if snr.size else np.nan,
                 "median_snr_db": float(np.median(snr)) if snr.size else np.nan,
                 "p10_snr_db": float(np.percentile(snr, 10)) if snr.size else np.nan,
                 "dcz_share": float(hits[:, column].sum() / max(counts[:, column].sum(), 1)),
                 "dcz_low": intervals[column, 0],
                 "dcz_high": intervals[column, 1],
-                "mean_path_dcz": float(paths["dcz_fraction"].mean()),
+                "mean_path_dcz": float(paths.loc[reached, "dcz_fraction"].mean()),
                 "mean_length_m": float(paths.loc[reached, "length_m"].mean()),
                 "samples": int(snr.size),
             }
@@ -300,7 +309,8 @@ def report_markdown(result: ResultDir, stats: pd.DataFrame, figures: list[Path])
         f"- {n_traj} trajector{'y' if n_traj == 1 else 'ies'}, "
         f"{len(result.samples):,} SNR samples in total, DCZ threshold "
         f"{result.threshold_db:g} dB (a sample is in the DCZ when SNR <= threshold)",
-        "- statistics pool every sample of every path (equally spaced in arc length); the "
+        "- statistics pool every sample of every path that reached the goal (equally spaced in "
+        "arc length; the paths by status are counted beside them); the "
         f"interval is a {100 * CONFIDENCE:.0f} % percentile bootstrap over trajectories "
         f"({BOOTSTRAP_RESAMPLES} resamples, seeded from the scenario seed); mean length over "
         "the paths that reached the goal",

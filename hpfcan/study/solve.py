@@ -33,7 +33,8 @@ from hpfcan.output.tables import (
     write_config,
     write_table,
 )
-from hpfcan.pipeline import PairResult, PlanningContext, build_context, solve_pair
+from hpfcan.pipeline import REACHED, PairResult, PlanningContext, build_context, solve_pair
+from hpfcan.planning.geodesic import MAX_COST_RATIO
 from hpfcan.scenario.config import ScenarioConfig
 
 __all__ = ["SolveOutcome", "run_solve"]
@@ -51,6 +52,23 @@ class SolveOutcome:
     notes: tuple[str, ...] = ()
 
 
+def _pair_notes(pair: PairResult) -> tuple[str, ...]:
+    """One note per method whose path did not reach the goal, and on a capped geodesic cost."""
+    notes = [
+        f"method {method}: {result.status}, did not reach the goal; its metrics are NaN and "
+        "its path is not drawn"
+        for method, result in pair.methods.items()
+        if result.status != REACHED
+    ]
+    geodesic = pair.extras.get("geodesic")
+    if geodesic is not None and geodesic.capped_cells:
+        notes.append(
+            f"geodesic: the cost of {geodesic.capped_cells} fine cells was capped at "
+            f"{MAX_COST_RATIO:.0e} times the smallest (SNR some 200 dB under the best cell)"
+        )
+    return tuple(notes)
+
+
 def run_solve(
     cfg: ScenarioConfig, out_dir: str | Path, overwrite: bool = False, figures: bool = True
 ) -> SolveOutcome:
@@ -63,16 +81,16 @@ def run_solve(
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
         timings["context_s"] = time.perf_counter() - t0
         extra = available_extra_methods()
-        notes = tuple(
-            f"method {name} skipped: its optional dependencies are not installed"
-            for name in EXTRA_METHODS
-            if name not in extra
-        )
         t0 = time.perf_counter()
         pair = solve_pair(
             ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True, extra_methods=extra
         )
         timings["solve_pair_s"] = time.perf_counter() - t0
+        notes = tuple(
+            f"method {name} skipped: its optional dependencies are not installed"
+            for name in EXTRA_METHODS
+            if name not in extra
+        ) + _pair_notes(pair)
 
         t0 = time.perf_counter()
         meta = provenance(cfg)
@@ -128,6 +146,7 @@ def run_solve(
             manifest["geodesic"] = {
                 "metric": geodesic.metric,
                 "fmm_travel_time": geodesic.travel_time,
+                "capped_cells": geodesic.capped_cells,
             }
         write_json_atomic(manifest, stage / "manifest.json")
     return SolveOutcome(ctx, pair, summary, Path(out_dir), timings, notes)
