@@ -35,6 +35,8 @@ __all__ = [
 ]
 
 
+
+
 ROBOT_STATUS = ("reached", "collision", "stalled", "timeout", "start_blocked")
 
 
