@@ -59,6 +59,18 @@ def _format_summary(summary) -> str:
     return table.to_string(index=False, float_format=lambda v: f"{v:.4g}")
 
 
+def _note_line(note: str) -> str:
+    return note if note.startswith("warning:") else f"note: {note}"
+
+
+def _floor_line(ctx) -> str:
+    return (
+        f"conductivity floor {ctx.gamma_floor_db:.1f} dB (planner.gamma_floor_db = "
+        f"{ctx.cfg.planner.gamma_floor_db}): {100 * ctx.floor_share:.1f} % of the free cells "
+        "at or below it"
+    )
+
+
 @app.command()
 def solve(
     config: ConfigArg = None,
@@ -87,20 +99,27 @@ def solve(
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
+    typer.echo(_floor_line(ctx))
     typer.echo(_format_summary(outcome.summary))
     typer.echo(outcome.pair.extras["aware_robot"].summary())
     for note in outcome.notes:
-        typer.echo(f"note: {note}")
+        typer.echo(_note_line(note))
     total = sum(outcome.timings_s.values())
     typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
 
 
 @app.command()
 def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
-    """Check a scenario file (fields, geometry, reachability) without running it.
+    """Check a scenario file (fields, geometry, reachability, input files) without running it.
+
+    A map from outside (channel model file) is read and checked as solve reads it (rows,
+    columns, coverage, duplicate or missing points, NaN, inf, zero channels), and the share of
+    free cells at the conductivity floor is reported.
 
     Example: hpfcan validate configs/paper-cluttered.yaml
     """
+    import warnings
+
     from hpfcan.scenario.config import load_config
     from hpfcan.scenario.workspace import build_workspace, check_agent
 
@@ -108,10 +127,24 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
         cfg = load_config(config, seed=seed)
         ws = build_workspace(cfg.workspace)
         check_agent(ws, cfg)
+        ctx = None
+        if cfg.channel.model == "file":
+            from hpfcan.pipeline import build_context
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                ctx = build_context(cfg)
     except HpfcanError as err:
         _fail(err)
     typer.echo(f"{config or 'default scenario'}: valid scenario '{cfg.name}' (seed {cfg.seed})")
     typer.echo(ws.summary())
+    if ctx is not None:
+        typer.echo(ctx.channel.summary())
+        typer.echo(_floor_line(ctx))
+        for note in ctx.notes():
+            typer.echo(_note_line(note))
+        for warning in caught:
+            typer.echo(f"warning: {warning.message}")
 
 
 def _montecarlo_overrides(cfg, **values):

@@ -53,7 +53,8 @@ def test_npz_written_by_hpfcan_is_reproduced(tmp_path):
     np.testing.assert_allclose(ch.snr_db, source.snr_db, atol=EXACT)
     np.testing.assert_allclose(ch.h, source.h, atol=EXACT * np.abs(source.h).max())
     assert ch.has_zf
-    np.testing.assert_array_equal(ch.los, source.los)
+    # nothing is derived from the scenario's obstacles for an outside map
+    assert ch.los is None and ch.walls is None
 
 
 def _table(source, with_h):
@@ -142,3 +143,167 @@ def test_solve_on_a_table_without_antennas_reports_no_zf(tmp_path):
     assert result.exit_code == 0, result.output
     summary = pd.read_parquet(tmp_path / "out" / "summary.parquet")
     assert sorted(summary["method"]) == ["aware", "aware_robot", "blind", "geodesic"]
+
+
+# --- issue 10: imported maps are scored as given ----------------------------------------------
+
+
+def _lattice_table(spacing=0.2, size=(4.0, 3.0)):
+    """A multipath-like map: seeded random SNR (3 dB spread) on a lattice from 0 to the walls."""
+    xs = np.arange(0.0, size[0] + 1e-9, spacing)
+    ys = np.arange(0.0, size[1] + 1e-9, spacing)
+    xx, yy = np.meshgrid(xs, ys)
+    rng = np.random.default_rng(20161)
+    snr = 15.0 + 3.0 * rng.standard_normal(xx.shape)
+    return pd.DataFrame({"x_m": xx.ravel(), "y_m": yy.ravel(), "snr_db": snr.ravel()})
+
+
+def _file_context(tmp_path, frame, name="map.csv", **kwargs):
+    frame.to_csv(tmp_path / name, index=False)
+    return build_context(load_config(_write_scenario(tmp_path, model="file", path=name, **kwargs)))
+
+
+def test_paths_read_the_map_at_its_own_points_not_a_resampled_copy(tmp_path):
+    # issue 10: cell centres half a cell off a 0.2 m lattice average 4 points each, the spread
+    # fell from 3 dB to 1.4 dB and the minimum along paths was 2 dB optimistic
+    frame = _lattice_table()
+    ctx = _file_context(tmp_path, frame, resolution=0.2)
+    points = frame[["x_m", "y_m"]].to_numpy()
+    np.testing.assert_allclose(ctx.channel.sample_snr_db(points), frame["snr_db"], atol=EXACT)
+    # between two points: linear in dB along the lattice edge
+    mid = 0.5 * (points[0] + points[1])
+    expected = 0.5 * (frame["snr_db"][0] + frame["snr_db"][1])
+    assert ctx.channel.sample_snr_db(mid[None, :])[0] == pytest.approx(expected, abs=EXACT)
+    # the planner's resampled copy is the smoothed one
+    assert np.std(ctx.channel.snr_db) < 0.7 * np.std(frame["snr_db"])
+
+
+def test_a_planning_grid_coarser_than_the_map_is_warned_about(tmp_path):
+    from hpfcan.radio.models.file import ChannelResamplingWarning
+
+    with pytest.warns(ChannelResamplingWarning, match=r"coarser than the map's point spacing"):
+        _file_context(tmp_path, _lattice_table(spacing=0.1), resolution=0.2)
+
+
+def test_a_descending_axis_in_an_npz_is_read_correctly(tmp_path):
+    cfg, source = _source_map()
+    source.save(tmp_path / "forward.npz")
+    with np.load(tmp_path / "forward.npz") as data:
+        flipped = {k: data[k] for k in data.files}
+    flipped["x_m"] = flipped["x_m"][::-1]
+    for name, value in flipped.items():
+        if name != "x_m" and np.ndim(value) >= 2:
+            flipped[name] = value[:, ::-1]
+    np.savez(tmp_path / "flipped.npz", **flipped)
+    cfg = load_config(_write_scenario(tmp_path, model="file", path="flipped.npz"))
+    ch = compute_channel_map(cfg, build_workspace(cfg.workspace))
+    np.testing.assert_allclose(ch.snr_db, source.snr_db, atol=EXACT)
+
+
+@pytest.mark.parametrize(
+    ("points", "message"),
+    [
+        ([(1.0, 1.0)], "has 1 point"),
+        ([(1.0, 1.0), (2.0, 2.0)], "has 2 point"),
+        ([(0.0, 0.0), (1.0, 1.0), (2.0, 2.0), (4.0, 4.0)], "on one line"),
+    ],
+)
+def test_too_few_or_collinear_points_are_a_clear_error(tmp_path, points, message):
+    frame = pd.DataFrame(points, columns=["x_m", "y_m"]).assign(snr_db=10.0)
+    frame.to_csv(tmp_path / "few.csv", index=False)
+    cfg = load_config(_write_scenario(tmp_path, model="file", path="few.csv"))
+    with pytest.raises(ConfigError, match=message):
+        compute_channel_map(cfg, build_workspace(cfg.workspace))
+
+
+def _bad_tables():
+    """Tables `solve` refuses (issue 10: `validate` passed them all)."""
+    _, source = _source_map()
+    full = _table(source, with_h=True)
+    nan_row = full.copy()
+    nan_row.loc[17, "snr_db"] = np.nan
+    inf_h = full.copy()
+    inf_h.loc[5, "h1_re"] = np.inf
+    dead_h0 = full.copy()
+    dead_h0.loc[9, ["h0_re", "h0_im"]] = 0.0
+    dup_and_hole = full.copy()
+    dup_and_hole.loc[40, ["x_m", "y_m"]] = dup_and_hole.loc[41, ["x_m", "y_m"]].to_numpy()
+    partial = full[full["y_m"] < 2.4]
+    return {
+        "nan": (nan_row, "snr_db is NaN or infinite in data row 18"),
+        "inf": (inf_h, "h1_re is NaN or infinite in data row 6"),
+        "h0": (dead_h0, r"h0 \(the reference antenna\) is 0 in data row 10"),
+        "duplicate": (dup_and_hole, r"appear in more than one row"),
+        "coverage": (partial, r"of the workspace .* lies outside it"),
+    }
+
+
+@pytest.mark.parametrize("case", ["nan", "inf", "h0", "duplicate", "coverage"])
+def test_validate_reads_the_map_and_refuses_what_solve_would(tmp_path, case):
+    frame, message = _bad_tables()[case]
+    frame.to_csv(tmp_path / "bad.csv", index=False)
+    scenario = _write_scenario(tmp_path, model="file", path="bad.csv")
+    result = CliRunner().invoke(app, ["validate", str(scenario)])
+    assert result.exit_code == 1
+    assert "Traceback" not in result.output
+    assert "bad.csv" in result.output
+    assert len([line for line in result.output.splitlines() if line.startswith("error:")]) == 1
+    import re
+
+    assert re.search(message, result.output), result.output
+
+
+def test_a_lattice_with_a_missing_point_is_refused(tmp_path):
+    frame = _lattice_table().drop(index=[30])
+    frame.to_csv(tmp_path / "hole.csv", index=False)
+    cfg = load_config(_write_scenario(tmp_path, model="file", path="hole.csv"))
+    with pytest.raises(ConfigError, match=r"lattice with 1 point\(s\) missing"):
+        compute_channel_map(cfg, build_workspace(cfg.workspace))
+
+
+def test_validate_reports_an_outside_map_without_obstacle_data(tmp_path):
+    _lattice_table(spacing=0.1).to_csv(tmp_path / "map.csv", index=False)
+    scenario = _write_scenario(tmp_path, model="file", path="map.csv")
+    result = CliRunner().invoke(app, ["validate", str(scenario)])
+    assert result.exit_code == 0, result.output
+    assert "an outside map (no LOS or wall data)" in result.output
+    assert "NLOS" not in result.output
+    assert "% of the free cells at or below it" in result.output
+    assert "methods blind_zf, aware_zf skipped" in result.output
+
+
+def test_the_conductivity_floor_share_is_reported_and_auto_follows_the_map(tmp_path):
+    # issue 10: shifting a map (and eps_D) by -40 dB floored 77 % of the cells silently and
+    # made the aware path worse than the blind one
+    frame = _lattice_table(spacing=0.1)
+    ctx = _file_context(tmp_path, frame, name="map.csv")
+    shifted = frame.assign(snr_db=frame["snr_db"] - 50.0)  # mean -35 dB, under the -30 dB floor
+    low = _file_context(tmp_path, shifted, name="low.csv")
+    assert ctx.floor_share == 0.0 and not any("floor" in n for n in ctx.notes())
+    assert low.floor_share > 0.05
+    assert any(n.startswith("warning:") and "conductivity floor" in n for n in low.notes())
+    auto_cfg = low.cfg.model_copy(
+        update={"planner": low.cfg.planner.model_copy(update={"gamma_floor_db": "auto"})}
+    )
+    auto = build_context(auto_cfg, channel=low.channel)
+    # 60 dB under the best cell is below the map's minimum here: the floor is the minimum
+    assert auto.gamma_floor_db == pytest.approx(low.channel.snr_db[~low.workspace.blocked].min())
+    # the conductivity is defined up to a scale: the shifted map with the auto floor plans
+    # exactly like the original
+    np.testing.assert_allclose(
+        auto.operators["aware"].gamma / auto.operators["aware"].gamma.max(),
+        ctx.operators["aware"].gamma / ctx.operators["aware"].gamma.max(),
+        rtol=1e-9,
+    )
+
+
+def test_scattered_points_are_read_at_their_own_triangulation(tmp_path):
+    rng = np.random.default_rng(77)
+    inner = rng.uniform([0.0, 0.0], [4.0, 3.0], size=(150, 2))
+    corners = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 3.0], [4.0, 3.0]])
+    points = np.vstack([corners, inner])
+    frame = pd.DataFrame(points, columns=["x_m", "y_m"]).assign(
+        snr_db=10.0 + 3.0 * rng.standard_normal(len(points))
+    )
+    ctx = _file_context(tmp_path, frame, name="scattered.csv")
+    np.testing.assert_allclose(ctx.channel.sample_snr_db(points), frame["snr_db"], atol=EXACT)

@@ -241,11 +241,13 @@ def solve_figure(ctx, pair):
 
 
 def channel_figure(ctx):
-    """The channel maps: reference-antenna SNR, ZF SNR, and the LOS / wall-count map."""
+    """The channel maps: reference-antenna SNR, ZF SNR, and the LOS / wall-count map (not for
+    a map from outside, which knows nothing of the scenario's obstacles)."""
     plt = pyplot()
-    fig = plt.figure(figsize=(14, 4.6), layout="constrained")
-    axes = fig.subplots(1, 3)
     channel = ctx.channel
+    panels = 2 if channel.walls is None else 3
+    fig = plt.figure(figsize=(4.7 * panels, 4.6), layout="constrained")
+    axes = fig.subplots(1, panels)
     image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna")
     zf_title = (
         "SNR, ZF beamforming (eq. 20)"
@@ -254,6 +256,8 @@ def channel_figure(ctx):
     )
     draw_snr_map(axes[1], ctx, channel.snr_zf_db, zf_title, dcz_contour=channel.has_zf)
     fig.colorbar(image, ax=axes[:2], label="SNR [dB]", shrink=0.85)
+    if channel.walls is None:
+        return fig
     width, height = ctx.workspace.size_m
     walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))
     top = max(1, int(np.nanmax(walls)))

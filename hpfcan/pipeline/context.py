@@ -16,7 +16,18 @@ from hpfcan.radio.channel import ChannelMap, compute_channel_map
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.workspace import Workspace, build_workspace, check_agent
 
-__all__ = ["PlanningContext", "build_context"]
+__all__ = [
+    "AUTO_FLOOR_SPAN_DB",
+    "FLOOR_WARNING_SHARE",
+    "PlanningContext",
+    "build_context",
+    "conductivity_floor_db",
+]
+
+#: ``planner.gamma_floor_db: auto`` puts the floor this far below the best free cell [dB].
+AUTO_FLOOR_SPAN_DB = 60.0
+#: Share of the free cells at or below the conductivity floor above which solve warns.
+FLOOR_WARNING_SHARE = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,6 +39,9 @@ class PlanningContext:
     channel: ChannelMap
     operators: dict[str, PotentialOperator]
     region_label: int
+    #: the conductivity floor used [dB] and the share of the region's cells at or below it
+    gamma_floor_db: float = float("nan")
+    floor_share: float = float("nan")
 
     @property
     def step_m(self) -> float:
@@ -44,6 +58,23 @@ class PlanningContext:
         """Longest trace before it stops as ``max_steps`` [m]."""
         width, height = self.workspace.size_m
         return self.cfg.planner.max_path_factor * (width + height)
+
+    def notes(self) -> list[str]:
+        """What the map leaves out: ZF rows without per-antenna data, a crowded floor."""
+        notes = []
+        if not self.channel.has_zf:
+            zf = [m for m, (_, kind) in METHODS.items() if kind == "zf"]
+            notes.append(
+                f"methods {', '.join(zf)} skipped: the channel map holds no per-antenna "
+                "channel (an outside map needs the columns h0_re, h0_im, h1_re, ...)"
+            )
+        if self.floor_share > FLOOR_WARNING_SHARE:
+            notes.append(
+                f"warning: {100 * self.floor_share:.1f} % of the free cells are at or below the "
+                f"conductivity floor (planner.gamma_floor_db = {self.gamma_floor_db:.1f} dB) and "
+                "the aware planner cannot tell them apart; lower the floor or set it to auto"
+            )
+        return notes
 
     def methods(self) -> list[str]:
         """Methods this map supports (no ZF rows without a per-antenna channel)."""
@@ -68,13 +99,25 @@ def build_context(
     in_region = ws.region == region_label
     plan_kind = "zf" if cfg.planner.plan_on == "snr_zf" else "reference"
     snr_for_planning = channel.planning_snr_db(plan_kind)
+    floor_db = conductivity_floor_db(cfg.planner.gamma_floor_db, snr_for_planning[in_region])
     operators = {
         "aware": build_operator(
-            aware_conductivity(snr_for_planning, cfg.planner.gamma_floor_db),
+            aware_conductivity(snr_for_planning, floor_db),
             in_region,
             ws.resolution_m,
             "aware",
         ),
         "blind": build_operator(np.ones(ws.shape), in_region, ws.resolution_m, "blind"),
     }
-    return PlanningContext(cfg, ws, channel, operators, region_label)
+    floor_share = float(np.mean(snr_for_planning[in_region] <= floor_db))
+    return PlanningContext(cfg, ws, channel, operators, region_label, floor_db, floor_share)
+
+
+def conductivity_floor_db(setting: float | str, free_snr_db: np.ndarray) -> float:
+    """The floor [dB] of ``planner.gamma_floor_db`` for the SNR of the region's cells.
+
+    ``auto``: ``max(min SNR, max SNR - AUTO_FLOOR_SPAN_DB)``; a number is used as it is.
+    """
+    if setting != "auto":
+        return float(setting)
+    return float(max(np.min(free_snr_db), np.max(free_snr_db) - AUTO_FLOOR_SPAN_DB))

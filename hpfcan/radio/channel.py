@@ -12,7 +12,8 @@ The models that fill a map live in :mod:`hpfcan.radio.models`; each registers a 
 
 Saved as ``channel.npz`` (:meth:`ChannelMap.save`): ``x_m`` (nx,), ``y_m`` (ny,) and arrays
 indexed ``[iy, ix]``: ``h`` (ny, nx, n_T) complex128, ``snr_db``, ``snr_zf_db``,
-``path_loss_db``, ``shadow_fading_db``, ``los`` (bool), ``walls`` (int), ``near_field``
+``path_loss_db``, ``shadow_fading_db``, ``los`` (bool), ``walls`` (int; both absent for a map
+from outside, ``file``, which knows nothing of the scenario's obstacles), ``near_field``
 (bool: distance below the model's validity and clipped), plus scalars ``model``,
 ``tx_power_dbm``, ``noise_power_dbm``, ``frequency_hz``, ``resolution_m``, ``plan_map`` and
 ``sampling``; with ``plan_map = "local_mean"`` also ``snr_mean_db`` and ``snr_zf_mean_db``.
@@ -21,9 +22,10 @@ What the aware planner plans on is :meth:`ChannelMap.planning_snr_db`: the SNR m
 (``plan_map = "instantaneous"``) or its local mean (``"local_mean"``, ``winner2_a1`` only).
 How the SNR is read off at points of a path (:meth:`ChannelMap.sample_snr_db`) is
 ``sampling``: ``"bilinear"`` interpolation of the dB map (the deterministic models, whose maps
-are smooth), ``"nearest"`` (the cell's own value: spatially white fading), or ``"exact"``
-(h evaluated at the points by the model's `evaluator`, for fading varying within a cell; an
-evaluator is not saved, so a loaded map samples bilinearly).
+are smooth), ``"nearest"`` (the cell's own value: spatially white fading), ``"exact"``
+(h evaluated at the points by the model's `evaluator`, for fading varying within a cell), or
+``"source"`` (an outside map read at its own points by its `source`, never from the resampled
+cells). An evaluator or a source is not saved, so a loaded map samples bilinearly.
 """
 
 from __future__ import annotations
@@ -50,6 +52,13 @@ __all__ = [
 ]
 
 
+class PointSampler(Protocol):
+    """An outside map that gives its SNR at arbitrary points from its own data points."""
+
+    def snr_db_at(self, xy_m: np.ndarray, kind: str) -> np.ndarray:
+        """SNR [dB] of `kind` (``"reference"`` or ``"zf"``) at points `xy_m` (..., 2) [m]."""
+
+
 class ChannelEvaluator(Protocol):
     """A channel model that can evaluate h exactly at arbitrary points."""
 
@@ -58,7 +67,9 @@ class ChannelEvaluator(Protocol):
 
 
 #: Fields of :class:`ChannelMap` that are optional in a saved ``channel.npz``.
-_OPTIONAL_FIELDS = ("plan_map", "sampling", "snr_mean_db", "snr_zf_mean_db")
+_OPTIONAL_FIELDS = ("plan_map", "sampling", "snr_mean_db", "snr_zf_mean_db", "los", "walls")
+#: Fields of :class:`ChannelMap` that hold code, not data, and are never saved.
+_NOT_SAVED = ("evaluator", "source")
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,8 +83,8 @@ class ChannelMap:
     snr_zf_db: np.ndarray
     path_loss_db: np.ndarray
     shadow_fading_db: np.ndarray
-    los: np.ndarray
-    walls: np.ndarray
+    los: np.ndarray | None
+    walls: np.ndarray | None
     near_field: np.ndarray
     model: str
     tx_power_dbm: float
@@ -85,6 +96,7 @@ class ChannelMap:
     snr_mean_db: np.ndarray | None = None
     snr_zf_mean_db: np.ndarray | None = None
     evaluator: ChannelEvaluator | None = None
+    source: PointSampler | None = None
 
     @property
     def has_zf(self) -> bool:
@@ -103,6 +115,8 @@ class ChannelMap:
 
     def sample_snr_db(self, xy_m: np.ndarray, kind: str = "reference") -> np.ndarray:
         """SNR [dB] at arbitrary points (..., 2), read off as ``sampling`` says."""
+        if self.sampling == "source" and self.source is not None:
+            return self.source.snr_db_at(xy_m, kind)
         if self.sampling == "exact" and self.evaluator is not None:
             h = self.evaluator.channel_at(xy_m)
             gain = reference_gain(h) if kind == "reference" else zf_gain(h)
@@ -118,10 +132,14 @@ class ChannelMap:
     def summary(self) -> str:
         """One line for the CLI."""
         free = np.isfinite(self.snr_db)
+        geometry = (
+            "an outside map (no LOS or wall data)"
+            if self.los is None
+            else f"{100 * np.mean(~self.los):.0f} % of cells NLOS"
+        )
         return (
             f"channel {self.model}: SNR {np.min(self.snr_db[free]):.1f} .. "
-            f"{np.max(self.snr_db[free]):.1f} dB (reference antenna), "
-            f"{100 * np.mean(~self.los):.0f} % of cells NLOS"
+            f"{np.max(self.snr_db[free]):.1f} dB (reference antenna), {geometry}"
         )
 
     def save(self, path: str | Path) -> None:
@@ -129,14 +147,14 @@ class ChannelMap:
         values = {
             f.name: getattr(self, f.name)
             for f in fields(self)
-            if f.name != "evaluator" and getattr(self, f.name) is not None
+            if f.name not in _NOT_SAVED and getattr(self, f.name) is not None
         }
         np.savez_compressed(path, **values)
 
     @classmethod
     def load(cls, path: str | Path) -> ChannelMap:
         """Read a map written by :meth:`save` (``exact`` sampling becomes ``bilinear``)."""
-        names = [f.name for f in fields(cls) if f.name != "evaluator"]
+        names = [f.name for f in fields(cls) if f.name not in _NOT_SAVED]
         try:
             with np.load(path, allow_pickle=False) as data:
                 values = {
@@ -149,8 +167,10 @@ class ChannelMap:
         for name in ("model", "plan_map", "sampling"):
             if name in values:
                 values[name] = str(values[name])
-        if values.get("sampling") == "exact":
+        if values.get("sampling") in ("exact", "source"):
             values["sampling"] = "bilinear"
+        for name in ("los", "walls"):
+            values.setdefault(name, None)
         for name in ("tx_power_dbm", "noise_power_dbm", "frequency_hz", "resolution_m"):
             values[name] = float(values[name])
         return cls(**values)

@@ -259,7 +259,12 @@ class PlannerConfig(_Section):
     """Harmonic-potential planner and path sampling.
 
     `gamma_floor_db` is the smallest SNR used as conductivity (gamma must be positive; an SNR
-    below the floor conducts as if it were at the floor). `plan_on` picks the SNR map the aware
+    below the floor conducts as if it were at the floor, so the planner cannot tell such cells
+    apart: `hpfcan solve` reports their share and warns above 5 %). ``auto`` puts the floor
+    60 dB below the best free cell of the planning map (the default's span on the shipped
+    room, six decades of conductivity), or at the map's own minimum if that is higher:
+    the conductivity matters only up to a scale, so a map shifted by a constant then plans
+    the same. `plan_on` picks the SNR map the aware
     planner uses: the reference antenna (``snr``, as in the paper) or ZF beamforming (``snr_zf``).
     `step_m` (default resolution/4) is the streamline integration step; the trace stops within
     `goal_tolerance_m` (default 1.5 x resolution) of the goal.
@@ -269,7 +274,7 @@ class PlannerConfig(_Section):
     start_radius_m: PositiveFloat = 0.1
     start_directions: int = Field(72, ge=4, le=3600)
     sample_spacing_m: PositiveFloat = 0.05
-    gamma_floor_db: float = -30.0
+    gamma_floor_db: float | Literal["auto"] = -30.0
     plan_on: Literal["snr", "snr_zf"] = "snr"
     step_m: PositiveFloat | None = None
     goal_tolerance_m: PositiveFloat | None = None

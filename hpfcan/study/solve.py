@@ -86,11 +86,15 @@ def run_solve(
             ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True, extra_methods=extra
         )
         timings["solve_pair_s"] = time.perf_counter() - t0
-        notes = tuple(
-            f"method {name} skipped: its optional dependencies are not installed"
-            for name in EXTRA_METHODS
-            if name not in extra
-        ) + _pair_notes(pair)
+        notes = (
+            tuple(
+                f"method {name} skipped: its optional dependencies are not installed"
+                for name in EXTRA_METHODS
+                if name not in extra
+            )
+            + tuple(ctx.notes())
+            + _pair_notes(pair)
+        )
 
         t0 = time.perf_counter()
         meta = provenance(cfg)
@@ -132,6 +136,10 @@ def run_solve(
                 for name, op in ctx.operators.items()
             },
             "timings_s": timings,
+            "conductivity_floor": {
+                "gamma_floor_db": ctx.gamma_floor_db,
+                "share_of_free_cells": ctx.floor_share,
+            },
             "status": dict(zip(summary["method"], summary["status"], strict=True)),
             "robot": {
                 "control_period_s": robot.control_period_s,
