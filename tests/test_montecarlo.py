@@ -248,6 +248,31 @@ def test_default_scenario_4000_trajectories(tmp_path):
     assert share["aware_zf"] <= share["aware"] and share["blind_zf"] <= share["blind"]
 
 
+#: issue 10, 1000 Fig. 5 pairs: blind / aware / aware_zf DCZ shares with one wall counted twice
+#: (the rule before) and with A1's rule (the NLOS fit holds the first wall), as measured there.
+FIG5_SHARES = {
+    "every_wall": {"blind": 0.470, "aware": 0.236, "aware_zf": 0.198},
+    "a1": {"blind": 0.227, "aware": 0.114, "aware_zf": 0.033},
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rule", ["a1", "every_wall"])
+def test_fig5_shares_under_each_wall_rule(tmp_path, rule):
+    cfg = load_config()
+    cfg = cfg.model_copy(
+        update={
+            "channel": cfg.channel.model_copy(update={"wall_rule": rule}),
+            "montecarlo": cfg.montecarlo.model_copy(update={"trajectories": 1000}),
+        }
+    )
+    table = run_montecarlo(cfg, tmp_path / "mc", progress=False).trajectories
+    weighted = (table["dcz_fraction"] * table["n_samples"]).groupby(table["method"]).sum()
+    share = weighted / table.groupby("method")["n_samples"].sum()
+    for method, expected in FIG5_SHARES[rule].items():
+        assert share[method] == pytest.approx(expected, abs=6e-4)
+
+
 def test_a_second_run_on_the_same_dir_is_refused(tmp_path):
     out = tmp_path / "mc"
     busy = pytest.raises(ResultsError, match="another hpfcan montecarlo .* is writing")
