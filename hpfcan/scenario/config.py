@@ -344,15 +344,20 @@ WINNER_ONLY_FIELDS = (
     "local_mean_radius_m",
 )
 
+#: Models that read `channel.wall_rule` (Friis and outside maps hold no NLOS fit).
+WALL_RULE_MODELS = ("log_distance", "winner2_a1")
+
 
 class ChannelConfig(_Section):
     """Radio channel model.
 
     - ``free_space``: Friis path loss 20 log10(4 pi d f / c) plus the `loss_db` of every
-      obstacle the straight BS-to-cell ray crosses.
+      obstacle the straight BS-to-cell ray crosses (Friis holds no wall).
     - ``log_distance``: WINNER II A1 path loss, LOS ``18.7 log10 d + 46.8 + 20 log10(f/5 GHz)``,
       NLOS (the ray crosses an obstacle) ``36.8 log10 d + 43.8 + 20 log10(f/5 GHz)`` plus the
-      `loss_db` of every crossed obstacle (it replaces the table's per-wall term).
+      wall term of `wall_rule`: ``a1`` (default) the `loss_db` of every crossed obstacle but
+      the largest, which the NLOS fit already holds (A1's ``X_w (n_w - 1)``); ``every_wall``
+      the `loss_db` of every crossed obstacle.
 
     - ``winner2_a1``: the WINNER II A1 model with small-scale fading
       (:mod:`hpfcan.radio.models.winner`,
@@ -361,6 +366,9 @@ class ChannelConfig(_Section):
       ``channel.npz`` written by hpfcan or a CSV/parquet table ``x_m, y_m, snr_db`` with
       optional per-antenna columns ``h{s}_re, h{s}_im``. A relative `path` is resolved against
       the folder of the scenario file.
+
+    `wall_rule` is read by ``log_distance`` and ``winner2_a1`` only (:mod:`hpfcan.radio.pathloss`
+    says why the largest loss is the one the fit holds).
 
     Distances below `min_distance_m` are clipped to it (the A1 fit is valid from 3 m; closer
     cells are extrapolated down to this floor and flagged ``near_field`` in the channel map).
@@ -384,6 +392,7 @@ class ChannelConfig(_Section):
     los_decorrelation_m: float = Field(10.0, ge=0.1, le=MAX_SIDE_M)
     plan_map: Literal["instantaneous", "local_mean"] = "local_mean"
     local_mean_radius_m: Length = 0.3
+    wall_rule: Literal["a1", "every_wall"] = "a1"
     path: str | None = Field(None, min_length=1, max_length=4096)
 
     @model_validator(mode="after")
@@ -395,6 +404,11 @@ class ChannelConfig(_Section):
                 problems.append(
                     f"{', '.join(stray)}: only used with model: winner2_a1 (model is {self.model})"
                 )
+        if self.model not in WALL_RULE_MODELS and "wall_rule" in self.model_fields_set:
+            problems.append(
+                f"wall_rule: only used with model: {' or '.join(WALL_RULE_MODELS)} "
+                f"(model is {self.model})"
+            )
         if self.model == "file" and not self.path:
             problems.append("path: model: file needs the path of a channel.npz, CSV or parquet map")
         if self.model != "file" and self.path is not None:
@@ -414,7 +428,12 @@ class PlannerConfig(_Section):
     """Harmonic-potential planner and path sampling.
 
     `gamma_floor_db` is the smallest SNR used as conductivity (gamma must be positive; an SNR
-    below the floor conducts as if it were at the floor). `plan_on` picks the SNR map the aware
+    below the floor conducts as if it were at the floor, so the planner cannot tell such cells
+    apart: `hpfcan solve` reports their share and warns above 5 %). ``auto`` puts the floor
+    60 dB below the best free cell of the planning map (the default's span on the shipped
+    room, six decades of conductivity), or at the map's own minimum if that is higher:
+    the conductivity matters only up to a scale, so a map shifted by a constant then plans
+    the same. `plan_on` picks the SNR map the aware
     planner uses: the reference antenna (``snr``, as in the paper) or ZF beamforming (``snr_zf``).
     `step_m` (default resolution/4) is the streamline integration step; the trace stops within
     `goal_tolerance_m` (default 1.5 x resolution) of the goal.
@@ -424,7 +443,7 @@ class PlannerConfig(_Section):
     start_radius_m: Length = 0.1
     start_directions: int = Field(72, ge=4, le=3600)
     sample_spacing_m: Length = 0.05
-    gamma_floor_db: float = Field(-30.0, ge=-200, le=100)
+    gamma_floor_db: Annotated[float, Field(ge=-200, le=100)] | Literal["auto"] = -30.0
     plan_on: Literal["snr", "snr_zf"] = "snr"
     step_m: Length | None = None
     goal_tolerance_m: Length | None = None
@@ -548,7 +567,7 @@ class RobotConfig(_Section):
 
 
 class GeodesicConfig(_Section):
-    """Optimal-Upsilon baseline (`hpfcan.planning.geodesic`, needs ``hpfcan[geodesic]``).
+    """Optimal-Upsilon baseline (`hpfcan.planning.geodesic`).
 
     `metric` ``eta`` minimises ``integral ds / eta`` (the summary's ``upsilon``), ``gamma``
     minimises ``integral ds / gamma`` (``upsilon_gamma``), both on the SNR map the aware planner
@@ -769,6 +788,8 @@ class ScenarioConfig(_Section):
         is itself a valid scenario file.
         """
         unused = set() if self.channel.model == "winner2_a1" else set(WINNER_ONLY_FIELDS)
+        if self.channel.model not in WALL_RULE_MODELS:
+            unused.add("wall_rule")
         if self.channel.path is None:
             unused.add("path")
         exclude: dict[str, Any] = {"channel": unused}

@@ -11,9 +11,11 @@ Outputs in DIR:
 - ``trajectories.parquet``: one row per (trajectory, method):
   :data:`~hpfcan.study.tasks.TRAJECTORY_COLUMNS`,
 - ``samples.parquet/``: one part file per chunk, read as one table by ``pandas.read_parquet``:
-  :data:`~hpfcan.study.tasks.SAMPLE_TABLE_COLUMNS` (every SNR sample of every path),
+  :data:`~hpfcan.study.tasks.SAMPLE_TABLE_COLUMNS` (every SNR sample of every path that
+  reached the goal; a path that did not has NaN metrics and no samples),
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, backend,
-  workers, timings, counts by status, peak memory, the plan and its sessions).
+  workers, timings, counts by status, ``notes`` (one per method with paths that did not reach
+  the goal, :func:`failure_notes`), peak memory, the plan and its sessions).
 
 Every parquet file carries the scenario, its seed and the versions in its ``hpfcan`` metadata.
 """
@@ -39,6 +41,7 @@ from hpfcan.errors import ConfigError, ResultsError
 from hpfcan.methods import available_extra_methods
 from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import clean_stale, resolve_out_dir
+from hpfcan.pipeline import REACHED
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.workspace import build_workspace, check_agent
 from hpfcan.study.chunkstore import ChunkStore
@@ -53,7 +56,7 @@ from hpfcan.study.tasks import (
 )
 from hpfcan.study.workers import owner
 
-__all__ = ["MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
+__all__ = ["failure_notes", "MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
 
 #: Each worker should get at least this many chunks, so that the load balances.
 CHUNKS_PER_WORKER = 4
@@ -96,8 +99,8 @@ def _check_extra_methods(cfg: ScenarioConfig) -> None:
     missing = set(cfg.montecarlo.extra_methods) - set(available_extra_methods())
     if missing:
         raise ConfigError(
-            f"montecarlo.extra_methods: {', '.join(sorted(missing))} needs scikit-fmm; "
-            "install it with pip install 'hpfcan[geodesic]' or drop the method"
+            f"montecarlo.extra_methods: {', '.join(sorted(missing))}: optional dependencies "
+            "not installed; install them or drop the method"
         )
 
 
@@ -229,6 +232,21 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
     return session
 
 
+def failure_notes(status_counts: dict[str, dict[str, int]]) -> list[str]:
+    """One note per method with paths that did not reach the goal (from the status counts)."""
+    notes = []
+    for method, counts in status_counts.items():
+        failed = {status: n for status, n in counts.items() if status != REACHED}
+        if failed:
+            total = sum(counts.values())
+            listed = ", ".join(f"{n} {status}" for status, n in failed.items())
+            notes.append(
+                f"method {method}: {sum(failed.values())} of {total} paths did not reach the "
+                f"goal ({listed}); their metrics are NaN and pooled statistics leave them out"
+            )
+    return notes
+
+
 def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> dict[str, Any]:
     by_method, overall = _status_counts(table)
     per_trajectory = session.trajectories or None
@@ -264,6 +282,7 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
         },
         "status_counts": by_method,
         "counts_by_status": overall,
+        "notes": failure_notes(by_method),
         "peak_rss_mb": {
             "main": round(max_rss_mb(), 1),
             "workers": {

@@ -100,7 +100,7 @@ def run_team_solve(
                 "converged": coupled.converged,
             },
             "timings_s": {**timings, **result.timings_s},
-            "notes": [],
+            "notes": [*ctx.notes(), *result.failure_notes()],
         }
         write_json_atomic(manifest, stage / "manifest.json")
     return TeamOutcome(ctx, result, agents, Path(out_dir), timings)

@@ -66,11 +66,17 @@ class TeamResult:
         return rows
 
     def sample_rows(self) -> dict[str, np.ndarray]:
-        """Every robot's samples over its own journey (:data:`SAMPLE_COLUMNS`)."""
+        """Every arrived robot's samples over its own journey (:data:`SAMPLE_COLUMNS`).
+
+        A robot whose path stopped short still moves (and interferes) in the joint runs, but
+        its own samples are left out, as a failed single-robot path's are.
+        """
         columns: dict[str, list] = {key: [] for key in SAMPLE_COLUMNS}
         for method in TEAM_METHODS:
             run = self.runs[method]
             for k, name in enumerate(self.names):
+                if self.plans[method.rsplit("_", 1)[0]][k].status != "reached":
+                    continue  # a robot that did not arrive has no result to pool or draw
                 mask = run.travelling(k)
                 n = int(mask.sum())
                 columns["agent"].append(np.full(n, name, dtype=object))
@@ -80,7 +86,19 @@ class TeamResult:
                 columns["x_m"].append(run.xy_m[k, mask, 0])
                 columns["y_m"].append(run.xy_m[k, mask, 1])
                 columns["snr_db"].append(run.sinr_db[k, mask])
-        return {key: np.concatenate(parts) for key, parts in columns.items()}
+        return {
+            key: np.concatenate(parts) if parts else np.array([]) for key, parts in columns.items()
+        }
+
+    def failure_notes(self) -> list[str]:
+        """One note per robot and planner whose path did not reach its goal."""
+        return [
+            f"robot {name}, planner {planner}: the path ended {path.status}; its rows hold no "
+            "metrics and its samples are left out"
+            for planner, paths in self.plans.items()
+            for name, path in zip(self.names, paths, strict=True)
+            if path.status != "reached"
+        ]
 
 
 def solve_team(ctx: PlanningContext, robots) -> TeamResult:
