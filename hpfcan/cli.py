@@ -165,7 +165,6 @@ def _echo_team(outcome) -> None:
     rounds = ", ".join(f"{j:.1f}" for j in coupled.objective_by_round)
     typer.echo(
         f"coupled planner: joint objective J by round {rounds} (round 0 = independent aware); "
-        f"kept round {coupled.best_round}, "
         + ("converged" if coupled.converged else "stopped at the round limit")
     )
     typer.echo(f"wrote {outcome.out_dir}/ in {sum(outcome.timings_s.values()):.2f} s")

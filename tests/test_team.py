@@ -106,7 +106,7 @@ def test_a_team_of_one_reproduces_the_single_robot_numbers(team_room):
                 expected.metrics[key], abs=SAME_DB
             )
     # with nobody else there is nothing to respond to: coupled keeps the aware plan
-    assert team.coupled.best_round == 0
+    assert team.coupled.changed_by_round == [0]
     np.testing.assert_array_equal(team.plans["coupled"][0].xy_m, team.plans["aware"][0].xy_m)
 
 

@@ -96,7 +96,6 @@ def run_team_solve(
             "coupled": {
                 "objective_by_round": coupled.objective_by_round,
                 "changed_by_round": coupled.changed_by_round,
-                "best_round": coupled.best_round,
                 "converged": coupled.converged,
             },
             "timings_s": {**timings, **result.timings_s},

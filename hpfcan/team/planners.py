@@ -3,8 +3,8 @@
 ``blind`` and ``aware`` are exactly the single-robot planners: robot k's path is the one
 :func:`~hpfcan.pipeline.solve_pair` plans for its own start and goal on the scenario's map.
 
-``coupled`` (best response, Gauss-Seidel): starting from the aware plans, robots re-plan in
-turn, robot k on the conductivity of its own ZF SINR given the others' current plans::
+``coupled`` (better responses, Gauss-Seidel): starting from the aware plans, robots re-plan
+in turn, robot k on the conductivity of its own ZF SINR given the others' current plans::
 
     gamma_k(p) = p_k S(p) eta_k(p, t_k(p)),   eta_k = 1 / [R^-1]_kk
                = 1 - r^H R_o^-1 r,            r_j = u_j^H u_k(p),  R_o = [u_i^H u_j] (others)
@@ -14,14 +14,15 @@ power share (1/K) and eta_k in [0, 1] the share of robot k's gain ZF keeps after
 others (its Schur complement: the others' Gram R_o does not depend on p). The others stand
 where their plans put them at ``t_k(p)``, the time robot k would reach p
 (:func:`coupled_conductivity_db`). The same :func:`solve_pair` then plans on that
-conductivity. A round re-plans every robot once; after each round the joint objective
-is evaluated exactly on the joint trajectories (:mod:`hpfcan.team.joint`)::
+conductivity. Robot k adopts the new route only if it lowers the joint objective, evaluated
+exactly on the joint trajectories (:mod:`hpfcan.team.joint`)::
 
     J = sum_k integral ds_k / log2(1 + SINR_k^ZF)     [m / (bit/s/Hz)], lower is better
 
-(the paper's Upsilon of eq. 19, per robot, summed). The planner stops when a round changes no
-plan by more than one cell (Hausdorff) or after ``team.max_iterations`` rounds, and returns the
-best plans it has seen: round 0 is the independent aware plan, so coupled is never worse on J.
+(the paper's Upsilon of eq. 19, per robot, summed). J therefore never increases: round 0 is
+the independent aware plan, so coupled is never worse on J, and the rounds stop (converged)
+when no robot's response is adopted, or after ``team.max_iterations`` rounds. (Plain best
+responses, adopted whatever J does, were measured to cycle on the shipped two-robot room.)
 """
 
 from __future__ import annotations
@@ -53,18 +54,17 @@ __all__ = [
 
 #: Half-width of the time window over which a cell's ZF share is averaged [s].
 TIME_WINDOW_S = 1.0
-#: A round's plans replace the best ones only if they lower J by more than this share.
+#: A response is adopted only if it lowers J by more than this share (not by round-off).
 IMPROVEMENT = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
 class CoupledPlan:
-    """The coupled planner's result: its best plans and the objective after every round."""
+    """The coupled planner's result: its plans and the objective J after every round."""
 
     trajectories: list[Trajectory]
     objective_by_round: list[float]
     changed_by_round: list[int]
-    best_round: int
     converged: bool
 
 
@@ -165,32 +165,32 @@ def coupled_conductivity_db(
 
 
 def plan_coupled(ctx: PlanningContext, robots, aware: list[Trajectory]) -> CoupledPlan:
-    """Best-response rounds from the aware plans (see the module docstring)."""
+    """Better-response rounds from the aware plans (see the module docstring)."""
     cfg = ctx.cfg
     directions = grid_directions(cfg, ctx.channel)
     in_region = ctx.workspace.region == ctx.region_label
     current = list(aware)
-    best = list(current)
-    objective = [joint_objective(ctx, [t.xy_m for t in current])]
-    best_round = 0
+    value = joint_objective(ctx, [t.xy_m for t in current])
+    objective = [value]
     changed_by_round: list[int] = []
     converged = False
     for _ in range(cfg.team.max_iterations):
         changed = 0
         for k, (_, agent) in enumerate(robots):
             snr_db = coupled_conductivity_db(ctx, k, robots, [t.xy_m for t in current], directions)
-            gamma = aware_conductivity(snr_db, cfg.planner.gamma_floor_db)
+            gamma = aware_conductivity(snr_db, ctx.gamma_floor_db)
             operator = build_operator(gamma, in_region, ctx.workspace.resolution_m, "coupled")
             own = dataclasses.replace(ctx, operators={**ctx.operators, "aware": operator})
             response = solve_pair(own, agent.start_m, agent.goal_m).planners["aware"].trajectory
-            if hausdorff_m(response.xy_m, current[k].xy_m) > ctx.workspace.resolution_m:
-                changed += 1
-            current[k] = response
-        objective.append(joint_objective(ctx, [t.xy_m for t in current]))
+            if hausdorff_m(response.xy_m, current[k].xy_m) <= ctx.workspace.resolution_m:
+                continue  # the same route
+            trial = [*current[:k], response, *current[k + 1 :]]
+            trial_value = joint_objective(ctx, [t.xy_m for t in trial])
+            if trial_value < value * (1 - IMPROVEMENT):  # it lowers J: robot k takes it
+                current, value, changed = trial, trial_value, changed + 1
+        objective.append(value)
         changed_by_round.append(changed)
-        if objective[-1] < min(objective[best_round] * (1 - IMPROVEMENT), objective[best_round]):
-            best, best_round = list(current), len(objective) - 1
         if changed == 0:
             converged = True
             break
-    return CoupledPlan(best, objective, changed_by_round, best_round, converged)
+    return CoupledPlan(current, objective, changed_by_round, converged)
