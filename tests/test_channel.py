@@ -21,7 +21,7 @@ HAND_VALUE_TOL_DB = 0.01
 
 @pytest.mark.parametrize(
     ("distance_m", "los", "expected_db"),
-    # ../shared/reference/winner2-a1.md sec. 1, examples at 2.5 GHz
+    # docs/channel-models.md (A1 path loss), examples at 2.5 GHz
     [
         (3, True, 49.70),
         (5, True, 53.85),

@@ -1,4 +1,4 @@
-"""The `winner2_a1` channel map: sec. 7 checks 1-4, 8 and 10 of `../shared/reference/winner2-a1.md`
+"""The `winner2_a1` channel map: statistics of the WINNER II A1 model (`docs/channel-models.md`)
 at map level, the near-field and wall rules, both consistency modes, planning maps and warnings."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""One WINNER II A1 drop against sec. 7 of `../shared/reference/winner2-a1.md` (checks 3-9).
+"""One WINNER II A1 drop against the WINNER II A1 procedure (`docs/channel-models.md`).
 
 Statistical checks use seeded draws; every tolerance is a named constant with its reason.
 """

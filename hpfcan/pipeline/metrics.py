@@ -7,7 +7,7 @@ With SNR samples gamma_i (linear) at arc lengths s_i [m] and eta = log2(1 + gamm
 - ``mean_cse_bps_hz``: mean of eta,
 - ``upsilon``: the functional of eq. 19, ``integral ds / eta`` [m / (bit/s/Hz)], trapezoidal,
 - ``upsilon_gamma``: ``integral ds / gamma`` [m], the form for which
-  ``Upsilon = integral dphi / rho`` holds exactly (`../shared/reference/hpf-vva.md` sec. 5).
+  ``Upsilon = integral dphi / rho`` holds exactly along a streamline (`docs/method.md`).
 """
 
 from __future__ import annotations

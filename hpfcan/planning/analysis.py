@@ -1,8 +1,8 @@
 """Quantities the paper's propositions are about, measured along traced paths.
 
 - ``rho(p) = gamma(p) |grad phi(p)|`` (eq. 9) along a path: Proposition 1 claims it is constant
-  along every streamline of eq. 10. The reference notes (`../shared/reference/hpf-vva.md`
-  sec. 5) show that ``d rho / ds = -rho div(t)`` instead, so it is constant only where the
+  along every streamline of eq. 10. `docs/method.md` ("What holds and
+  what does not") shows that ``d rho / ds = -rho div(t)`` instead, so it is constant only where the
   equipotentials are straight and parallel; :func:`rho_along_path` measures it.
 - ``Upsilon_gamma = integral ds / gamma`` equals ``integral_0^1 dphi / rho`` exactly along a
   streamline (since ``dphi = -|grad phi| ds``); :func:`upsilon_phi_integral` evaluates the

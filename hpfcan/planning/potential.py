@@ -7,7 +7,7 @@ another free region or the outside has ``g_f = 0``: zero flux, the Neumann condi
 with no special code. Positive weights make the matrix an M-matrix, so the discrete maximum
 principle holds exactly (checked after every solve).
 
-Factor once, solve per pair (`../shared/reference/hpf-vva.md` sec. 3.4): the graph Laplacian
+Factor once, solve per pair (`docs/method.md`, "One factorisation per map"): the graph Laplacian
 L depends on the map only. With one node grounded, the reduced L is symmetric positive
 definite and factored once (SuperLU, symmetric mode, kept as L D L^T: :class:`LDLFactor`).
 For a start cell s and goal cell g, ``L x = e_s - e_g`` injects unit current at s and

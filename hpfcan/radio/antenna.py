@@ -3,7 +3,7 @@
 Element s = 0 .. n_T-1 sits at ``x_s = (s - (n_T - 1)/2) d`` relative to the array centre,
 with spacing ``d = spacing_wavelengths * lambda``. For a plane wave leaving the array in the
 unit direction u, element s sees the phase ``k r_s . u = k x_s u_x`` (k = 2 pi / lambda), the
-convention of the WINNER II code (`../shared/reference/winner2-a1.md`, sec. 5). Element 0 is
+convention of the WINNER II MATLAB code (`docs/channel-models.md`). Element 0 is
 the reference antenna used for SNR without beamforming.
 """
 

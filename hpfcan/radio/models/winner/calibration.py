@@ -205,9 +205,9 @@ def statistics_markdown(frame: pd.DataFrame, condition: str, drops: int, seed: i
         f"# WINNER II A1 {condition.upper()} calibration: {drops} drops, seed {seed}",
         "",
         f"Command: `hpfcan calibrate --condition {condition} --drops {drops} --seed {seed}`. "
-        "Table values: D1.1.2 Table 4-5 (`../shared/reference/winner2-a1.md` sec. 2.1); "
-        "reference behaviour of the outputs: sec. 7.6 of the same spec. Methods: "
-        "`hpfcan/calibration.py`.",
+        "Table values: WINNER II D1.1.2 Table 4-5, listed in `docs/channel-models.md` with "
+        "the expected behaviour of the outputs (in LOS the composite angle spreads of a drop "
+        "fall below the table medians). Methods: `hpfcan/radio/models/winner/calibration.py`.",
         "",
         "## Drawn large-scale parameters against the table",
         "",

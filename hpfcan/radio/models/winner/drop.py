@@ -1,6 +1,6 @@
 """One WINNER II A1 *drop*: large-scale parameters, clusters, rays and the narrowband coefficient.
 
-A drop is one BS-MS link with frozen parameters (`../shared/reference/winner2-a1.md` sec. 2-4).
+A drop is one BS-MS link with frozen parameters (D1.1.2 Steps 4-11, `docs/channel-models.md`).
 Everything here is vectorised over a batch of B drops of one condition (LOS or NLOS).
 Angles are bearings in degrees, measured from +y towards +x: ``u(phi) = (sin phi, cos phi)``.
 

@@ -1,6 +1,6 @@
 """The WINNER II A1 channel over a workspace (``channel: {model: winner2_a1}``).
 
-Implements `../shared/reference/winner2-a1.md` for a BS with a half-wavelength ULA of n_T
+Implements WINNER II A1 (`docs/channel-models.md`) for a BS with a half-wavelength ULA of n_T
 isotropic elements and a single-antenna robot, narrowband at the scenario frequency. The drop
 itself (Steps 4-11) is :mod:`hpfcan.radio.models.winner.drop`; this module places drops over the
 room.
@@ -551,4 +551,4 @@ def winner_a1_channel(cfg: ScenarioConfig, ws) -> dict:
     return arrays
 
 
-register_channel_model('winner2_a1', winner_a1_channel)
+register_channel_model("winner2_a1", winner_a1_channel)

@@ -2,7 +2,7 @@
 
 WINNER II correlates each large-scale parameter in space with the auto-correlation
 ``rho(dp) = exp(-|dp| / lambda)``, lambda being the decorrelation distance where it falls to
-1/e (`../shared/reference/winner2-a1.md` sec. 2.2). The WINNER MATLAB code approximates this
+1/e (D1.1.2; `docs/channel-models.md`). The WINNER MATLAB code approximates this
 with a separable FIR filter that gives Manhattan-distance correlation and, normalised by
 ``sum(h)``, shrinks the field's std to ``tanh(1 / (2 lambda))``. Here the field is drawn
 exactly instead:

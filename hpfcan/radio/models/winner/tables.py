@@ -2,9 +2,8 @@
 
 Numbers from IST-WINNER II D1.1.2 V1.2 Table 4-5 (large-scale parameters, cluster numbers,
 cross-correlations, decorrelation distances), Table 4-1 (ray offsets) and Table 4-2 (the
-angle-scaling constant C), as transcribed and cross-checked in
-`../shared/reference/winner2-a1.md` sec. 2.1 and 3 (the MathWorks WINNER II port, QuaDRiGa and
-a Python transcription agree on every value used here).
+angle-scaling constant C), listed in `docs/channel-models.md` (the MathWorks WINNER II port,
+QuaDRiGa and a Python transcription of the tables agree on every value used here).
 
 Conventions: DS, ASD and ASA are log-normal, ``log10(DS / 1 s) ~ N(mu, sigma^2)`` and likewise
 for ``log10(AS / 1 deg)``; SF and K are Gaussian in dB. The large-scale parameters are kept in
