@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
 from hpfcan.scenario.config import ScenarioConfig, load_config, parse_config
 from hpfcan.study.montecarlo import run_montecarlo
 from hpfcan.study.report import run_plot
@@ -20,6 +21,12 @@ from hpfcan.study.solve import run_solve
 from hpfcan.study.tasks import draw_pair
 
 HERE = Path(__file__).resolve().parent
+
+#: DCZ shares of the instantaneous SNR stated in the paper (sec. VI, discussion of Fig. 5:
+#: "nearly 30 %" blind, "nearly 12 %" aware, "9 %" aware with ZF beamforming). They describe
+#: the paper's own room and channel, so only the paper's studies compare with them; `hpfcan
+#: plot` of a user's run never does.
+PAPER_DCZ_SHARE = {"blind": 0.30, "aware": 0.12, "aware_zf": 0.09}
 
 
 @dataclass

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import math
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
@@ -28,6 +29,26 @@ ConfigArg = Annotated[
 ]
 SeedOpt = Annotated[
     int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
+]
+
+
+def _figure_formats(value: str) -> tuple[str, ...]:
+    from hpfcan.output.figures import parse_figure_formats
+
+    try:
+        return parse_figure_formats(value)
+    except ValueError as err:
+        raise typer.BadParameter(str(err)) from None
+
+
+FiguresOpt = Annotated[
+    str,
+    typer.Option(
+        "--figures",
+        metavar="png|pdf|png,pdf|none",
+        callback=_figure_formats,
+        help="Figure formats to write, or none.",
+    ),
 ]
 
 
@@ -69,7 +90,20 @@ def solve(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
     ] = False,
-    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the figures.")] = False,
+    figures: FiguresOpt = "png",
+    no_figures: Annotated[
+        bool, typer.Option("--no-figures", help="Skip the figures (same as --figures none).")
+    ] = False,
+    trajectory: Annotated[
+        int | None,
+        typer.Option(
+            "--trajectory",
+            min=0,
+            metavar="ID",
+            help="Solve pair ID of the scenario's Monte-Carlo study (the trajectory_id of "
+            "trajectories.parquet) instead of agent.start_m / goal_m.",
+        ),
+    ] = None,
 ) -> None:
     """Plan blind and communication-aware paths for one scenario and write results.
 
@@ -78,12 +112,23 @@ def solve(
     from hpfcan.scenario.config import load_config
     from hpfcan.study.solve import run_solve
 
+    formats = () if no_figures else figures
     try:
         cfg = load_config(config, seed=seed)
-        out_dir = out or Path("results") / f"{cfg.name}-solve"
-        outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
+        out_dir = out or Path("results") / (
+            f"{cfg.name}-solve" if trajectory is None else f"{cfg.name}-pair-{trajectory}"
+        )
+        outcome = run_solve(
+            cfg, out_dir, overwrite=overwrite, figures=formats, trajectory_id=trajectory
+        )
     except HpfcanError as err:
         _fail(err)
+    if trajectory is not None:
+        start, goal = outcome.pair.start_m, outcome.pair.goal_m
+        typer.echo(
+            f"pair {trajectory} of the Monte-Carlo study: start ({start[0]:.3f}, "
+            f"{start[1]:.3f}) m, goal ({goal[0]:.3f}, {goal[1]:.3f}) m"
+        )
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
@@ -207,7 +252,10 @@ def montecarlo(
         fill_value=0,
         sort=False,
     )
-    counts["DCZ share"] = pooled_from_trajectories(table).map(lambda v: f"{100 * v:.1f} %")
+    pooled = pooled_from_trajectories(table).reindex(counts.index)
+    counts["DCZ share (reached)"] = pooled.map(
+        lambda v: "n/a" if math.isnan(v) else f"{100 * v:.1f} %"  # NaN: no reached path
+    )
     typer.echo(counts.to_string())
     typer.echo(f"wrote {outcome.out_dir}/; figures and report: hpfcan plot {outcome.out_dir}")
 
@@ -217,21 +265,23 @@ def plot(
     directory: Annotated[
         Path, typer.Argument(metavar="DIR", help="Output directory of solve or montecarlo.")
     ],
+    figures: FiguresOpt = "png,pdf",
 ) -> None:
-    """Figures (PDF and CDF of the SNR, Fig. 5) and report.md for a result directory.
+    """Figures (the SNR distribution of Fig. 5, pair-by-pair comparisons) and report.md.
 
     Example: hpfcan plot results/paper-cluttered-montecarlo
     """
     from hpfcan.study.report import run_plot
 
     try:
-        outcome = run_plot(directory)
+        outcome = run_plot(directory, formats=figures)
     except HpfcanError as err:
         _fail(err)
     typer.echo(outcome.table)
-    typer.echo("DCZ share, paper vs this run:")
-    for line in outcome.comparison:
-        typer.echo(f"  {line.removeprefix('- ')}")
+    if outcome.paired_lines:
+        typer.echo("pair by pair:")
+    for line in outcome.paired_lines:
+        typer.echo(f"  {line}")
     for path in [*outcome.figures, outcome.report_path]:
         typer.echo(f"wrote {path}")
 

@@ -125,9 +125,9 @@ def test_solve_writes_every_output(runner, tmp_path):
         "manifest.json",
     ):
         assert (out / name).is_file(), name
-    for name in ("solve", "channel"):
-        for suffix in (".pdf", ".png"):
-            assert (out / "figures" / f"{name}{suffix}").stat().st_size > 10_000
+    for name in ("solve", "start_circle", "channel", "robot"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 10_000
+    assert not list((out / "figures").glob("*.pdf"))  # PNG unless asked for PDF
     samples = pd.read_parquet(out / "samples.parquet")
     assert list(samples.columns[:6]) == ["method", "s_m", "x_m", "y_m", "snr_db", "in_dcz"]
     summary = pd.read_parquet(out / "summary.parquet")

@@ -66,8 +66,7 @@ def test_solve_writes_robot_table_rows_and_figures(tmp_path):
     assert robot.columns.tolist() == list(ROBOT_COLUMNS)
     assert robot["t_s"].is_monotonic_increasing and robot["v_m_s"].iloc[-1] == 0.0
     for name in ("robot", "geodesic"):
-        for suffix in (".pdf", ".png"):
-            assert (out / "figures" / f"{name}{suffix}").stat().st_size > 0
+        assert (out / "figures" / f"{name}.png").stat().st_size > 0
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"]["aware_robot"] == "reached"
     assert manifest["robot"]["control_period_s"] == pytest.approx(0.02)

@@ -14,7 +14,6 @@ from hpfcan.cli import app
 from hpfcan.errors import ResultsError
 from hpfcan.study.montecarlo import run_montecarlo
 from hpfcan.study.report import (
-    PAPER_DCZ_SHARE,
     ResultDir,
     bootstrap_share_interval,
     load_result_dir,
@@ -77,44 +76,63 @@ def test_bootstrap_edge_cases_and_seeding():
 
 
 def _hand_made() -> ResultDir:
-    """Two trajectories, one method, SNR values chosen so every statistic is easy by hand."""
+    """Three trajectories, one method, SNR values chosen so every statistic is easy by hand.
+
+    Trajectory 2 stagnated: its samples (and NaN metrics) must not be pooled.
+    """
     snr_0 = np.array([-2.0, 1.0, 3.0, 5.0])  # 1 of 4 in the DCZ (<= 0 dB)
     snr_1 = np.array([-1.0, 0.0, 10.0, 12.0, 14.0, 20.0])  # 2 of 6
+    snr_2 = np.array([-9.0, -8.0, np.nan])  # a failed path: never pooled
     samples = pd.DataFrame(
         {
-            "trajectory_id": [0] * 4 + [1] * 6,
+            "trajectory_id": [0] * 4 + [1] * 6 + [2] * 3,
             "method": "aware",
-            "snr_db": np.concatenate([snr_0, snr_1]),
+            "snr_db": np.concatenate([snr_0, snr_1, snr_2]),
         }
     )
     samples["in_dcz"] = samples["snr_db"] <= 0.0
     trajectories = pd.DataFrame(
         {
-            "trajectory_id": [0, 1],
+            "trajectory_id": [0, 1, 2],
             "method": "aware",
-            "status": ["reached", "stagnated"],
-            "length_m": [2.0, 7.0],
-            "dcz_fraction": [0.25, 2 / 6],
-            "n_samples": [4, 6],
+            "status": ["reached", "reached", "stagnated"],
+            "length_m": [2.0, 7.0, np.nan],
+            "dcz_fraction": [0.25, 2 / 6, np.nan],
+            "n_samples": [4, 6, 3],
         }
     )
     manifest = {"seed": 3, "config": {"planner": {"dcz_threshold_db": 0.0}}}
     return ResultDir(Path("."), "montecarlo", manifest, trajectories, samples)
 
 
-def test_statistics_by_hand():
+def test_statistics_by_hand_pool_reached_paths_only():
     result = _hand_made()
     row = method_statistics(result).iloc[0]
-    every = result.samples["snr_db"].to_numpy()
+    reached = np.concatenate([[-2.0, 1.0, 3.0, 5.0], [-1.0, 0.0, 10.0, 12.0, 14.0, 20.0]])
     assert row["dcz_share"] == pytest.approx(3 / 10)
-    assert row["mean_snr_db"] == pytest.approx(every.mean())
+    assert row["mean_snr_db"] == pytest.approx(reached.mean())
     assert row["median_snr_db"] == pytest.approx(4.0)  # middle of 3.0 and 5.0
-    assert row["p10_snr_db"] == pytest.approx(np.percentile(every, 10))
+    assert row["p10_snr_db"] == pytest.approx(np.percentile(reached, 10))
     assert row["mean_path_dcz"] == pytest.approx((0.25 + 2 / 6) / 2)
-    assert row["reached_share"] == pytest.approx(0.5)
-    assert row["mean_length_m"] == pytest.approx(2.0)  # the stagnated path does not count
+    assert row["reached"] == 2 and row["trajectories"] == 3
+    assert row["reached_share"] == pytest.approx(2 / 3)
+    assert row["status_counts"] == "reached 2, stagnated 1"
+    assert row["samples"] == 10
+    assert row["mean_length_m"] == pytest.approx(4.5)  # the stagnated path does not count
     assert row["dcz_low"] <= row["dcz_share"] <= row["dcz_high"]
     assert pooled_from_trajectories(result.trajectories)["aware"] == pytest.approx(0.3)
+
+
+def test_a_method_without_reached_paths_has_no_statistics():
+    result = _hand_made()
+    failed = result.trajectories.assign(status="max_steps", dcz_fraction=np.nan)
+    row = method_statistics(
+        ResultDir(Path("."), "montecarlo", result.manifest, failed, result.samples)
+    ).iloc[0]
+    assert row["reached"] == 0 and row["samples"] == 0
+    assert np.isnan(row["dcz_share"]) and np.isnan(row["mean_snr_db"])
+    assert row["status_counts"] == "max_steps 3"
+    assert np.isnan(pooled_from_trajectories(failed)["aware"])
 
 
 def test_pooled_share_from_either_table_agrees(mc_dir):
@@ -128,18 +146,35 @@ def test_pooled_share_from_either_table_agrees(mc_dir):
 def test_plot_montecarlo_dir(mc_dir):
     result = CliRunner().invoke(app, ["plot", str(mc_dir)])
     assert result.exit_code == 0, result.output
-    for suffix in (".pdf", ".png"):
-        figure = mc_dir / "figures" / f"snr_distribution{suffix}"
-        assert figure.stat().st_size > 10_000
+    for name in ("snr_distribution", "paired"):
+        for suffix in (".pdf", ".png"):
+            assert (mc_dir / "figures" / f"{name}{suffix}").stat().st_size > 10_000
     report = (mc_dir / "report.md").read_text()
     stats = method_statistics(load_result_dir(mc_dir)).set_index("method")
     for method in ("blind", "blind_zf", "aware", "aware_zf"):
         assert f"| {method} |" in report and method in result.output
-    for method, paper in PAPER_DCZ_SHARE.items():
-        line = next(s for s in report.splitlines() if s.startswith(f"- {method}: paper"))
-        assert f"about {100 * paper:.0f} %" in line
-        assert f"this run {100 * stats.loc[method, 'dcz_share']:.1f} %" in line
-    assert "seed 11" in report and "percentage points" in result.output
+        assert f"{100 * stats.loc[method, 'dcz_share']:.1f} %" in report
+    assert "seed 11" in report
+    # a user's room is compared with itself, never with the paper's numbers
+    assert "paper" not in report.lower() and "paper" not in result.output.lower()
+    assert "| aware vs blind |" in report and "| aware_zf vs blind_zf |" in report
+    assert "### Worst pairs of aware against blind" in report
+    assert f"hpfcan solve {mc_dir / 'config.yaml'} --trajectory " in report
+    assert "aware vs blind:" in result.output and "--trajectory" in result.output
+
+
+def test_plot_figure_formats(mc_dir, tmp_path):
+    import shutil
+
+    copy = tmp_path / "mc"
+    shutil.copytree(mc_dir, copy)
+    shutil.rmtree(copy / "figures", ignore_errors=True)
+    assert CliRunner().invoke(app, ["plot", str(copy), "--figures", "none"]).exit_code == 0
+    assert not (copy / "figures").exists() and (copy / "report.md").is_file()
+    assert CliRunner().invoke(app, ["plot", str(copy), "--figures", "png"]).exit_code == 0
+    assert sorted(p.suffix for p in (copy / "figures").iterdir()) == [".png", ".png"]
+    bad = CliRunner().invoke(app, ["plot", str(copy), "--figures", "gif"])
+    assert bad.exit_code != 0 and "gif" in bad.output and "Traceback" not in bad.output
 
 
 def test_plot_solve_dir(tmp_path):

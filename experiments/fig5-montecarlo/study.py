@@ -9,9 +9,9 @@ import shutil
 
 import pandas as pd
 from hpfcan.scenario.config import load_config, parse_config
-from hpfcan.study.report import PAPER_DCZ_SHARE
 
 from studylib import (
+    PAPER_DCZ_SHARE,
     HERE,
     Finding,
     Options,

@@ -8,9 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from hpfcan.planning.analysis import hausdorff_m
-from hpfcan.study.report import PAPER_DCZ_SHARE
 
 from studylib import (
+    PAPER_DCZ_SHARE,
     Finding,
     Options,
     StudyResult,

@@ -1,42 +1,142 @@
-"""Figures for people: every function returns a matplotlib Figure; :func:`save_figure` writes
-PDF and PNG. matplotlib is imported only in this module (and only when a figure is made).
+"""Figures for people: every function returns a matplotlib Figure; :func:`save_figure` writes it.
+
+matplotlib is imported only in this module (and only when a figure is made).
+
+House rules, shared by every figure:
+
+- **Every method visible.** Each method has one style (:data:`METHOD_STYLES`: colour, dash,
+  width, draw order) used on the maps and in the line plots alike; thin styles are drawn over
+  thick ones (``aware_robot``, dotted, over ``aware``, solid), and paths on a map get a white
+  halo so that they stand out on any colour of the SNR scale.
+- **Every line in a legend**, the DCZ contour and the obstacles included (one legend per
+  figure, in a cell or row of its own, so it never covers an axis label). A method whose path
+  did not reach the goal has a legend entry with its status and is not drawn.
+- **The colour scale comes from the map** (:func:`snr_color_limits`): from the 1st percentile to
+  the maximum of the free cells, rounded out to 5 dB, with extend arrows on the colour bar when
+  cells lie beyond it.
+- **Layouts follow the room's aspect ratio** (:func:`room_layout`): maps side by side with the
+  line plots for rooms up to about twice as wide as tall, stacked in full-width rows beyond.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 __all__ = [
+    "FIGURE_FORMATS",
+    "DEFAULT_FORMATS",
+    "figure_formats",
+    "parse_figure_formats",
+    "METHOD_STYLES",
+    "LABELS",
     "pyplot",
     "save_figure",
+    "snr_color_limits",
+    "room_layout",
+    "draw_obstacles",
+    "draw_snr_map",
     "solve_figure",
+    "start_circle_figure",
     "channel_figure",
     "robot_figure",
     "geodesic_figure",
-    "draw_obstacles",
-    "draw_snr_map",
     "snr_distribution_figure",
+    "paired_figure",
 ]
 
-SNR_LIMITS_DB = (-30.0, 30.0)
-COLORS = {
-    "aware": "#d62728",
-    "blind": "#1f77b4",
-    "aware_zf": "#ff7f0e",
-    "blind_zf": "#17becf",
-    "aware_robot": "#ff00ff",
-    "geodesic": "black",
+#: File formats :func:`save_figure` can write.
+FIGURE_FORMATS = ("png", "pdf")
+#: What `hpfcan solve` writes unless told otherwise: PNG only, since drawing each figure twice
+#: doubles their cost (``--figures png,pdf`` for both).
+DEFAULT_FORMATS = ("png",)
+#: Resolution of PNG files [dots per inch]: sharp on screen, a 10 in figure is 1500 px wide.
+PNG_DPI = 150
+#: zlib level of the PNG files: level 1 writes about 4 times faster than the default 6 for
+#: files some 20 % larger.
+PNG_COMPRESS_LEVEL = 1
+#: Rounding step of the SNR colour limits [dB] and the percentile the lower limit starts from.
+SNR_STEP_DB = 5.0
+SNR_LOW_PERCENTILE = 1.0
+#: Rooms with height / width below this are drawn with full-width stacked maps, rooms above
+#: TALL_ROOM_ASPECT with the maps in one row.
+WIDE_ROOM_ASPECT = 0.5
+TALL_ROOM_ASPECT = 1.3
+#: Maps and line plots in a side-by-side layout are this tall [in].
+PANEL_HEIGHT_IN = 3.6
+#: Width of a full-width figure [in].
+FULL_WIDTH_IN = 10.0
+
+
+def parse_figure_formats(text: str) -> tuple[str, ...]:
+    """``"png"``, ``"pdf"``, ``"png,pdf"`` or ``"none"`` as a tuple of formats (ValueError else)."""
+    words = [w.strip().lower() for w in text.split(",") if w.strip()]
+    if words == ["none"]:
+        return ()
+    unknown = [w for w in words if w not in FIGURE_FORMATS]
+    if not words or unknown:
+        raise ValueError(
+            f"{text!r}: use png, pdf, png,pdf or none (unknown: {', '.join(unknown) or 'empty'})"
+        )
+    return tuple(dict.fromkeys(words))
+
+
+def figure_formats(figures: bool | str | Sequence[str]) -> tuple[str, ...]:
+    """Formats from a flag (True: :data:`DEFAULT_FORMATS`, False: none), a string or a list."""
+    if isinstance(figures, bool):
+        return DEFAULT_FORMATS if figures else ()
+    if isinstance(figures, str):
+        return parse_figure_formats(figures)
+    return parse_figure_formats(",".join(figures)) if figures else ()
+
+
+@dataclass(frozen=True)
+class LineStyle:
+    """How one method is drawn: on maps and in line plots alike."""
+
+    color: str
+    linestyle: str | tuple
+    linewidth: float
+    zorder: float
+
+    def kwargs(self, **extra) -> dict:
+        """Keyword arguments of ``Axes.plot``."""
+        return {
+            "color": self.color,
+            "linestyle": self.linestyle,
+            "linewidth": self.linewidth,
+            "zorder": self.zorder,
+            **extra,
+        }
+
+
+#: Draw order (zorder) puts thin styles over thick ones, so none hides another.
+METHOD_STYLES = {
+    "blind": LineStyle("#1f77b4", "-", 2.6, 4.0),
+    "aware": LineStyle("#d62728", "-", 2.6, 4.1),
+    "blind_zf": LineStyle("#17becf", (0, (5, 2)), 1.6, 4.2),
+    "aware_zf": LineStyle("#ff7f0e", (0, (5, 2)), 1.6, 4.3),
+    "geodesic": LineStyle("black", (0, (6, 2, 1, 2)), 1.5, 4.4),
+    "aware_robot": LineStyle("#b000b5", (0, (1.5, 1.2)), 1.5, 4.5),
 }
+_FALLBACK_STYLE = LineStyle("0.35", (0, (3, 1, 1, 1)), 1.4, 4.6)
 LABELS = {
     "aware": "aware (reference antenna)",
     "aware_zf": "aware + ZF",
     "blind": "blind (reference antenna)",
     "blind_zf": "blind + ZF",
     "aware_robot": "aware, robot (realised)",
-    "geodesic": "geodesic (optimal Upsilon)",
+    "geodesic": "geodesic (least Upsilon)",
 }
+OBSTACLE_STYLE = {"facecolor": "#c9c9c9", "edgecolor": "black", "linewidth": 0.7}
+
+
+def method_style(method: str) -> LineStyle:
+    """The style of `method` (a neutral one for methods registered later)."""
+    return METHOD_STYLES.get(method, _FALLBACK_STYLE)
 
 
 def pyplot():
@@ -47,20 +147,105 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     plt.rcParams.update(
-        {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 8.5}
+        {
+            "font.size": 10,
+            "axes.titlesize": 10.5,
+            "axes.labelsize": 10,
+            "legend.fontsize": 9,
+            "xtick.labelsize": 9,
+            "ytick.labelsize": 9,
+        }
     )
     return plt
 
 
-def save_figure(fig, path_without_suffix: str | Path) -> list[Path]:
-    """Write `fig` as ``.pdf`` and ``.png`` (200 dpi); return both paths."""
+def save_figure(
+    fig, path_without_suffix: str | Path, formats: Sequence[str] = ("pdf", "png")
+) -> list[Path]:
+    """Write `fig` in each of `formats` (:data:`FIGURE_FORMATS`); return the paths, in order.
+
+    The figure is laid out and drawn once: a PNG is the Agg canvas of that one draw (at
+    :data:`PNG_DPI`), and any further format reuses the layout it computed.
+    """
+    from PIL import Image
+
     base = Path(path_without_suffix)
     base.parent.mkdir(parents=True, exist_ok=True)
-    paths = [base.with_suffix(".pdf"), base.with_suffix(".png")]
-    fig.savefig(paths[0], bbox_inches="tight")
-    fig.savefig(paths[1], dpi=200, bbox_inches="tight")
+    ordered = sorted(formats, key=lambda suffix: suffix != "png")  # PNG first: one draw
+    paths = {}
+    for suffix in ordered:
+        if suffix not in FIGURE_FORMATS:
+            raise ValueError(f"unknown figure format {suffix!r}; use one of {FIGURE_FORMATS}")
+        path = base.with_suffix(f".{suffix}")
+        if suffix == "png":
+            fig.set_dpi(PNG_DPI)
+            fig.canvas.draw()
+            width, height = fig.canvas.get_width_height()
+            image = Image.frombuffer("RGBA", (width, height), fig.canvas.buffer_rgba())
+            image.save(path, compress_level=PNG_COMPRESS_LEVEL)
+        else:
+            fig.savefig(path)
+        fig.set_layout_engine("none")  # keep the positions the first draw computed
+        paths[suffix] = path
     pyplot().close(fig)
-    return paths
+    return [paths[suffix] for suffix in formats]
+
+
+# --------------------------------------------------------------------------- maps
+
+
+def snr_color_limits(maps: Sequence[np.ndarray], free: np.ndarray) -> tuple[float, float, str]:
+    """Colour limits [dB] and the colour bar's ``extend`` for SNR maps over the free cells.
+
+    From the :data:`SNR_LOW_PERCENTILE` percentile to the maximum of the finite free values,
+    rounded out to :data:`SNR_STEP_DB`; ``extend`` is ``"min"``, ``"max"``, ``"both"`` or
+    ``"neither"`` as cells fall below or above the limits.
+    """
+    values = np.concatenate([np.asarray(m)[free].ravel() for m in maps])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return -SNR_STEP_DB, SNR_STEP_DB, "neither"
+    low = np.floor(np.percentile(values, SNR_LOW_PERCENTILE) / SNR_STEP_DB) * SNR_STEP_DB
+    high = np.ceil(values.max() / SNR_STEP_DB) * SNR_STEP_DB
+    if high - low < 2 * SNR_STEP_DB:
+        high = low + 2 * SNR_STEP_DB
+    below, above = values.min() < low, values.max() > high
+    extend = {(True, True): "both", (True, False): "min", (False, True): "max"}
+    return float(low), float(high), extend.get((below, above), "neither")
+
+
+@dataclass(frozen=True)
+class RoomLayout:
+    """Sizes of the map panels for a room of the given aspect ratio (height / width)."""
+
+    aspect: float
+
+    @property
+    def stacked(self) -> bool:
+        """A wide room: maps in full-width rows, one above the other."""
+        return self.aspect < WIDE_ROOM_ASPECT
+
+    @property
+    def tall(self) -> bool:
+        """A tall room: maps side by side in one row."""
+        return self.aspect > TALL_ROOM_ASPECT
+
+    @property
+    def map_size_in(self) -> tuple[float, float]:
+        """(width, height) of one map panel [in]."""
+        if self.stacked:
+            width = FULL_WIDTH_IN - 1.6
+            return width, max(1.2, width * self.aspect)
+        if self.tall:
+            height = 1.6 * PANEL_HEIGHT_IN
+            return max(height / self.aspect, 2.0), min(height, 3.0 * PANEL_HEIGHT_IN)
+        return PANEL_HEIGHT_IN / self.aspect, PANEL_HEIGHT_IN
+
+
+def room_layout(ctx) -> RoomLayout:
+    """Panel sizes for the room of `ctx` (see :data:`WIDE_ROOM_ASPECT`)."""
+    width, height = ctx.workspace.size_m
+    return RoomLayout(height / width)
 
 
 def draw_obstacles(ax, cfg) -> None:
@@ -71,48 +256,68 @@ def draw_obstacles(ax, cfg) -> None:
     from hpfcan.scenario.geometry import polygon_vertices
 
     for shape in cfg.workspace.obstacles:
-        style = {"facecolor": "#c9c9c9", "edgecolor": "black", "linewidth": 0.7, "zorder": 3}
         if isinstance(shape, CircleObstacle):
-            ax.add_patch(Circle(shape.center_m, shape.radius_m, **style))
+            ax.add_patch(Circle(shape.center_m, shape.radius_m, zorder=3, **OBSTACLE_STYLE))
         else:
-            ax.add_patch(Polygon(polygon_vertices(shape), closed=True, **style))
+            ax.add_patch(Polygon(polygon_vertices(shape), closed=True, zorder=3, **OBSTACLE_STYLE))
 
 
-def draw_snr_map(ax, ctx, snr_db: np.ndarray, title: str, dcz_contour: bool = True):
-    """SNR map [dB] over the room with obstacles, the BS and the DCZ boundary."""
+def _halo(width: float, color: str = "white"):
+    from matplotlib import patheffects
+
+    return [patheffects.withStroke(linewidth=width, foreground=color)]
+
+
+def _dcz_contour_style() -> dict:
+    """White dashes on a black line: visible on every colour of the map and in a legend."""
+    return {"color": "white", "linestyle": (0, (3, 2)), "linewidth": 0.9}
+
+
+def draw_snr_map(
+    ax,
+    ctx,
+    snr_db: np.ndarray,
+    title: str,
+    limits: tuple[float, float, str] | None = None,
+    dcz_contour: bool = True,
+    cmap: str = "viridis",
+):
+    """SNR map [dB] over the room with obstacles, the BS and (dashed) the DCZ boundary."""
     width, height = ctx.workspace.size_m
-    shown = np.where(ctx.workspace.blocked, np.nan, snr_db)
+    free = ~ctx.workspace.blocked
+    low, high, _ = limits or snr_color_limits([snr_db], free)
+    shown = np.where(free, snr_db, np.nan)
     image = ax.imshow(
         shown,
         origin="lower",
         extent=(0, width, 0, height),
-        cmap="viridis",
-        vmin=SNR_LIMITS_DB[0],
-        vmax=SNR_LIMITS_DB[1],
+        cmap=cmap,
+        vmin=low,
+        vmax=high,
         interpolation="nearest",
     )
-    if dcz_contour:
-        ax.contour(
+    if dcz_contour and np.nanmin(shown) <= ctx.cfg.planner.dcz_threshold_db < np.nanmax(shown):
+        style = _dcz_contour_style()
+        contour = ax.contour(
             ctx.workspace.x_m,
             ctx.workspace.y_m,
-            np.where(ctx.workspace.blocked, np.nan, snr_db),
+            shown,
             levels=[ctx.cfg.planner.dcz_threshold_db],
-            colors="white",
-            linewidths=0.8,
-            linestyles="--",
+            colors=style["color"],
+            linewidths=style["linewidth"],
+            linestyles=[style["linestyle"]],
         )
+        contour.set_path_effects(_halo(2.0, "black"))
     draw_obstacles(ax, ctx.cfg)
-    bs = ctx.cfg.base_station.position_m
     ax.plot(
-        *bs,
+        *ctx.cfg.base_station.position_m,
         marker="^",
         color="white",
         markeredgecolor="black",
         markersize=10,
-        zorder=5,
+        zorder=7,
         clip_on=False,
         linestyle="none",
-        label="base station",
     )
     ax.set_xlim(0, width)
     ax.set_ylim(0, height)
@@ -123,213 +328,449 @@ def draw_snr_map(ax, ctx, snr_db: np.ndarray, title: str, dcz_contour: bool = Tr
     return image
 
 
+#: Width of a colour bar [in] and the share of its maps' height it spans.
+COLORBAR_WIDTH_IN = 0.14
+COLORBAR_SPAN = 0.8
+
+
+def _map_colorbar(fig, image, axes, extend: str, label: str, maps_w_in: float, maps_h_in: float):
+    """A colour bar beside `axes` (maps_w_in wide, maps_h_in tall together) of fixed width."""
+    return fig.colorbar(
+        image,
+        ax=axes,
+        label=label,
+        extend=extend,
+        pad=0.02,
+        fraction=COLORBAR_WIDTH_IN / maps_w_in,
+        aspect=COLORBAR_SPAN * maps_h_in / COLORBAR_WIDTH_IN,
+    )
+
+
 def _mark_start_goal(ax, pair) -> None:
-    ax.plot(
-        *pair.start_m,
-        "o",
-        color="white",
-        markeredgecolor="black",
-        markersize=8,
-        zorder=6,
-        linestyle="none",
-        label="start",
-    )
-    ax.plot(
-        *pair.goal_m,
-        "*",
-        color="yellow",
-        markeredgecolor="black",
-        markersize=13,
-        zorder=6,
-        linestyle="none",
-        label="goal",
-    )
+    ax.plot(*pair.start_m, "o", color="white", markeredgecolor="black", markersize=8, zorder=8)
+    ax.plot(*pair.goal_m, "*", color="yellow", markeredgecolor="black", markersize=13, zorder=8)
+
+
+def _marker_handles(threshold_db: float, contour: bool = True, pair: bool = True) -> list:
+    """Legend proxies of the map decorations: BS, start and goal, obstacle, DCZ boundary."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [
+        Line2D(
+            [],
+            [],
+            marker="^",
+            color="white",
+            markeredgecolor="black",
+            markersize=9,
+            linestyle="none",
+            label="base station",
+        ),
+        Patch(label="obstacle", **OBSTACLE_STYLE),
+    ]
+    if pair:
+        handles[1:1] = [
+            Line2D(
+                [],
+                [],
+                marker="o",
+                color="white",
+                markeredgecolor="black",
+                markersize=7,
+                linestyle="none",
+                label="start",
+            ),
+            Line2D(
+                [],
+                [],
+                marker="*",
+                color="yellow",
+                markeredgecolor="black",
+                markersize=11,
+                linestyle="none",
+                label="goal",
+            ),
+        ]
+    if contour:
+        line = Line2D(
+            [], [], label=f"DCZ boundary (SNR = {threshold_db:g} dB)", **_dcz_contour_style()
+        )
+        line.set_path_effects(_halo(2.0, "black"))
+        handles.append(line)
+    return handles
+
+
+def _path_line(ax, xy_m: np.ndarray, style: LineStyle, **extra):
+    line = ax.plot(*xy_m.T, **style.kwargs(**extra))[0]
+    line.set_path_effects(_halo(style.linewidth + 1.8))
+    return line
+
+
+def _reached(result) -> bool:
+    return result.status == "reached"
+
+
+def _method_label(method: str, result) -> str:
+    name = LABELS.get(method, method)
+    if not _reached(result):
+        return f"{name}: {result.status}, no result (not drawn)"
+    m = result.metrics
+    return f"{name}: mean {m['mean_snr_db']:.1f} dB, DCZ {100 * m['dcz_fraction']:.0f} %"
+
+
+def _legend_cell(fig, spec, handles, ncol: int = 1):
+    ax = fig.add_subplot(spec)
+    ax.axis("off")
+    ax.legend(handles=handles, loc="center", ncol=ncol, frameon=False, handlelength=3.2)
+    return ax
+
+
+# ------------------------------------------------------------------------ solve figures
 
 
 def solve_figure(ctx, pair):
-    """Fig. 3 of the paper for one pair: paths on the SNR map, SNR along them, paths from S."""
+    """The paper's Fig. 3 for one pair: paths on the SNR map, SNR along them, paths from S."""
+    from matplotlib.lines import Line2D
+
     plt = pyplot()
-    fig = plt.figure(figsize=(15, 4.9), layout="constrained")
-    ax_map, ax_snr, ax_s = fig.subplots(1, 3, width_ratios=[1, 1.25, 1])
+    layout = room_layout(ctx)
+    map_w, map_h = layout.map_size_in
     threshold = ctx.cfg.planner.dcz_threshold_db
+    plan_map = ctx.channel.planning_snr_db("reference")
+    limits = snr_color_limits([plan_map], ~ctx.workspace.blocked)
+    if layout.stacked:
+        fig = plt.figure(figsize=(FULL_WIDTH_IN, 2 * map_h + 1.6 + 3.0 + 1.8), layout="constrained")
+        grid = fig.add_gridspec(4, 1, height_ratios=[map_h + 0.8, map_h + 0.8, 3.0, 1.8])
+        ax_map, ax_s = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
+        ax_snr, legend_spec, ncol = fig.add_subplot(grid[2]), grid[3], 2
+    elif layout.tall:
+        plot_w = 4.6
+        fig = plt.figure(figsize=(2 * map_w + 1.6 + plot_w, map_h + 0.8), layout="constrained")
+        grid = fig.add_gridspec(2, 3, width_ratios=[map_w, map_w, plot_w])
+        ax_map, ax_s = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[:, 1])
+        ax_snr, legend_spec, ncol = fig.add_subplot(grid[0, 2]), grid[1, 2], 1
+    else:
+        plot_w = 4.6
+        fig = plt.figure(figsize=(map_w + 1.0 + plot_w, 2 * map_h + 0.6), layout="constrained")
+        grid = fig.add_gridspec(2, 2, width_ratios=[map_w, plot_w])
+        ax_map, ax_s = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
+        ax_snr, legend_spec, ncol = fig.add_subplot(grid[0, 1]), grid[1, 1], 1
+    cbar_w, cbar_h = (2 * map_w, map_h) if layout.tall else (map_w, 2 * map_h)
 
-    planning_map = ctx.channel.planning_snr_db("reference")
-    map_title = "SNR map and planned paths"
+    title = "paths on the SNR map"
     if ctx.channel.plan_map == "local_mean":
-        map_title = "local-mean SNR (planning map) and paths"
-    image = draw_snr_map(ax_map, ctx, planning_map, map_title)
-    for planner in ("blind", "aware"):
-        path = pair.planners[planner].trajectory
-        ax_map.plot(
-            *path.xy_m.T,
-            color=COLORS[planner],
-            linewidth=2.2,
-            zorder=4,
-            label=f"{planner} path ({path.status})",
-        )
-    for method in ("aware_robot", "geodesic"):
-        if method in pair.methods:
-            result = pair.methods[method]
-            ax_map.plot(
-                *result.xy_m.T,
-                color=COLORS[method],
-                linewidth=1.4,
-                linestyle="--",
-                zorder=4,
-                label=f"{method} ({result.status})",
-            )
-    _mark_start_goal(ax_map, pair)
-    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
-    fig.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.85)
-
+        title = "paths on the local-mean SNR"
+    image = draw_snr_map(ax_map, ctx, plan_map, title, limits)
+    handles = []
     for method, result in pair.methods.items():
-        style = "--" if result.snr_kind == "zf" else "-"
-        mean = result.metrics["mean_snr_db"]
-        color = COLORS.get(method, COLORS.get(result.planner))
-        ax_snr.plot(
-            result.s_m,
-            result.snr_db,
-            style,
-            color=color,
-            linewidth=1.6,
-            label=f"{LABELS[method]}: mean {mean:.1f} dB, "
-            f"DCZ {100 * result.metrics['dcz_fraction']:.0f} %",
+        style = method_style(method)
+        label = _method_label(method, result)
+        if not _reached(result):
+            handles.append(Line2D([], [], label=label, **style.kwargs()))
+            continue
+        if result.snr_kind != "zf":  # a ZF method shares its planner's path
+            _path_line(ax_map, result.xy_m, style)
+        handles.append(ax_snr.plot(result.s_m, result.snr_db, label=label, **style.kwargs())[0])
+    _mark_start_goal(ax_map, pair)
+    handles.append(
+        ax_snr.axhline(
+            threshold,
+            color="green",
+            linestyle=":",
+            linewidth=1.5,
+            label=f"DCZ threshold eps_D = {threshold:g} dB",
         )
-    ax_snr.axhline(
-        threshold,
-        color="green",
-        linestyle=":",
-        linewidth=1.5,
-        label=f"DCZ threshold {threshold:g} dB",
     )
     ax_snr.set_xlabel("arc length along the path s [m]")
     ax_snr.set_ylabel("instantaneous SNR [dB]")
     ax_snr.set_title("SNR along the paths")
     ax_snr.grid(alpha=0.3)
-    ax_snr.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, frameon=False)
 
-    draw_snr_map(ax_s, ctx, planning_map, "aware paths from points of S", dcz_contour=False)
+    draw_snr_map(ax_s, ctx, plan_map, "aware paths from points of S", limits, dcz_contour=False)
     aware = pair.planners["aware"]
-    candidates = aware.candidates
-    step = max(1, len(candidates) // 12)
-    for index in range(0, len(candidates), step):
-        path = candidates[index]
+    step = max(1, len(aware.candidates) // 12)
+    for path in aware.candidates[::step]:
         if path.status != "start_blocked":
-            ax_s.plot(*path.xy_m.T, color="white", linewidth=0.9, alpha=0.85, zorder=4)
-    ax_s.plot(
-        *aware.trajectory.xy_m.T,
-        color=COLORS["aware"],
-        linewidth=2.2,
-        zorder=4,
-        label="chosen (max rho)",
-    )
-    ax_s.plot([], [], color="white", linewidth=0.9, label="started from other points of S")
+            ax_s.plot(*path.xy_m.T, color="white", linewidth=0.9, alpha=0.9, zorder=4)
+    if _reached(aware.trajectory):
+        _path_line(ax_s, aware.trajectory.xy_m, METHOD_STYLES["aware"])
     _mark_start_goal(ax_s, pair)
-    ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2, facecolor="0.72")
+    other = Line2D([], [], color="white", linewidth=0.9, label="aware path from another point of S")
+    other.set_path_effects(_halo(1.8, "0.4"))
+    _map_colorbar(
+        fig, image, [ax_map, ax_s], limits[2], "SNR, reference antenna [dB]", cbar_w, cbar_h
+    )
+    _legend_cell(fig, legend_spec, [*handles, other, *_marker_handles(threshold)], ncol)
     return fig
+
+
+def start_circle_figure(candidates, title: str):
+    """The paper's Fig. 4 view: rho on S and the Upsilon of the path each point starts.
+
+    `candidates` is the table of ``candidates.parquet`` (one row per planner and point of S).
+    rho is drawn relative to each planner's maximum (aware and blind rho differ by orders of
+    magnitude); Upsilon only for paths that reached the goal.
+    """
+    plt = pyplot()
+    fig = plt.figure(figsize=(FULL_WIDTH_IN, 4.4), layout="constrained")
+    ax_rho, ax_ups = fig.subplots(1, 2)
+    handles = []
+    for planner, rows in candidates.groupby("planner", sort=False):
+        rows = rows.sort_values("start_angle_deg")
+        style = METHOD_STYLES.get(planner, _FALLBACK_STYLE)
+        angle = rows["start_angle_deg"].to_numpy()
+        rho = rows["rho_start"].to_numpy(float)
+        rho_max = np.nanmax(rho) if np.isfinite(rho).any() else np.nan
+        chosen = rows["chosen"].to_numpy(bool)
+        reached = (rows["status"] == "reached").to_numpy()
+        ups = np.where(reached, rows.get("upsilon", np.nan), np.nan).astype(float)
+        handles.append(
+            ax_rho.plot(
+                angle,
+                rho / rho_max,
+                marker="o",
+                markersize=2.5,
+                color=style.color,
+                linewidth=1.4,
+                label=f"{planner}: rho on S (max {rho_max:.3g} 1/m)",
+            )[0]
+        )
+        ax_ups.plot(angle, ups, marker="o", markersize=2.5, color=style.color, linewidth=1.4)
+        if chosen.any():
+            handles.append(
+                ax_ups.plot(
+                    angle[chosen],
+                    ups[chosen],
+                    marker="*",
+                    markersize=13,
+                    color=style.color,
+                    markeredgecolor="black",
+                    linestyle="none",
+                    label=f"{planner}: chosen point (max rho)",
+                )[0]
+            )
+            ax_rho.plot(
+                angle[chosen],
+                rho[chosen] / rho_max,
+                marker="*",
+                markersize=13,
+                color=style.color,
+                markeredgecolor="black",
+                linestyle="none",
+            )
+        if np.isfinite(ups).any():
+            best = int(np.nanargmin(ups))
+            handles.append(
+                ax_ups.plot(
+                    angle[best],
+                    ups[best],
+                    marker="v",
+                    markersize=8,
+                    color="white",
+                    markeredgecolor=style.color,
+                    markeredgewidth=1.6,
+                    linestyle="none",
+                    label=f"{planner}: least Upsilon on S ({ups[best]:.4g})",
+                )[0]
+            )
+        failed = int((~reached & (rows["status"] != "start_blocked")).sum())
+        if failed:
+            handles[-1].set_label(handles[-1].get_label() + f"; {failed} paths failed")
+    for ax in (ax_rho, ax_ups):
+        ax.set_xlabel("angle of the point on S [deg]")
+        ax.set_xlim(0, 360)
+        ax.set_xticks(range(0, 361, 60))
+        ax.grid(alpha=0.3)
+    ax_rho.set_ylabel("rho / max rho on S")
+    ax_rho.set_title("rho = gamma |grad phi| on the start circle S")
+    ax_ups.set_ylabel("Upsilon of the path [m / (bit/s/Hz)]")
+    ax_ups.set_yscale("log")
+    ax_ups.set_title("Upsilon of the path started there (reached paths)")
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+def _map_grid(plt, layout: RoomLayout, panels: int, extra_w: float = 1.1):
+    """A figure with `panels` map axes side by side (or stacked for a wide room)."""
+    map_w, map_h = layout.map_size_in
+    if layout.stacked:
+        fig = plt.figure(
+            figsize=(FULL_WIDTH_IN, panels * (map_h + 0.7) + 0.3), layout="constrained"
+        )
+        axes = fig.subplots(panels, 1, squeeze=False)[:, 0]
+    else:
+        width = min(panels * map_w, 3 * PANEL_HEIGHT_IN / max(layout.aspect, 0.5))
+        fig = plt.figure(figsize=(width + extra_w * panels, map_h + 1.0), layout="constrained")
+        axes = fig.subplots(1, panels, squeeze=False)[0]
+    return fig, list(axes)
 
 
 def channel_figure(ctx):
-    """The channel maps: reference-antenna SNR, ZF SNR, and the LOS / wall-count map."""
+    """The channel maps: reference-antenna SNR, ZF SNR, and the obstacles crossed by the BS ray.
+
+    A map from outside (``channel.model: file``) shows only what it holds: no wall count, and
+    no ZF map without per-antenna columns.
+    """
     plt = pyplot()
-    fig = plt.figure(figsize=(14, 4.6), layout="constrained")
-    axes = fig.subplots(1, 3)
     channel = ctx.channel
-    image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna")
-    zf_title = (
-        "SNR, ZF beamforming (eq. 20)"
-        if channel.has_zf
-        else ("ZF unavailable: no per-antenna channel")
+    outside = ctx.cfg.channel.model == "file"
+    panels = 1 + channel.has_zf + (not outside)
+    fig, axes = _map_grid(plt, room_layout(ctx), panels)
+    maps = [channel.snr_db, *([channel.snr_zf_db] if channel.has_zf else [])]
+    limits = snr_color_limits(maps, ~ctx.workspace.blocked)
+    image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna", limits)
+    snr_axes = [axes[0]]
+    if channel.has_zf:
+        draw_snr_map(axes[1], ctx, channel.snr_zf_db, "SNR, ZF beamforming (eq. 20)", limits)
+        snr_axes.append(axes[1])
+    map_w, map_h = room_layout(ctx).map_size_in
+    stacked = room_layout(ctx).stacked
+    _map_colorbar(
+        fig,
+        image,
+        snr_axes,
+        limits[2],
+        "SNR [dB]",
+        map_w * (1 if stacked else len(snr_axes)),
+        map_h * (len(snr_axes) if stacked else 1),
     )
-    draw_snr_map(axes[1], ctx, channel.snr_zf_db, zf_title, dcz_contour=channel.has_zf)
-    fig.colorbar(image, ax=axes[:2], label="SNR [dB]", shrink=0.85)
-    width, height = ctx.workspace.size_m
-    walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))
-    top = max(1, int(np.nanmax(walls)))
-    wall_image = axes[2].imshow(
-        walls,
-        origin="lower",
-        extent=(0, width, 0, height),
-        cmap=plt.get_cmap("magma_r", top + 1),
-        vmin=-0.5,
-        vmax=top + 0.5,
-        interpolation="nearest",
-    )
-    draw_obstacles(axes[2], ctx.cfg)
-    axes[2].set_aspect("equal")
-    axes[2].set_xlabel("x [m]")
-    axes[2].set_ylabel("y [m]")
-    axes[2].set_title("obstacles crossed by the BS ray (0 = LOS)")
-    fig.colorbar(
-        wall_image, ax=axes[2], label="crossed obstacles", ticks=range(top + 1), shrink=0.85
+    if not outside:
+        ax = axes[-1]
+        width, height = ctx.workspace.size_m
+        walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))
+        top = max(1, int(np.nanmax(walls)))
+        wall_image = ax.imshow(
+            walls,
+            origin="lower",
+            extent=(0, width, 0, height),
+            cmap=plt.get_cmap("magma_r", top + 1),
+            vmin=-0.5,
+            vmax=top + 0.5,
+            interpolation="nearest",
+        )
+        draw_obstacles(ax, ctx.cfg)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title("obstacles crossed by the BS ray (0 = LOS)")
+        bar = _map_colorbar(fig, wall_image, ax, "neither", "crossed obstacles", map_w, map_h)
+        bar.set_ticks(range(top + 1))
+    fig.legend(
+        handles=_marker_handles(ctx.cfg.planner.dcz_threshold_db, pair=False),
+        loc="outside lower center",
+        ncol=3,
+        frameon=False,
     )
     return fig
 
 
-def robot_figure(ctx, pair):
-    """Fig. 8 of the paper: the robot's realised trajectory over the map and its signals."""
-    plt = pyplot()
-    from matplotlib.collections import LineCollection
+def _truncated(cmap_name: str, top: float):
+    from matplotlib.colors import ListedColormap
 
+    plt = pyplot()
+    return ListedColormap(plt.get_cmap(cmap_name)(np.linspace(0.0, top, 256)))
+
+
+def robot_figure(ctx, pair):
+    """The paper's Fig. 8: the robot's realised trajectory over the map and its signals.
+
+    The map is drawn in grey so that the speed colours of the trajectory stay readable.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    plt = pyplot()
     run = pair.extras["aware_robot"]
     limits = ctx.cfg.robot
-    fig = plt.figure(figsize=(14, 6.4), layout="constrained")
-    left, right = fig.subfigures(1, 2, width_ratios=[1, 1.15])
+    layout = room_layout(ctx)
+    map_w, map_h = layout.map_size_in
+    if layout.stacked:
+        fig = plt.figure(figsize=(FULL_WIDTH_IN, map_h + 2.4 + 5.0), layout="constrained")
+        left, right = fig.subfigures(2, 1, height_ratios=[map_h + 2.4, 5.0])
+    else:
+        fig = plt.figure(figsize=(map_w + 1.8 + 5.2, max(map_h + 2.4, 6.4)), layout="constrained")
+        left, right = fig.subfigures(1, 2, width_ratios=[map_w + 1.8, 5.2])
     ax_map = left.subplots()
-    image = draw_snr_map(ax_map, ctx, ctx.channel.snr_db, "robot on the aware field")
+    axes = right.subplots(4, 1, sharex=True)
+    snr = ctx.channel.snr_db
+    snr_limits = snr_color_limits([snr], ~ctx.workspace.blocked)
+    image = draw_snr_map(
+        ax_map,
+        ctx,
+        snr,
+        f"robot on the aware field: {run.status} in {run.duration_s:.1f} s",
+        snr_limits,
+        cmap="Greys_r",
+    )
     planned = pair.planners["aware"].trajectory
-    ax_map.plot(
-        *planned.xy_m.T,
-        color="black",
-        linewidth=0.9,
-        linestyle="--",
-        zorder=4,
-        label="planned streamline (eq. 10)",
-    )
+    planned_line = ax_map.plot(
+        *planned.xy_m.T, color="white", linewidth=1.0, linestyle="--", zorder=4
+    )[0]
+    planned_line.set_path_effects(_halo(2.2, "black"))
     xy = run.xy_m
-    segments = np.stack([xy[:-1], xy[1:]], axis=1)
-    trail = LineCollection(segments, cmap="plasma", linewidths=2.4, zorder=5)
-    trail.set_array(run.column("v_m_s")[:-1])
-    trail.set_clim(0.0, limits.max_speed_m_s)
-    ax_map.add_collection(trail)
-    ax_map.plot(
-        [],
-        [],
-        color=plt.get_cmap("plasma")(0.7),
-        linewidth=2.4,
-        label=f"realised trajectory ({run.status}, {run.duration_s:.1f} s)",
-    )
+    speed_cmap = _truncated("plasma", 0.85)
+    if len(xy) > 1:
+        ax_map.plot(*xy.T, color="black", linewidth=4.2, zorder=5, solid_capstyle="round")
+        trail = LineCollection(
+            np.stack([xy[:-1], xy[1:]], axis=1), cmap=speed_cmap, linewidths=2.6, zorder=6
+        )
+        trail.set_array(run.column("v_m_s")[:-1])
+        trail.set_clim(0.0, limits.max_speed_m_s)
+        ax_map.add_collection(trail)
+        left.colorbar(
+            trail, ax=ax_map, label="robot speed v [m/s]", fraction=0.05, aspect=30, pad=0.02
+        )
     _mark_start_goal(ax_map, pair)
-    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2, frameon=False)
-    left.colorbar(trail, ax=ax_map, label="speed v [m/s]", shrink=0.8, location="right")
     left.colorbar(
-        image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.8, location="left"
+        image,
+        ax=ax_map,
+        label="SNR, reference antenna [dB]",
+        extend=snr_limits[2],
+        location="bottom",
+        fraction=0.05,
+        aspect=40,
+        pad=0.02,
+    )
+    planned_handle = Line2D(
+        [], [], color="white", linewidth=1.0, linestyle="--", label="planned streamline (eq. 10)"
+    )
+    planned_handle.set_path_effects(_halo(2.2, "black"))
+    realised = Line2D(
+        [], [], color=speed_cmap(0.7), linewidth=2.6, label="realised trajectory (colour: speed)"
+    )
+    realised.set_path_effects(_halo(4.2, "black"))
+    left.legend(
+        handles=[planned_handle, realised, *_marker_handles(ctx.cfg.planner.dcz_threshold_db)],
+        loc="outside lower center",
+        ncol=2,
+        frameon=False,
     )
 
-    axes = right.subplots(4, 1, sharex=True)
     t = run.t_s
     signals = (
-        ("u_rad_s", "turn rate u [rad/s]", limits.max_turn_rate_rad_s),
-        ("a_m_s2", "acceleration a [m/s$^2$]", limits.max_accel_m_s2),
-        ("v_m_s", "speed v [m/s]", limits.max_speed_m_s),
-        ("theta_rad", "heading $\\theta$ [rad]", None),
+        ("u_rad_s", "turn rate", "u [rad/s]", limits.max_turn_rate_rad_s),
+        ("a_m_s2", "acceleration", "a [m/s$^2$]", limits.max_accel_m_s2),
+        ("v_m_s", "speed", "v [m/s]", limits.max_speed_m_s),
+        ("theta_rad", "heading", "$\\theta$ [rad]", None),
     )
-    for ax, (column, label, bound) in zip(axes, signals, strict=True):
+    for ax, (column, name, label, bound) in zip(axes, signals, strict=True):
         drawstyle = "steps-post" if column in ("u_rad_s", "a_m_s2") else "default"
-        ax.plot(
+        handles = ax.plot(
             t,
             run.column(column),
             color="#6a3d9a",
             linewidth=1.1,
             drawstyle=drawstyle,
-            label=label.split(" [")[0],
+            label=f"{name} {label.split(' [')[0]}",
         )
         if column == "v_m_s":
-            ax.plot(
+            handles += ax.plot(
                 t,
                 run.column("v_desired_m_s"),
                 color="#ff7f00",
-                linewidth=0.9,
+                linewidth=1.0,
                 linestyle=":",
                 label="desired speed $v_d$",
             )
@@ -337,79 +778,96 @@ def robot_figure(ctx, pair):
             low = 0.0 if column == "v_m_s" else -bound
             for level in (low, bound):
                 ax.axhline(level, color="grey", linestyle="--", linewidth=0.8)
-            ax.plot([], [], color="grey", linestyle="--", linewidth=0.8, label="limit")
+            handles.append(
+                Line2D([], [], color="grey", linestyle="--", linewidth=0.8, label="limit")
+            )
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7.5, ncol=3)
+        ax.legend(
+            handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False
+        )
     axes[-1].set_xlabel("time t [s]")
-    axes[0].set_title(f"control signals (Law A, dt = {run.control_period_s:g} s)")
+    right.suptitle(f"control signals (Law A, dt = {run.control_period_s:g} s)")
     return fig
 
 
 def geodesic_figure(ctx, pair):
-    """The optimal-Upsilon geodesic against the HPF paths: map and Upsilon along the path."""
+    """The least-Upsilon geodesic against the HPF paths: map and Upsilon along the path."""
+    from matplotlib.lines import Line2D
+
     plt = pyplot()
     geodesic = pair.extras["geodesic"]
-    fig = plt.figure(figsize=(12.5, 5.2), layout="constrained")
-    ax_map, ax_ups = fig.subplots(1, 2, width_ratios=[1, 1.2])
+    layout = room_layout(ctx)
+    map_w, map_h = layout.map_size_in
+    if layout.stacked:
+        fig = plt.figure(figsize=(FULL_WIDTH_IN, map_h + 1.0 + 3.4 + 1.2), layout="constrained")
+        ax_map, ax_ups = fig.subplots(2, 1, height_ratios=[map_h + 1.0, 3.4])
+    else:
+        fig = plt.figure(figsize=(map_w + 1.2 + 5.0, map_h + 1.6), layout="constrained")
+        ax_map, ax_ups = fig.subplots(1, 2, width_ratios=[map_w + 1.2, 5.0])
+    metric = "eta" if geodesic.metric == "eta" else "gamma"
+    snr = ctx.channel.snr_db
+    limits = snr_color_limits([snr], ~ctx.workspace.blocked)
     image = draw_snr_map(
-        ax_map,
-        ctx,
-        ctx.channel.snr_db,
-        "geodesic of the metric 1/" + ("eta" if geodesic.metric == "eta" else "gamma"),
-        dcz_contour=False,
+        ax_map, ctx, snr, f"geodesic of the metric 1/{metric}", limits, dcz_contour=False
     )
     width, height = ctx.workspace.size_m
     rows, cols = geodesic.T.shape  # the march's (refined) grid
-    ax_map.contour(
-        (np.arange(cols) + 0.5) * width / cols,
-        (np.arange(rows) + 0.5) * height / rows,
-        geodesic.T,
-        levels=12,
-        colors="white",
-        linewidths=0.5,
-        alpha=0.7,
-    )
-    shown = [m for m in ("blind", "aware", "geodesic") if m in pair.methods]
-    for method in shown:
-        result = pair.methods[method]
-        ax_map.plot(
-            *result.xy_m.T,
-            color=COLORS[method],
-            linewidth=2.0,
-            zorder=4,
-            label=f"{LABELS[method]} ({result.status})",
+    finite = np.isfinite(geodesic.T)
+    if finite.sum() > 4:
+        ax_map.contour(
+            (np.arange(cols) + 0.5) * width / cols,
+            (np.arange(rows) + 0.5) * height / rows,
+            geodesic.T,
+            levels=12,
+            colors="white",
+            linewidths=0.5,
+            alpha=0.7,
         )
-    _mark_start_goal(ax_map, pair)
-    ax_map.legend(
-        loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False, facecolor="0.8"
-    )
-    fig.colorbar(image, ax=ax_map, label="SNR, reference antenna [dB]", shrink=0.85)
-    column = "upsilon" if geodesic.metric == "eta" else "upsilon_gamma"
-    for method in shown:
+    column = "upsilon" if metric == "eta" else "upsilon_gamma"
+    handles = []
+    for method in [m for m in ("blind", "aware", "geodesic") if m in pair.methods]:
         result = pair.methods[method]
+        style = method_style(method)
+        if not _reached(result):
+            handles.append(
+                Line2D(
+                    [], [], label=f"{LABELS[method]}: {result.status}, no result", **style.kwargs()
+                )
+            )
+            continue
+        _path_line(ax_map, result.xy_m, style)
         gamma = 10.0 ** (result.snr_db / 10.0)
-        cost = 1.0 / np.log2(1.0 + gamma) if geodesic.metric == "eta" else 1.0 / gamma
-        steps = 0.5 * (cost[1:] + cost[:-1]) * np.diff(result.s_m)
-        running = np.concatenate([[0.0], np.cumsum(steps)])
-        ax_ups.plot(
+        cost = 1.0 / np.log2(1.0 + gamma) if metric == "eta" else 1.0 / gamma
+        running = np.concatenate(
+            [[0.0], np.cumsum(0.5 * (cost[1:] + cost[:-1]) * np.diff(result.s_m))]
+        )
+        handles += ax_ups.plot(
             result.s_m,
             running,
-            color=COLORS[method],
-            linewidth=1.8,
-            label=f"{LABELS[method]}: {result.metrics[column]:.4g}",
+            label=f"{LABELS[method]}: Upsilon {result.metrics[column]:.4g}",
+            **style.kwargs(),
         )
-    unit = "m/(bit/s/Hz)" if geodesic.metric == "eta" else "m"
+    _mark_start_goal(ax_map, pair)
+    level = Line2D([], [], color="white", linewidth=0.5, label="level lines of the travel cost T")
+    level.set_path_effects(_halo(1.5, "0.3"))
+    _map_colorbar(fig, image, ax_map, limits[2], "SNR, reference antenna [dB]", map_w, map_h)
+    unit = "m/(bit/s/Hz)" if metric == "eta" else "m"
     ax_ups.set_xlabel("arc length along the path s [m]")
     ax_ups.set_ylabel(f"running Upsilon [{unit}]")
     ax_ups.set_yscale("symlog", linthresh=1.0)
-    ax_ups.set_title(
-        f"Upsilon accumulated along each path (fast marching: {geodesic.travel_time:.4g})"
-    )
+    ax_ups.set_title(f"Upsilon along each path (fast marching: {geodesic.travel_time:.4g})")
     ax_ups.grid(alpha=0.3)
-    ax_ups.legend(loc="lower right")
+    fig.legend(
+        handles=[*handles, level, *_marker_handles(0.0, contour=False)],
+        loc="outside lower center",
+        ncol=3,
+        frameon=False,
+    )
     return fig
 
+
+# --------------------------------------------------------------------- report figures
 
 #: Histogram bin width of the SNR PDF [dB] and the number of points the CDF is drawn at.
 PDF_BIN_DB = 0.5
@@ -428,28 +886,38 @@ def snr_distribution_figure(
     the empirical one, evaluated exactly at `CDF_POINTS` SNR values.
     """
     plt = pyplot()
-    fig = plt.figure(figsize=(12, 4.6), layout="constrained")
+    fig = plt.figure(figsize=(FULL_WIDTH_IN, 4.6), layout="constrained")
     ax_pdf, ax_cdf = fig.subplots(1, 2, sharex=True)
     values = [v[np.isfinite(v)] for v in snr_by_method.values() if np.any(np.isfinite(v))]
+    if not values:
+        values = [np.array([threshold_db - 1.0, threshold_db + 1.0])]
     low = np.floor(min(np.min(v) for v in values) / PDF_BIN_DB) * PDF_BIN_DB
     high = np.ceil(max(np.max(v) for v in values) / PDF_BIN_DB) * PDF_BIN_DB
     bins = np.arange(low, high + PDF_BIN_DB, PDF_BIN_DB)
     grid = np.linspace(low, high, CDF_POINTS)
     for method, snr in snr_by_method.items():
         snr = np.sort(snr[np.isfinite(snr)])
+        style = method_style(method)
+        share = dcz_share.get(method, np.nan)
+        label = f"{LABELS.get(method, method)}: DCZ {100 * share:.1f} %"
         if snr.size == 0:
+            ax_cdf.plot(
+                [],
+                [],
+                label=f"{LABELS.get(method, method)}: no reached path",
+                **style.kwargs(linewidth=1.6),
+            )
             continue
-        style = {
-            "color": COLORS.get(method),
-            "linestyle": "--" if method.endswith("_zf") else "-",
-            "linewidth": 1.6,
-            "label": f"{LABELS.get(method, method)}: DCZ {100 * dcz_share[method]:.1f} %",
-        }
         density, edges = np.histogram(snr, bins=bins, density=True)
-        ax_pdf.stairs(density, edges, **style)
-        ax_cdf.plot(grid, np.searchsorted(snr, grid, side="right") / snr.size, **style)
+        ax_pdf.stairs(density, edges, **style.kwargs(linewidth=1.6))
+        ax_cdf.plot(
+            grid,
+            np.searchsorted(snr, grid, side="right") / snr.size,
+            label=label,
+            **style.kwargs(linewidth=1.6),
+        )
     for ax in (ax_pdf, ax_cdf):
-        ax.axvspan(low, threshold_db, color="0.85", zorder=0)
+        ax.axvspan(low, threshold_db, color="0.88", zorder=0)
         ax.axvline(
             threshold_db,
             color="green",
@@ -461,11 +929,79 @@ def snr_distribution_figure(
         ax.grid(alpha=0.3)
         ax.set_xlim(low, high)
     ax_pdf.set_ylabel("probability density [1/dB]")
-    ax_pdf.set_title("PDF of the SNR")
+    ax_pdf.set_title("PDF of the SNR (shaded: DCZ)")
     ax_cdf.set_ylabel("cumulative probability")
     ax_cdf.set_ylim(0, 1)
     ax_cdf.set_title("CDF of the SNR (shaded: DCZ)")
     handles, labels = ax_cdf.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+def paired_figure(tables: dict[tuple[str, str], object], title: str):
+    """Pair by pair: the DCZ fraction of each method against its baseline, and the length ratio.
+
+    `tables` maps (method, baseline) to :func:`hpfcan.study.paired.paired_table` frames; only
+    compared pairs (both reached) are drawn. The length ratios of a ZF method are those of its
+    planner's path, so only the reference-antenna methods get a histogram.
+    """
+    plt = pyplot()
+    fig = plt.figure(figsize=(FULL_WIDTH_IN, 4.6), layout="constrained")
+    ax_dcz, ax_ratio = fig.subplots(1, 2)
+    ratios = []
+    for (method, baseline), table in tables.items():
+        done = table[table["compared"]]
+        style = method_style(method)
+        ax_dcz.plot(
+            100 * done["dcz_fraction_b"],
+            100 * done["dcz_fraction_m"],
+            "o",
+            markersize=3,
+            alpha=0.5,
+            color=style.color,
+            label=f"{LABELS.get(method, method)} vs {baseline} ({len(done)} pairs)",
+        )
+        if not method.endswith("_zf"):  # a ZF method shares its planner's path and lengths
+            ratios.append((method, baseline, done["length_ratio"].to_numpy()))
+    ax_dcz.plot([0, 100], [0, 100], color="black", linewidth=0.8, label="equal DCZ fraction")
+    ax_dcz.set_xlabel("DCZ fraction of the baseline path [%]")
+    ax_dcz.set_ylabel("DCZ fraction of the method's path [%]")
+    ax_dcz.set_title("per pair: below the diagonal = the method does better")
+    ax_dcz.set_xlim(-2, 102)
+    ax_dcz.set_ylim(-2, 102)
+    ax_dcz.set_aspect("equal")
+    ax_dcz.grid(alpha=0.3)
+    finite = [r[np.isfinite(r) & (r > 0)] for _, _, r in ratios]
+    if any(r.size for r in finite):
+        top = max(r.max() for r in finite if r.size)
+        low = min(r.min() for r in finite if r.size)
+        bins = np.geomspace(min(low, 0.9), max(top, 1.1), 40)
+        for (method, _, _), r in zip(ratios, finite, strict=True):
+            if r.size:
+                ax_ratio.hist(
+                    r,
+                    bins=bins,
+                    histtype="step",
+                    linewidth=1.6,
+                    color=method_style(method).color,
+                    label=LABELS.get(method, method),
+                )
+    ax_ratio.axvline(1.0, color="0.3", linewidth=1.0, linestyle="--", label="same length")
+    ax_ratio.set_xscale("log")
+    ax_ratio.set_yscale("log")
+    ax_ratio.set_xlabel("length ratio, method / baseline path")
+    ax_ratio.set_ylabel("pairs")
+    ax_ratio.set_title("detours: the length-ratio distribution and its tail")
+    ax_ratio.grid(alpha=0.3)
+    handles, labels = ax_dcz.get_legend_handles_labels()
+    more, more_labels = ax_ratio.get_legend_handles_labels()
+    fig.legend(
+        handles + more[-1:],
+        labels + more_labels[-1:],
+        loc="outside lower center",
+        ncol=2,
+        frameon=False,
+    )
     fig.suptitle(title)
     return fig

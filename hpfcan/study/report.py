@@ -1,9 +1,12 @@
 """Statistics of a finished result directory and the `hpfcan plot DIR` job.
 
 Reads a `hpfcan montecarlo` or a `hpfcan solve` directory (told apart by ``manifest.json``,
-which both write last) and computes, per method, over every SNR sample of every path
-(samples are equally spaced in arc length, so pooling them weights each path by its length,
-as the paper's Fig. 5 does):
+which both write last). Only paths that **reached** the goal are results: a path with any
+other status (``stagnated``, ``max_steps``, ``blocked``, ``solver_error``, ...) is counted by
+status beside the statistics and never pooled, and non-finite SNR samples are ignored.
+
+Pooled, per method, over every SNR sample of every reached path (samples are equally spaced
+in arc length, so pooling weights each path by its length, as the paper's Fig. 5 does):
 
 - ``mean_snr_db``, ``median_snr_db``, ``p10_snr_db``: mean, median and 10th percentile [dB],
 - ``dcz_share``: share of samples with SNR <= the DCZ threshold (the paper's "share of the
@@ -11,18 +14,27 @@ as the paper's Fig. 5 does):
   (``dcz_low``, ``dcz_high``) that resamples whole trajectories (samples of one path are
   correlated, trajectories are independent); all methods share the resamples (a paired
   bootstrap), drawn from ``SeedSequence(seed, spawn_key=(BOOTSTRAP_STREAM,))``,
-- ``mean_path_dcz``: the mean over trajectories of each path's own DCZ fraction,
-- ``reached_share``: share of trajectories whose path reached the goal,
-- ``mean_length_m``: mean length of the paths that reached the goal [m].
+- ``mean_path_dcz``: the mean over reached paths of each path's own DCZ fraction,
+- ``trajectories``, ``reached``, ``reached_share`` and ``status_counts``
+  (``"reached 38, stagnated 2"``),
+- ``mean_length_m``: mean length of the reached paths [m].
 
-Outputs: ``DIR/figures/snr_distribution.{pdf,png}`` (PDF and CDF of the SNR per method with
-the DCZ threshold, the paper's Fig. 5) and ``DIR/report.md`` (the table and the comparison
-with the DCZ shares the paper reports).
+Paired, per trajectory (:mod:`hpfcan.study.paired`): for each method against its blind
+baseline, the share of pairs where it is better (DCZ fraction, mean SNR, Upsilon) with
+bootstrap intervals, the length-ratio distribution and its tail, and the worst pairs by id,
+with the command that re-solves them.
+
+Outputs: ``DIR/figures/snr_distribution.*`` (PDF and CDF of the SNR per method with the DCZ
+threshold, the paper's Fig. 5), ``DIR/figures/paired.*`` (per-pair DCZ fractions and the
+length ratios; Monte-Carlo runs) and ``DIR/report.md``. The report compares the methods of
+this run with each other only: the paper's own numbers belong to the paper's study
+(``experiments/fig5-montecarlo``), not to a user's room.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,9 +43,19 @@ import numpy as np
 import pandas as pd
 
 from hpfcan.errors import ResultsError
+from hpfcan.study.paired import (
+    REACHED,
+    comparisons,
+    paired_statistics,
+    paired_table,
+    status_counts,
+    worst_pairs,
+)
+from hpfcan.study.paired import (
+    RESAMPLES as PAIRED_RESAMPLES,
+)
 
 __all__ = [
-    "PAPER_DCZ_SHARE",
     "BOOTSTRAP_RESAMPLES",
     "BOOTSTRAP_STREAM",
     "CONFIDENCE",
@@ -42,15 +64,13 @@ __all__ = [
     "bootstrap_share_interval",
     "method_statistics",
     "pooled_from_trajectories",
-    "paper_comparison",
     "format_table",
+    "paired_lines",
+    "resolve_command",
     "report_markdown",
     "run_plot",
 ]
 
-#: DCZ shares of the instantaneous SNR stated in the paper (sec. VI, discussion of Fig. 5:
-#: "nearly 30 %" blind, "nearly 12 %" aware, "9 %" aware with ZF beamforming).
-PAPER_DCZ_SHARE = {"blind": 0.30, "aware": 0.12, "aware_zf": 0.09}
 #: Bootstrap resamples: the Monte-Carlo error of a 95 % percentile bound is then about
 #: 0.1 of the interval's half width, well below the digits reported.
 BOOTSTRAP_RESAMPLES = 2000
@@ -59,10 +79,12 @@ BOOTSTRAP_STREAM = 2
 CONFIDENCE = 0.95
 _BLOCK = 250  # resamples per vectorised block (bounds memory at 250 x trajectories)
 
+#: Worst pairs listed per comparison and ranking.
+WORST_PAIRS = 5
+
 STAT_COLUMNS = {
     "method": "method",
-    "trajectories": "trajectories",
-    "reached_share": "reached",
+    "status_counts": "paths by status",
     "mean_snr_db": "mean SNR [dB]",
     "median_snr_db": "median SNR [dB]",
     "p10_snr_db": "10th pct SNR [dB]",
@@ -159,7 +181,8 @@ def bootstrap_share_interval(
     Returns
     -------
     (M, 2) ndarray
-        Lower and upper bounds per method; NaN with fewer than two trajectories.
+        Lower and upper bounds per method; NaN with fewer than two trajectories or for a
+        method without samples.
     """
     hits = np.asarray(hits, dtype=float)
     counts = np.asarray(counts, dtype=float)
@@ -173,19 +196,44 @@ def bootstrap_share_interval(
         with np.errstate(invalid="ignore"):
             shares[first : first + size] = hits[index].sum(axis=1) / counts[index].sum(axis=1)
     tail = 50.0 * (1.0 - confidence)
-    return np.nanpercentile(shares, [tail, 100.0 - tail], axis=0).T
+    bounds = np.full((n_methods, 2), np.nan)
+    counted = counts.sum(axis=0) > 0  # a method without any sample has no interval
+    if counted.any():
+        bounds[counted] = np.nanpercentile(shares[:, counted], [tail, 100.0 - tail], axis=0).T
+    return bounds
+
+
+def _is_reached(trajectories: pd.DataFrame) -> pd.Series:
+    """Rows of a per-path table that are results: status reached and a finite DCZ fraction."""
+    finite = np.isfinite(trajectories["dcz_fraction"].to_numpy(dtype=float))
+    return (trajectories["status"] == REACHED) & finite
 
 
 def pooled_from_trajectories(trajectories: pd.DataFrame) -> pd.Series:
-    """Pooled DCZ share per method from the per-path table: sum(f_i n_i) / sum(n_i)."""
-    weighted = trajectories["dcz_fraction"].fillna(0) * trajectories["n_samples"]
-    grouped = weighted.groupby(trajectories["method"], sort=False).sum()
-    return grouped / trajectories.groupby("method", sort=False)["n_samples"].sum()
+    """Pooled DCZ share per method over the reached paths: sum(f_i n_i) / sum(n_i).
+
+    Every method of the table is in the index; one without a reached path has NaN.
+    """
+    methods = list(dict.fromkeys(trajectories["method"]))
+    rows = trajectories[_is_reached(trajectories)]
+    weighted = (rows["dcz_fraction"] * rows["n_samples"]).groupby(rows["method"]).sum()
+    counts = rows.groupby("method")["n_samples"].sum()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (weighted / counts.where(counts > 0)).reindex(methods)
+
+
+def _reached_samples(result: ResultDir) -> pd.DataFrame:
+    """The SNR samples of reached paths with a finite SNR."""
+    keys = result.trajectories.loc[
+        result.trajectories["status"] == REACHED, ["trajectory_id", "method"]
+    ].drop_duplicates()
+    samples = result.samples.merge(keys, on=["trajectory_id", "method"], how="inner")
+    return samples[np.isfinite(samples["snr_db"].to_numpy(dtype=float))]
 
 
 def method_statistics(result: ResultDir) -> pd.DataFrame:
     """One row per method: the statistics listed in the module docstring."""
-    samples = result.samples
+    samples = _reached_samples(result)
     traj = result.trajectories
     methods = list(dict.fromkeys(traj["method"]))
     ids = np.sort(traj["trajectory_id"].unique())
@@ -201,42 +249,26 @@ def method_statistics(result: ResultDir) -> pd.DataFrame:
     for column, method in enumerate(methods):
         snr = samples.loc[samples["method"] == method, "snr_db"].to_numpy()
         paths = traj[traj["method"] == method]
-        reached = paths["status"] == "reached"
+        reached = _is_reached(paths)
+        total = counts[:, column].sum()
         rows.append(
             {
                 "method": method,
                 "trajectories": len(paths),
-                "reached_share": float(reached.mean()),
+                "reached": int(reached.sum()),
+                "reached_share": float(reached.mean()) if len(paths) else np.nan,
+                "status_counts": status_counts(paths["status"]),
                 "mean_snr_db": float(np.mean(snr)) if snr.size else np.nan,
                 "median_snr_db": float(np.median(snr)) if snr.size else np.nan,
                 "p10_snr_db": float(np.percentile(snr, 10)) if snr.size else np.nan,
-                "dcz_share": float(hits[:, column].sum() / max(counts[:, column].sum(), 1)),
+                "dcz_share": float(hits[:, column].sum() / total) if total else np.nan,
                 "dcz_low": intervals[column, 0],
                 "dcz_high": intervals[column, 1],
-                "mean_path_dcz": float(paths["dcz_fraction"].mean()),
+                "mean_path_dcz": float(paths.loc[reached, "dcz_fraction"].mean()),
                 "mean_length_m": float(paths.loc[reached, "length_m"].mean()),
                 "samples": int(snr.size),
             }
         )
-    return pd.DataFrame(rows)
-
-
-def paper_comparison(stats: pd.DataFrame) -> pd.DataFrame:
-    """This run's DCZ shares next to the paper's, for the methods the paper reports."""
-    rows = []
-    for _, row in stats.iterrows():
-        if row["method"] in PAPER_DCZ_SHARE:
-            paper = PAPER_DCZ_SHARE[row["method"]]
-            rows.append(
-                {
-                    "method": row["method"],
-                    "paper_dcz_share": paper,
-                    "dcz_share": row["dcz_share"],
-                    "dcz_low": row["dcz_low"],
-                    "dcz_high": row["dcz_high"],
-                    "difference_pp": 100 * (row["dcz_share"] - paper),
-                }
-            )
     return pd.DataFrame(rows)
 
 
@@ -276,19 +308,156 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     return "\n".join([header, rule, *body])
 
 
-def _comparison_lines(comparison: pd.DataFrame) -> list[str]:
+def _ratio(value: float) -> str:
+    return "n/a" if not np.isfinite(value) else f"{value:.2f}"
+
+
+def _share_with_interval(row: pd.Series, name: str) -> str:
+    low, high = row[f"{name}_low"], row[f"{name}_high"]
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return _pct(row[name])
+    return f"{_pct(row[name])} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def resolve_command(result: ResultDir, trajectory_id: int) -> str:
+    """The command that re-solves pair `trajectory_id` of a Monte-Carlo run with every figure."""
+    scenario = result.manifest["scenario"]
+    return (
+        f"hpfcan solve {result.root / 'config.yaml'} --trajectory {trajectory_id} "
+        f"--out results/{scenario}-pair-{trajectory_id}"
+    )
+
+
+def paired_lines(result: ResultDir, paired: pd.DataFrame) -> list[str]:
+    """One terminal line per comparison, and where a Monte-Carlo run's worst pairs are."""
     lines = []
-    for _, row in comparison.iterrows():
-        interval = _interval(row["dcz_low"], row["dcz_high"])
+    for _, row in paired.iterrows():
         lines.append(
-            f"- {row['method']}: paper about {100 * row['paper_dcz_share']:.0f} %, this run "
-            f"{_pct(row['dcz_share'])} (95 % interval {interval}), "
-            f"difference {row['difference_pp']:+.1f} percentage points"
+            f"{row['method']} vs {row['baseline']}: {row['compared']} of {row['pairs']} pairs "
+            f"compared (both reached); lower DCZ fraction in "
+            f"{_share_with_interval(row, 'better_dcz')} of them (equal "
+            f"{_pct(row['tied_dcz'])}, higher {_pct(row['worse_dcz'])}), higher mean SNR in "
+            f"{_share_with_interval(row, 'better_snr')}, lower Upsilon in "
+            f"{_share_with_interval(row, 'better_upsilon')}; length ratio median "
+            f"{_ratio(row['length_ratio_median'])}, p90 {_ratio(row['length_ratio_p90'])}, "
+            f"p99 {_ratio(row['length_ratio_p99'])}, max {_ratio(row['length_ratio_max'])}"
+            + (
+                f" (pair {row['length_ratio_argmax']})"
+                if result.kind == "montecarlo" and row["length_ratio_argmax"] >= 0
+                else ""
+            )
+        )
+    if result.kind == "montecarlo" and len(paired) and paired["compared"].iloc[0]:
+        first = paired.iloc[0]
+        lines.append(
+            f"worst pairs ({first['method']} vs {first['baseline']}) are listed in report.md; "
+            f"re-solve one with: {resolve_command(result, int(first['length_ratio_argmax']))}"
         )
     return lines
 
 
-def report_markdown(result: ResultDir, stats: pd.DataFrame, figures: list[Path]) -> str:
+def _paired_table(paired: pd.DataFrame) -> pd.DataFrame:
+    """The paired statistics as display strings for report.md."""
+    return pd.DataFrame(
+        {
+            "method vs baseline": paired["method"] + " vs " + paired["baseline"],
+            "pairs compared": paired["compared"].astype(str) + " of " + paired["pairs"].astype(str),
+            "not compared (method / baseline)": paired["not_compared"].replace("", "none"),
+            "lower DCZ fraction": [
+                _share_with_interval(r, "better_dcz") for _, r in paired.iterrows()
+            ],
+            "equal": paired["tied_dcz"].map(_pct),
+            "higher": paired["worse_dcz"].map(_pct),
+            "higher mean SNR": [
+                _share_with_interval(r, "better_snr") for _, r in paired.iterrows()
+            ],
+            "lower Upsilon": [
+                _share_with_interval(r, "better_upsilon") for _, r in paired.iterrows()
+            ],
+            "length ratio median": paired["length_ratio_median"].map(_ratio),
+            "p90": paired["length_ratio_p90"].map(_ratio),
+            "p99": paired["length_ratio_p99"].map(_ratio),
+            "max": paired["length_ratio_max"].map(_ratio),
+        }
+    )
+
+
+def _worst_table(table: pd.DataFrame, method: str, baseline: str) -> pd.DataFrame:
+    def point(x, y):
+        return [f"({a:.2f}, {b:.2f})" for a, b in zip(x, y, strict=True)]
+
+    shown = {"pair": table["trajectory_id"].astype(str)}
+    if "start_x_m" in table:
+        shown["start [m]"] = point(table["start_x_m"], table["start_y_m"])
+        shown["goal [m]"] = point(table["goal_x_m"], table["goal_y_m"])
+    shown.update(
+        {
+            "length ratio": table["length_ratio"].map(_ratio),
+            f"length {method} / {baseline} [m]": [
+                f"{a:.2f} / {b:.2f}"
+                for a, b in zip(table["length_m_m"], table["length_m_b"], strict=True)
+            ],
+            f"DCZ {method} / {baseline}": [
+                f"{_pct(a)} / {_pct(b)}"
+                for a, b in zip(table["dcz_fraction_m"], table["dcz_fraction_b"], strict=True)
+            ],
+            f"Upsilon {method} / {baseline}": [
+                f"{a:.4g} / {b:.4g}"
+                for a, b in zip(table["upsilon_m"], table["upsilon_b"], strict=True)
+            ],
+        }
+    )
+    return pd.DataFrame(shown)
+
+
+def _paired_section(result: ResultDir, paired: pd.DataFrame) -> list[str]:
+    if paired.empty:
+        return []
+    lines = [
+        "## Pair by pair",
+        "",
+        "Every trajectory id is one start/goal pair planned by every method; a method is "
+        "compared with its blind baseline (reference antenna or ZF) on the pairs where both "
+        "paths reached the goal. Shares of those pairs, with "
+        f"{100 * CONFIDENCE:.0f} % percentile-bootstrap intervals over the pairs "
+        f"({PAIRED_RESAMPLES} resamples, seeded from the scenario seed); length ratio = "
+        "method path / baseline path.",
+        "",
+        _markdown_table(_paired_table(paired)),
+        "",
+    ]
+    if result.kind != "montecarlo":
+        return lines
+    for _, row in paired.iterrows():
+        method, baseline = row["method"], row["baseline"]
+        worst = worst_pairs(result.trajectories, method, baseline, WORST_PAIRS)
+        lines += [f"### Worst pairs of {method} against {baseline}", ""]
+        for ranking, what in (
+            ("length_ratio", "longest detours (length ratio)"),
+            ("dcz_excess", "largest DCZ excess (method DCZ fraction above the baseline's)"),
+        ):
+            table = worst[ranking]
+            lines += [f"{what}:", ""]
+            lines += (
+                [_markdown_table(_worst_table(table, method, baseline)), ""]
+                if len(table)
+                else ["none", ""]
+            )
+    if paired["compared"].any():
+        example = int(paired.iloc[0]["length_ratio_argmax"])
+        lines += [
+            "Re-solve a pair (every figure of `hpfcan solve`, the same start and goal as in "
+            "this run):",
+            "",
+            f"    {resolve_command(result, example)}",
+            "",
+        ]
+    return lines
+
+
+def report_markdown(
+    result: ResultDir, stats: pd.DataFrame, figures: list[Path], paired: pd.DataFrame
+) -> str:
     """The text of ``report.md``."""
     m = result.manifest
     n_traj = int(result.trajectories["trajectory_id"].nunique())
@@ -300,20 +469,15 @@ def report_markdown(result: ResultDir, stats: pd.DataFrame, figures: list[Path])
         f"- {n_traj} trajector{'y' if n_traj == 1 else 'ies'}, "
         f"{len(result.samples):,} SNR samples in total, DCZ threshold "
         f"{result.threshold_db:g} dB (a sample is in the DCZ when SNR <= threshold)",
-        "- statistics pool every sample of every path (equally spaced in arc length); the "
-        f"interval is a {100 * CONFIDENCE:.0f} % percentile bootstrap over trajectories "
-        f"({BOOTSTRAP_RESAMPLES} resamples, seeded from the scenario seed); mean length over "
-        "the paths that reached the goal",
+        "- only paths that reached the goal are results: the SNR statistics pool every sample "
+        "of every reached path (equally spaced in arc length, so longer paths weigh more), "
+        "the other paths are counted by status; the interval is a "
+        f"{100 * CONFIDENCE:.0f} % percentile bootstrap over trajectories "
+        f"({BOOTSTRAP_RESAMPLES} resamples, seeded from the scenario seed)",
         "",
         _markdown_table(_display(stats)),
         "",
-        "## Comparison with the paper",
-        "",
-        "DCZ shares of the instantaneous SNR reported by Afzal & Masoud (discussion of Fig. 5, "
-        "4000 random trajectories in their cluttered room) and measured here:",
-        "",
-        *_comparison_lines(paper_comparison(stats)),
-        "",
+        *_paired_section(result, paired),
         "## Figures",
         "",
         *[f"- `{p.relative_to(result.root)}`" for p in figures],
@@ -327,32 +491,49 @@ class PlotOutcome:
     """What `run_plot` wrote."""
 
     stats: pd.DataFrame
+    paired: pd.DataFrame
     figures: list[Path]
     report_path: Path
     table: str
-    comparison: list[str]
+    paired_lines: list[str]
 
 
-def run_plot(path: str | Path) -> PlotOutcome:
-    """Figures into DIR/figures/, the report into DIR/report.md; return the table."""
-    from hpfcan.output.figures import save_figure, snr_distribution_figure
-
+def run_plot(path: str | Path, formats: Sequence[str] = ("pdf", "png")) -> PlotOutcome:
+    """Figures into DIR/figures/ (in `formats`, none if empty), the report into DIR/report.md."""
     result = load_result_dir(path)
     stats = method_statistics(result)
+    paired = paired_statistics(result.trajectories, result.seed)
+    figures: list[Path] = []
+    if formats:
+        figures = _plot_figures(result, stats, formats)
+    report_path = result.root / "report.md"
+    tmp = report_path.with_name(".report.md.tmp")
+    tmp.write_text(report_markdown(result, stats, figures, paired), encoding="utf-8")
+    tmp.replace(report_path)
+    return PlotOutcome(
+        stats, paired, figures, report_path, format_table(stats), paired_lines(result, paired)
+    )
+
+
+def _plot_figures(result: ResultDir, stats: pd.DataFrame, formats: Sequence[str]) -> list[Path]:
+    from hpfcan.output.figures import paired_figure, save_figure, snr_distribution_figure
+
+    samples = _reached_samples(result)
     by_method = {
-        method: result.samples.loc[result.samples["method"] == method, "snr_db"].to_numpy()
+        method: samples.loc[samples["method"] == method, "snr_db"].to_numpy()
         for method in stats["method"]
     }
     shares = dict(zip(stats["method"], stats["dcz_share"], strict=True))
     n_traj = result.trajectories["trajectory_id"].nunique()
     what = f"{n_traj} random start/goal pairs" if result.kind == "montecarlo" else "one pair"
-    title = f"{result.manifest['scenario']}: SNR along the paths, {what}"
+    scenario = result.manifest["scenario"]
+    title = f"{scenario}: SNR along the reached paths, {what}"
     fig = snr_distribution_figure(by_method, result.threshold_db, shares, title)
-    figures = save_figure(fig, result.root / "figures" / "snr_distribution")
-    report_path = result.root / "report.md"
-    tmp = report_path.with_name(".report.md.tmp")
-    tmp.write_text(report_markdown(result, stats, figures), encoding="utf-8")
-    tmp.replace(report_path)
-    return PlotOutcome(
-        stats, figures, report_path, format_table(stats), _comparison_lines(paper_comparison(stats))
-    )
+    figures = save_figure(fig, result.root / "figures" / "snr_distribution", formats)
+    methods = list(dict.fromkeys(result.trajectories["method"]))
+    pairs = comparisons(methods)
+    if result.kind == "montecarlo" and pairs:
+        tables = {pair: paired_table(result.trajectories, *pair) for pair in pairs}
+        fig = paired_figure(tables, f"{scenario}: {what}, pair by pair (both paths reached)")
+        figures += save_figure(fig, result.root / "figures" / "paired", formats)
+    return figures

@@ -10,17 +10,20 @@ Files written into the output directory (atomically, see
   (:data:`hpfcan.robot.simulate.ROBOT_COLUMNS`: ``t_s, x_m, y_m, theta_rad, v_m_s, u_rad_s,
   a_m_s2, heading_error_rad, v_desired_m_s``),
 - ``channel.npz``: the channel map (:class:`hpfcan.radio.channel.ChannelMap`),
-- ``figures/solve.{pdf,png}``, ``figures/channel.{pdf,png}``, ``figures/robot.{pdf,png}``
-  (the paper's Fig. 8) and ``figures/geodesic.{pdf,png}``,
+- ``figures/``, in the formats asked for (PNG by default; PDF, both or none):
+  ``solve`` (the paper's Fig. 3), ``start_circle`` (Fig. 4: rho and Upsilon against the angle
+  on S, from ``candidates.parquet``), ``channel``, ``robot`` (Fig. 8) and ``geodesic``,
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, timings).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from hpfcan.methods import available_extra_methods
@@ -52,15 +55,31 @@ class SolveOutcome:
 
 
 def run_solve(
-    cfg: ScenarioConfig, out_dir: str | Path, overwrite: bool = False, figures: bool = True
+    cfg: ScenarioConfig,
+    out_dir: str | Path,
+    overwrite: bool = False,
+    figures: bool | Sequence[str] = True,
+    trajectory_id: int | None = None,
 ) -> SolveOutcome:
-    """Run the whole pipeline for the scenario's agent and write every output into `out_dir`."""
+    """Run the whole pipeline for the scenario's agent and write every output into `out_dir`.
+
+    `figures`: the formats to draw them in (``("png",)``, ``("pdf",)``, both, or none);
+    ``True`` is :data:`~hpfcan.output.figures.DEFAULT_FORMATS`, ``False`` none.
+    `trajectory_id`: solve pair i of the scenario's Monte-Carlo study instead of the agent's
+    start and goal (the same draw as `hpfcan montecarlo`, so the same paths); the written
+    ``config.yaml`` then holds that start and goal.
+    """
+    from hpfcan.output.figures import figure_formats
+
+    formats = figure_formats(figures)
     timings: dict[str, float] = {}
     with staged_output(out_dir, overwrite=overwrite) as stage:
         t0 = time.perf_counter()
         ctx = build_context(cfg)
         for op in ctx.operators.values():
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
+        if trajectory_id is not None:
+            cfg = _pair_config(ctx, trajectory_id)
         timings["context_s"] = time.perf_counter() - t0
         extra = available_extra_methods()
         notes = (
@@ -82,27 +101,16 @@ def run_solve(
         summary = summary_frame(pair)
         write_table(samples_frame(pair), stage / "samples.parquet", meta)
         write_table(summary, stage / "summary.parquet", meta)
-        write_table(candidates_frame(ctx, pair), stage / "candidates.parquet", meta)
+        candidates = candidates_frame(ctx, pair)
+        write_table(candidates, stage / "candidates.parquet", meta)
         robot = pair.extras["aware_robot"]
         write_table(robot.frame(), stage / "robot.parquet", meta)
         ctx.channel.save(stage / "channel.npz")
         write_config(cfg, stage / "config.yaml")
         timings["write_s"] = time.perf_counter() - t0
-        if figures:
-            from hpfcan.output.figures import (
-                channel_figure,
-                geodesic_figure,
-                robot_figure,
-                save_figure,
-                solve_figure,
-            )
-
+        if formats:
             t0 = time.perf_counter()
-            save_figure(solve_figure(ctx, pair), stage / "figures" / "solve")
-            save_figure(channel_figure(ctx), stage / "figures" / "channel")
-            save_figure(robot_figure(ctx, pair), stage / "figures" / "robot")
-            if "geodesic" in pair.extras:
-                save_figure(geodesic_figure(ctx, pair), stage / "figures" / "geodesic")
+            _write_figures(ctx, pair, candidates, stage / "figures", formats)
             timings["figures_s"] = time.perf_counter() - t0
         manifest = {
             **meta,
@@ -126,6 +134,8 @@ def run_solve(
             },
             "notes": list(notes),
         }
+        if trajectory_id is not None:
+            manifest["trajectory_id"] = int(trajectory_id)
         if "geodesic" in pair.extras:
             geodesic = pair.extras["geodesic"]
             manifest["geodesic"] = {
@@ -134,3 +144,44 @@ def run_solve(
             }
         write_json_atomic(manifest, stage / "manifest.json")
     return SolveOutcome(ctx, pair, summary, Path(out_dir), timings, notes)
+
+
+def _pair_config(ctx: PlanningContext, trajectory_id: int) -> ScenarioConfig:
+    """The scenario with the start and goal of Monte-Carlo pair `trajectory_id`."""
+    from hpfcan.study.tasks import draw_pair
+
+    cfg = ctx.cfg
+    ws = ctx.workspace
+    free_cells = np.flatnonzero(ws.region.ravel() == ctx.region_label)
+    start, goal = draw_pair(
+        free_cells,
+        ws.shape[1],
+        ws.resolution_m,
+        cfg.seed,
+        trajectory_id,
+        cfg.montecarlo.min_separation_m,
+    )
+    agent = cfg.agent.model_copy(
+        update={"start_m": tuple(float(v) for v in start), "goal_m": tuple(float(v) for v in goal)}
+    )
+    return cfg.model_copy(update={"agent": agent})
+
+
+def _write_figures(ctx, pair, candidates, folder: Path, formats: Sequence[str]) -> None:
+    """The solve figures: Fig. 3 (solve), Fig. 4 (start_circle), channel, robot, geodesic."""
+    from hpfcan.output.figures import (
+        channel_figure,
+        geodesic_figure,
+        robot_figure,
+        save_figure,
+        solve_figure,
+        start_circle_figure,
+    )
+
+    save_figure(solve_figure(ctx, pair), folder / "solve", formats)
+    title = f"{ctx.cfg.name}: rho on the start circle S and the Upsilon of the paths from it"
+    save_figure(start_circle_figure(candidates, title), folder / "start_circle", formats)
+    save_figure(channel_figure(ctx), folder / "channel", formats)
+    save_figure(robot_figure(ctx, pair), folder / "robot", formats)
+    if "geodesic" in pair.extras:
+        save_figure(geodesic_figure(ctx, pair), folder / "geodesic", formats)
