@@ -592,17 +592,29 @@ def start_circle_figure(candidates, title: str):
     return fig
 
 
+#: Widest a row of maps may be [in]; wider rows are scaled down.
+MAX_ROW_WIDTH_IN = 13.0
+
+
+def _row_map_size_in(layout: RoomLayout, panels: int, extra_w: float = 1.1):
+    """(width, height) of each of `panels` maps in one row, the row fitting MAX_ROW_WIDTH_IN."""
+    map_w, map_h = layout.map_size_in
+    if layout.stacked:
+        return map_w, map_h
+    scale = min(1.0, (MAX_ROW_WIDTH_IN - extra_w * panels) / (panels * map_w))
+    return map_w * scale, map_h * scale
+
+
 def _map_grid(plt, layout: RoomLayout, panels: int, extra_w: float = 1.1):
     """A figure with `panels` map axes side by side (or stacked for a wide room)."""
-    map_w, map_h = layout.map_size_in
+    map_w, map_h = _row_map_size_in(layout, panels, extra_w)
     if layout.stacked:
         fig = plt.figure(
             figsize=(FULL_WIDTH_IN, panels * (map_h + 0.7) + 0.3), layout="constrained"
         )
         axes = fig.subplots(panels, 1, squeeze=False)[:, 0]
     else:
-        width = min(panels * map_w, 3 * PANEL_HEIGHT_IN / max(layout.aspect, 0.5))
-        fig = plt.figure(figsize=(width + extra_w * panels, map_h + 1.0), layout="constrained")
+        fig = plt.figure(figsize=(panels * (map_w + extra_w), map_h + 1.0), layout="constrained")
         axes = fig.subplots(1, panels, squeeze=False)[0]
     return fig, list(axes)
 
@@ -625,8 +637,9 @@ def channel_figure(ctx):
     if channel.has_zf:
         draw_snr_map(axes[1], ctx, channel.snr_zf_db, "SNR, ZF beamforming (eq. 20)", limits)
         snr_axes.append(axes[1])
-    map_w, map_h = room_layout(ctx).map_size_in
-    stacked = room_layout(ctx).stacked
+    layout = room_layout(ctx)
+    map_w, map_h = _row_map_size_in(layout, panels)
+    stacked = layout.stacked
     _map_colorbar(
         fig,
         image,
@@ -996,9 +1009,10 @@ def paired_figure(tables: dict[tuple[str, str], object], title: str):
     ax_ratio.grid(alpha=0.3)
     handles, labels = ax_dcz.get_legend_handles_labels()
     more, more_labels = ax_ratio.get_legend_handles_labels()
+    more_labels = [t if t == "same length" else f"length ratio, {t}" for t in more_labels]
     fig.legend(
-        handles + more[-1:],
-        labels + more_labels[-1:],
+        handles + more,
+        labels + more_labels,
         loc="outside lower center",
         ncol=2,
         frameon=False,
