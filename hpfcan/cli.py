@@ -6,13 +6,14 @@ into one ``interrupted: ...`` line and exit code 130.
 
 from __future__ import annotations
 
+import math
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from hpfcan.errors import HpfcanError, os_error_message
+from hpfcan.errors import ConfigError, HpfcanError, os_error_message
 
 app = typer.Typer(
     add_completion=False,
@@ -30,6 +31,26 @@ ConfigArg = Annotated[
 ]
 SeedOpt = Annotated[
     int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
+]
+
+
+def _figure_formats(value: str) -> tuple[str, ...]:
+    from hpfcan.output.figures import parse_figure_formats
+
+    try:
+        return parse_figure_formats(value)
+    except ValueError as err:
+        raise typer.BadParameter(str(err)) from None
+
+
+FiguresOpt = Annotated[
+    str,
+    typer.Option(
+        "--figures",
+        metavar="png|pdf|png,pdf|none",
+        callback=_figure_formats,
+        help="Figure formats to write, or none.",
+    ),
 ]
 
 
@@ -107,7 +128,20 @@ def solve(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
     ] = False,
-    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the figures.")] = False,
+    figures: FiguresOpt = "png",
+    no_figures: Annotated[
+        bool, typer.Option("--no-figures", help="Skip the figures (same as --figures none).")
+    ] = False,
+    trajectory: Annotated[
+        int | None,
+        typer.Option(
+            "--trajectory",
+            min=0,
+            metavar="ID",
+            help="Solve pair ID of the scenario's Monte-Carlo study (the trajectory_id of "
+            "trajectories.parquet) instead of agent.start_m / goal_m.",
+        ),
+    ] = None,
 ) -> None:
     """Plan blind and communication-aware paths for one scenario and write results.
 
@@ -117,12 +151,24 @@ def solve(
     from hpfcan.study.solve import run_solve
     from hpfcan.study.team_solve import run_team_solve
 
+    formats = () if no_figures else figures
     try:
         cfg = load_config(config, seed=seed)
         _plan_resources(cfg, "solve", geodesic=_geodesic_installed())
-        out_dir = out or Path("results") / f"{cfg.name}-solve"
-        job = run_team_solve if cfg.is_team else run_solve
-        outcome = job(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
+        out_dir = out or Path("results") / (
+            f"{cfg.name}-solve" if trajectory is None else f"{cfg.name}-pair-{trajectory}"
+        )
+        if cfg.is_team:
+            if trajectory is not None:
+                raise ConfigError(
+                    f"{cfg.source}: --trajectory re-solves one pair of a single-robot study; "
+                    "a multi-robot scenario (agents:) is solved as written"
+                )
+            outcome = run_team_solve(cfg, out_dir, overwrite=overwrite, figures=formats)
+        else:
+            outcome = run_solve(
+                cfg, out_dir, overwrite=overwrite, figures=formats, trajectory_id=trajectory
+            )
     except (HpfcanError, OSError) as err:
         _fail(err)
     except KeyboardInterrupt:
@@ -130,6 +176,12 @@ def solve(
     if cfg.is_team:
         _echo_team(outcome)
         return
+    if trajectory is not None:
+        start, goal = outcome.pair.start_m, outcome.pair.goal_m
+        typer.echo(
+            f"pair {trajectory} of the Monte-Carlo study: start ({start[0]:.3f}, "
+            f"{start[1]:.3f}) m, goal ({goal[0]:.3f}, {goal[1]:.3f}) m"
+        )
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
@@ -308,7 +360,10 @@ def montecarlo(
         fill_value=0,
         sort=False,
     )
-    counts["DCZ share"] = pooled_from_trajectories(table).map(lambda v: f"{100 * v:.1f} %")
+    pooled = pooled_from_trajectories(table).reindex(counts.index)
+    counts["DCZ share (reached)"] = pooled.map(
+        lambda v: "n/a" if math.isnan(v) else f"{100 * v:.1f} %"  # NaN: no reached path
+    )
     typer.echo(counts.to_string())
     for note in manifest.get("notes", []):
         typer.echo(f"note: {note}")
@@ -320,8 +375,9 @@ def plot(
     directory: Annotated[
         Path, typer.Argument(metavar="DIR", help="Output directory of solve or montecarlo.")
     ],
+    figures: FiguresOpt = "png,pdf",
 ) -> None:
-    """Figures (PDF and CDF of the SNR, Fig. 5) and report.md for a result directory.
+    """Figures (the SNR distribution of Fig. 5, pair-by-pair comparisons) and report.md.
 
     Example: hpfcan plot results/paper-cluttered-montecarlo
     """
@@ -330,14 +386,16 @@ def plot(
 
     try:
         team = is_team_result(directory)
-        outcome = run_team_plot(directory) if team else run_plot(directory)
+        job = run_team_plot if team else run_plot
+        outcome = job(directory, formats=figures)
     except (HpfcanError, OSError) as err:
         _fail(err)
     except KeyboardInterrupt:
         _interrupted("the figures and report may be incomplete; run hpfcan plot again")
     typer.echo(outcome.table)
-    typer.echo("The price of ignoring the others:" if team else "DCZ share, paper vs this run:")
-    for line in outcome.comparison:
+    if outcome.paired_lines:
+        typer.echo("the price of ignoring the others:" if team else "pair by pair:")
+    for line in outcome.paired_lines:
         typer.echo(f"  {line.removeprefix('- ')}")
     for path in [*outcome.figures, outcome.report_path]:
         typer.echo(f"wrote {path}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpfcan.output.figures import draw_snr_map, pyplot
+from hpfcan.output.figures import draw_snr_map, pyplot, snr_color_limits
 
 __all__ = ["team_figure", "team_rate_figure", "team_sinr_figure"]
 
@@ -31,8 +31,9 @@ def team_figure(ctx, result):
         1, 2, figsize=(map_width + 6.2, 5.4), layout="constrained", width_ratios=[map_width, 6.2]
     )
     snr = ctx.channel.snr_field_db("zf")
-    image = draw_snr_map(ax_map, ctx, snr, "robots' paths over the single-user ZF SNR")
-    fig.colorbar(image, ax=ax_map, label="ZF SNR, one robot [dB]", shrink=0.85, extend="both")
+    limits = snr_color_limits([snr], ~ctx.workspace.blocked)
+    image = draw_snr_map(ax_map, ctx, snr, "robots' paths over the single-user ZF SNR", limits)
+    fig.colorbar(image, ax=ax_map, label="ZF SNR, one robot [dB]", shrink=0.85, extend=limits[2])
     colours = plt.get_cmap("tab10")
     threshold = ctx.cfg.planner.dcz_threshold_db
     for k in range(len(result.names)):

@@ -11,6 +11,7 @@ precoder), the mean differences with intervals and the share of draws where coup
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -160,17 +161,17 @@ def is_team_result(path: str | Path) -> bool:
     return isinstance(manifest, dict) and bool(manifest.get("team"))
 
 
-def run_team_plot(path: str | Path) -> PlotOutcome:
-    """Figures into DIR/figures/ and DIR/report.md for a multi-robot study (verified first)."""
+def run_team_plot(path: str | Path, formats: Sequence[str] = ("pdf", "png")) -> PlotOutcome:
+    """Figures (in `formats`) and DIR/report.md for a multi-robot study (verified first)."""
     from hpfcan.output.marker import add_to_seal, directory_lock
 
     with directory_lock(Path(path), "plot", remove=True):
-        outcome = _team_plot(load_result_dir(path))
+        outcome = _team_plot(load_result_dir(path), formats)
         add_to_seal(path, [*outcome.figures, outcome.report_path])
     return outcome
 
 
-def _team_plot(result: ResultDir) -> PlotOutcome:
+def _team_plot(result: ResultDir, formats: Sequence[str]) -> PlotOutcome:
     from hpfcan.output.figures import save_figure
     from hpfcan.output.team_figures import team_rate_figure, team_sinr_figure
 
@@ -184,11 +185,13 @@ def _team_plot(result: ResultDir) -> PlotOutcome:
     n_draws = int(result.trajectories["trajectory_id"].nunique())
     what = f"{len(robots)} robots, {n_draws} random draws"
     title = f"{result.manifest['scenario']}: SINR along the joint trajectories, {what}"
-    fig = team_sinr_figure(by_method, result.threshold_db, shares, title)
-    figures = save_figure(fig, result.root / "figures" / "sinr_distribution")
-    rates_title = f"{result.manifest['scenario']}: rates, {what}"
-    rates = team_rate_figure(per_draw_rates(result.trajectories), rates_title)
-    figures += save_figure(rates, result.root / "figures" / "team_rates")
+    figures: list[Path] = []
+    if formats:
+        fig = team_sinr_figure(by_method, result.threshold_db, shares, title)
+        figures += save_figure(fig, result.root / "figures" / "sinr_distribution", formats)
+        rates_title = f"{result.manifest['scenario']}: rates, {what}"
+        rates = team_rate_figure(per_draw_rates(result.trajectories), rates_title)
+        figures += save_figure(rates, result.root / "figures" / "team_rates", formats)
     price = price_of_ignoring(result)
     table = _table(stats)
     header = "| " + " | ".join(table.columns) + " |"
@@ -223,4 +226,5 @@ def _team_plot(result: ResultDir) -> PlotOutcome:
     tmp.write_text("\n".join(text), encoding="utf-8")
     tmp.replace(report_path)
     shown = table.to_string(index=False)
-    return PlotOutcome(stats, figures, Path(report_path), shown, _price_lines(price))
+    paired = pd.DataFrame([price])
+    return PlotOutcome(stats, paired, figures, Path(report_path), shown, _price_lines(price))

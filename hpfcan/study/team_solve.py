@@ -15,6 +15,7 @@ Files written into the output directory (atomically):
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,9 +56,18 @@ def coupled_frame(result: TeamResult) -> pd.DataFrame:
 
 
 def run_team_solve(
-    cfg: ScenarioConfig, out_dir: str | Path, overwrite: bool = False, figures: bool = True
+    cfg: ScenarioConfig,
+    out_dir: str | Path,
+    overwrite: bool = False,
+    figures: bool | Sequence[str] = True,
 ) -> TeamOutcome:
-    """Plan every robot with every team method and write every output into `out_dir`."""
+    """Plan every robot with every team method and write every output into `out_dir`.
+
+    `figures`: the formats of ``figures/team`` (as for :func:`hpfcan.study.solve.run_solve`).
+    """
+    from hpfcan.output.figures import figure_formats
+
+    formats = figure_formats(figures)
     timings: dict[str, float] = {}
     with staged_output(out_dir, "solve", overwrite=overwrite) as stage:
         t0 = time.perf_counter()
@@ -78,12 +88,12 @@ def run_team_solve(
         ctx.channel.save(stage / "channel.npz")
         write_config(cfg, stage / "config.yaml")
         timings["write_s"] = time.perf_counter() - t0
-        if figures:
+        if formats:
             from hpfcan.output.figures import save_figure
             from hpfcan.output.team_figures import team_figure
 
             t0 = time.perf_counter()
-            save_figure(team_figure(ctx, result), stage / "figures" / "team")
+            save_figure(team_figure(ctx, result), stage / "figures" / "team", formats)
             timings["figures_s"] = time.perf_counter() - t0
         coupled = result.coupled
         manifest = {
