@@ -163,12 +163,9 @@ def test_plot_montecarlo_dir(mc_dir):
     assert "aware vs blind:" in result.output and "--trajectory" in result.output
 
 
-def test_plot_figure_formats(mc_dir, tmp_path):
-    import shutil
-
-    copy = tmp_path / "mc"
-    shutil.copytree(mc_dir, copy)
-    shutil.rmtree(copy / "figures", ignore_errors=True)
+def test_plot_figure_formats(tmp_path):
+    copy = tmp_path / "mc"  # a fresh study: a plotted folder's seal lists its figures
+    run_montecarlo(tiny_config(trajectories=8), copy, progress=False)
     assert CliRunner().invoke(app, ["plot", str(copy), "--figures", "none"]).exit_code == 0
     assert not (copy / "figures").exists() and (copy / "report.md").is_file()
     assert CliRunner().invoke(app, ["plot", str(copy), "--figures", "png"]).exit_code == 0

@@ -186,8 +186,8 @@ def test_solve_on_the_shipped_team_writes_agents_samples_and_the_figure(shipped_
         row = agents[(agents.agent == agent) & (agents.method == method)].iloc[0]
         assert group["t_s"].max() == pytest.approx(row["arrival_s"])
         assert group["snr_db"].mean() == pytest.approx(row["mean_sinr_db"])
-    for suffix in (".pdf", ".png"):
-        assert (out / "figures" / f"team{suffix}").stat().st_size > 0
+    assert (out / "figures" / "team.png").stat().st_size > 0  # PNG only by default
+    assert not (out / "figures" / "team.pdf").exists()
 
 
 def test_coupled_planning_converges_and_never_loses_to_the_independent_plans(shipped_team):
