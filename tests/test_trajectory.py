@@ -11,8 +11,8 @@ from scipy.spatial.distance import directed_hausdorff
 from hpfcan.errors import ConfigError
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.potential import PotentialField
+from hpfcan.planning.start_circle import StartCircle
 from hpfcan.planning.trajectory import (
-    StartCircle,
     gradient_at,
     resample_by_arc_length,
     trace_from_best_start,
@@ -147,7 +147,8 @@ def _uniform_field(ctx, grad_xy):
     grad_y = np.full((ny + 1, nx), grad_xy[1])
     grad_x[:, [0, -1]] = 0.0  # closed room border, as in every solved field
     grad_y[[0, -1], :] = 0.0
-    return PotentialField(op, (0, 0), (1, 1), np.zeros((ny, nx)), grad_x, grad_y, 1.0)
+    phi = np.zeros((ny, nx))
+    return PotentialField(op, (0, 0), (1, 1), phi, grad_x, grad_y, None, None, 1.0, 0.0, 0)
 
 
 def test_statuses_are_reported_not_raised():

@@ -26,7 +26,8 @@ import numpy as np
 
 from hpfcan.pipeline.metrics import path_metrics
 from hpfcan.planning.potential import PotentialField
-from hpfcan.planning.trajectory import StartCircle, Trajectory, resample_by_arc_length
+from hpfcan.planning.start_circle import StartCircle
+from hpfcan.planning.trajectory import Trajectory, resample_by_arc_length
 
 if TYPE_CHECKING:
     from hpfcan.pipeline.context import PlanningContext

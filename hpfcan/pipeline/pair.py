@@ -22,7 +22,8 @@ from hpfcan.pipeline.methods import (
     PlannerResult,
     method_result,
 )
-from hpfcan.planning.trajectory import sample_start_circle, trace_from_best_start
+from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.trajectory import trace_from_best_start
 
 __all__ = ["PairResult", "solve_pair"]
 
@@ -57,12 +58,10 @@ def solve_pair(
             raise WorkspaceError(
                 f"{name} ({point[0]:g}, {point[1]:g}) is not in the planning region"
             )
-    start_cell = tuple(int(i) for i in ws.cell_of(start))
-    goal_cell = tuple(int(i) for i in ws.cell_of(goal))
     planner_cfg = ctx.cfg.planner
     planners: dict[str, PlannerResult] = {}
     for planner in PLANNERS:
-        potential = ctx.operators[planner].solve(start_cell, goal_cell)
+        potential = ctx.operators[planner].solve(start, goal)
         circle = sample_start_circle(
             potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
         )

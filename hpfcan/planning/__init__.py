@@ -1,8 +1,10 @@
 """Harmonic potential fields and the paths they give.
 
 - :mod:`.potential`: ``div(gamma grad phi) = 0`` by finite volumes, factored once per map,
-  one dipole solve per start/goal pair.
-- :mod:`.trajectory`: rho on the start circle S, streamlines of ``-grad phi``, resampling.
+  one sparse solve per start/goal pair, with an a-posteriori accuracy check.
+- :mod:`.lattice_green`: the lattice Green's function of the 5-point Laplacian.
+- :mod:`.start_circle`: rho on the start circle S, with the source's singular part exact.
+- :mod:`.trajectory`: streamlines of ``-grad phi``, resampling.
 - :mod:`.geodesic`: the fast-marching minimiser of ``integral ds / eta`` (the Upsilon optimum).
 - :mod:`.analysis`: rho and phi along paths, the Upsilon identity, path distances.
 

@@ -1,21 +1,35 @@
 """Harmonic potential fields: div(gamma grad phi) = 0 by finite volumes, factored once per map.
 
 Discretisation (cell-centred finite volumes on the workspace grid, 5-point stencil): for every
-free cell c, ``sum_f g_f (phi_nb(f) - phi_c) = 0`` over its four faces f, with the face
+free cell c, ``sum_f g_f (phi_nb(f) - phi_c) = b_c`` over its four faces f, with the face
 conductance the harmonic mean ``g_f = 2 g_c g_nb / (g_c + g_nb)``. A face towards an obstacle,
 another free region or the outside has ``g_f = 0``: zero flux, the Neumann condition of eq. 6,
 with no special code. Positive weights make the matrix an M-matrix, so the discrete maximum
-principle holds exactly (checked after every solve).
+principle holds exactly (checked after every solve, to the solve's estimated accuracy).
 
-Factor once, solve per pair (`../shared/reference/hpf-vva.md` sec. 3.4): the graph Laplacian
-L depends on the map only. With one node grounded, the reduced L is symmetric positive
-definite and factored once (SuperLU, symmetric mode, kept as L D L^T: :class:`LDLFactor`).
-For a start cell s and goal cell g, ``L x = e_s - e_g`` injects unit current at s and
-extracts it at g; x is discrete-harmonic at every other node, so
-``phi = (x - x_g) / (x_s - x_g)`` is exactly the solution with ``phi(s) = 1`` and
-``phi(g) = 0``. Start and goal are single cells (point conditions): the streamline geometry
-and the argmax of rho on S converge under refinement, while the overall scale of grad phi
-drifts like 1/ln(1/h), which affects the reported rho but no path.
+Factor once, solve per pair: the graph Laplacian L depends on the map only. With one node
+grounded, the reduced L is symmetric positive definite and factored once (SuperLU, symmetric
+mode, kept as L D L^T: :class:`LDLFactor`). A start/goal pair is a unit current injected at
+the start point and extracted at the goal point (:class:`PointSource`: each spread bilinearly
+over the surrounding cell centres, so the discrete source sits at the point, not at a cell
+centre); x = L^-1 b is discrete-harmonic everywhere else, and
+``phi = (x - min_sink x) / (max_source x - min_sink x)`` is in [0, 1]. A point on a cell
+centre is exactly the Dirichlet condition phi = 1 (or 0) at that cell. The sparse right-hand
+side makes the forward substitution visit only its elimination-tree paths. Near a source phi
+is dominated by its singular part ``-strength ln(r) / (2 pi)``; rho on the start circle is
+evaluated with that part exact (:mod:`hpfcan.planning.start_circle`).
+
+Accuracy (a posteriori, every solve): the residual ``r = b / span - L phi`` is computed face by
+face. The grounded matrix A is an M-matrix, so ``A^-1 >= 0`` entrywise and
+``|error| <= max_c(|r_c| / d_c) A^-1 d`` (d its diagonal): with ``error_gain = max(A^-1 d)``
+(one solve per map) the bound costs one pass over the grid per pair, and on ordinary maps it
+is ~1e-10 at round-off. Above :data:`ACCURACY_TOL` the solve is refined on the factor
+(``x += A^-1 r``): a +-60 dB cell-to-cell map loses its weak faces to round-off in the
+factor (phi off by 1e-3 to 1e-1 unrefined). After two or more corrections of sizes
+``c_k`` the estimate is also ``c_k q / (1 - q)`` with ``q = c_k / c_(k-1)`` the observed
+contraction. A solve whose estimate stays above the tolerance after :data:`MAX_REFINEMENTS`
+steps raises :class:`SolverError`. The maximum-principle guard allows the estimated error
+plus the round-off of ``x - min_sink x``, so a valid solve is never rejected at round-off.
 
 Conductivity: communication-aware ``gamma = 10^(max(snr_db, gamma_floor_db)/10)`` (linear
 SNR, floored so that it stays positive); communication-blind ``gamma = 1``. Only ln gamma
@@ -41,12 +55,14 @@ __all__ = [
     "build_operator",
     "LDLFactor",
     "aware_conductivity",
-    "MAXIMUM_PRINCIPLE_TOL",
+    "ACCURACY_TOL",
+    "PointSource",
 ]
 
-#: Allowed excursion of phi outside [0, 1]: a few hundred ulps of the O(1) values, far below
-#: any violation a wrong stencil or sign would produce (those are O(1e-2) or larger).
-MAXIMUM_PRINCIPLE_TOL = 1e-9
+#: Largest accepted estimated error of phi (a-posteriori check of every solve).
+ACCURACY_TOL = 1e-6
+#: Steps of iterative refinement on the factor before a solve counts as inaccurate.
+MAX_REFINEMENTS = 4
 
 
 def aware_conductivity(snr_db: np.ndarray, gamma_floor_db: float) -> np.ndarray:
@@ -65,12 +81,11 @@ def _harmonic_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _potential_on_grid(in_region, weight_x, weight_y, values, grounded, x_goal, span, h):
+def _potential_on_grid(in_region, weight_x, weight_y, values, x_goal, span, h):
     """Normalised phi on the grid, its face gradients and its range, in one pass.
 
     Node k (nodes are numbered in row-major order of `in_region`, see
-    :func:`build_operator`) has the raw potential ``x_k = values[k]``, or with `grounded`
-    ``x_0 = 0`` and ``x_k = values[k - 1]`` (the reduced solve's unknowns); its cell gets
+    :func:`build_operator`) has the raw potential ``x_k = values[k]``; its cell gets
     ``phi = (x_k - x_goal) / span`` (NaN outside the region). On an open face (weight > 0)
     the gradient is ``(phi_right - phi_left) / h``; every other face gets 0. Returns
     ``(phi, grad_x, grad_y, min phi, max phi)`` (min and max NaN if any phi is NaN). These
@@ -85,9 +100,7 @@ def _potential_on_grid(in_region, weight_x, weight_y, values, grounded, x_goal, 
     for iy in range(ny):
         for ix in range(nx):
             if in_region[iy, ix]:
-                k = node - 1 if grounded else node  # k = -1: the grounded node
-                raw = values[k] if k >= 0 else 0.0
-                value = (raw - x_goal) / span
+                value = (values[node] - x_goal) / span
                 phi[iy, ix] = value
                 if value != value:
                     has_nan = True
@@ -113,35 +126,42 @@ def _potential_on_grid(in_region, weight_x, weight_y, values, grounded, x_goal, 
 
 
 @njit(cache=True)
-def _solve_dipole(Lp, Li, Lx, d, perm_r, perm_c, parent, a, b):
-    """x = A^-1 (e_a - e_b) from ``P A P^T = L D L^T`` (a or b = -1: that term is absent).
+def _ancestor_union(parent, nodes):
+    """Sorted union of the elimination-tree paths from `nodes` to the root."""
+    seen = np.zeros(parent.size, dtype=np.bool_)
+    count = 0
+    for start in nodes:
+        k = start
+        while k != -1 and not seen[k]:
+            seen[k] = True
+            count += 1
+            k = parent[k]
+    out = np.empty(count, dtype=np.int64)
+    j = 0
+    for k in range(parent.size):
+        if seen[k]:
+            out[j] = k
+            j += 1
+    return out
 
-    Forward: ``L^-1 e_a`` is non-zero only on the ancestors of a in the elimination tree
-    (``parent``), so only those columns are visited. Then the diagonal, then a full
-    backward pass with L^T (column dot products).
+
+@njit(cache=True)
+def _ldl_solve(Lp, Li, Lx, d, perm_r, perm_c, b, columns):
+    """x = A^-1 b from ``P A P^T = L D L^T``, the forward pass over `columns` only.
+
+    ``L^-1 P b`` is non-zero only on the ancestors (elimination tree) of the non-zeros of
+    ``P b``; `columns` lists them in increasing order (all columns for a dense b). Then the
+    diagonal, then a full backward pass with L^T (column dot products).
     """
     n = d.size
     y = np.zeros(n)
-    i = perm_r[a] if a >= 0 else -1
-    j = perm_r[b] if b >= 0 else -1
-    if i >= 0:
-        y[i] = 1.0
-    if j >= 0:
-        y[j] -= 1.0
-    while i != -1 or j != -1:  # the union of both ancestor paths, in increasing order
-        if j == -1 or (i != -1 and i < j):
-            col = i
-            i = parent[i]
-        elif i == -1 or j < i:
-            col = j
-            j = parent[j]
-        else:
-            col = i
-            i = parent[i]
-            j = parent[j]
+    for k in range(n):
+        y[perm_r[k]] = b[k]
+    for col in columns:
         y_col = y[col]
-        for k in range(Lp[col] + 1, Lp[col + 1]):
-            y[Li[k]] -= Lx[k] * y_col
+        if y_col != 0.0:
+            for k in range(Lp[col] + 1, Lp[col + 1]):
+                y[Li[k]] -= Lx[k] * y_col
     for col in range(n):
         y[col] /= d[col]
     for col in range(n - 1, -1, -1):
@@ -208,11 +228,73 @@ class LDLFactor:
             int(lu.L.nnz + lu.U.nnz),
         )
 
-    def solve_dipole(self, a: int, b: int) -> np.ndarray:
-        """``A^-1 (e_a - e_b)`` (n,); an index of -1 leaves its term out."""
-        return _solve_dipole(
-            self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, self.parent, a, b
-        )
+    def solve_sparse(self, nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """``A^-1 b`` (n,) for b non-zero only at `nodes` (with `values`)."""
+        b = np.zeros(self.d.size)
+        np.add.at(b, nodes, values)
+        columns = _ancestor_union(self.parent, self.perm_r[np.asarray(nodes, dtype=np.int64)])
+        return self._solve(b, columns)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``A^-1 b`` (n,) for a dense right-hand side."""
+        return self._solve(np.asarray(b, dtype=float), np.arange(self.d.size, dtype=np.int64))
+
+    def _solve(self, b, columns):
+        return _ldl_solve(self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, b, columns)
+
+
+@njit(cache=True)
+def _residual(in_region, weight_x, weight_y, phi, rhs, ground):
+    """Residual ``r = rhs - L phi`` (nodes,) in face form, and ``max |r_c| / d_c`` (ground out).
+
+    ``(L phi)_c = sum_f g_f (phi_c - phi_nb)`` over the open faces of cell c (d_c their sum),
+    computed face by face: the round-off of r is that of the potential differences.
+    """
+    ny, nx = in_region.shape
+    r = np.empty(rhs.size)
+    worst = 0.0
+    node = 0
+    for iy in range(ny):
+        for ix in range(nx):
+            if not in_region[iy, ix]:
+                continue
+            centre = phi[iy, ix]
+            total = 0.0
+            degree = 0.0
+            for w, other in (
+                (weight_x[iy, ix - 1] if ix > 0 else 0.0, phi[iy, max(ix - 1, 0)]),
+                (weight_x[iy, ix] if ix < nx - 1 else 0.0, phi[iy, min(ix + 1, nx - 1)]),
+                (weight_y[iy - 1, ix] if iy > 0 else 0.0, phi[max(iy - 1, 0), ix]),
+                (weight_y[iy, ix] if iy < ny - 1 else 0.0, phi[min(iy + 1, ny - 1), ix]),
+            ):
+                if w > 0:
+                    total += w * (centre - other)
+                    degree += w
+            r[node] = rhs[node] - total
+            if node != ground and degree > 0:
+                worst = max(worst, abs(r[node]) / degree)
+            node += 1
+    return r, worst
+
+
+@dataclass(frozen=True, eq=False)
+class PointSource:
+    """A unit current injected (``current = 1``) or extracted (``-1``) at a point.
+
+    The current is spread bilinearly over the centres of the (up to) four cells around
+    `point_m`, so that the discrete source sits at the point itself (its dipole moment about
+    the point is zero), not at a cell centre; a share that falls on a cell outside the region
+    is folded onto its mirror cell across the closed face (the image of a Neumann wall).
+    `strength` is the coefficient of the singular part ``phi ~ -strength ln(r) / (2 pi)``
+    of the normalised potential [1], ``current / (k span)`` with k the local normalised
+    conductance.
+    """
+
+    point_m: np.ndarray
+    cells: np.ndarray
+    weights: np.ndarray
+    current: float
+    strength: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,14 +304,21 @@ class PotentialField:
     Attributes
     ----------
     phi : (ny, nx) ndarray
-        Potential at cell centres; NaN outside the operator's region.
+        Potential at cell centres, in [0, 1] (1 at the highest source cell, 0 at the lowest
+        sink cell); NaN outside the operator's region.
     grad_x : (ny, nx + 1) ndarray
         d phi / dx [1/m] on the vertical faces at x = ix h (0 on closed faces).
     grad_y : (ny + 1, nx) ndarray
         d phi / dy [1/m] on the horizontal faces at y = iy h.
+    source, sink : PointSource
+        The unit current injected at the start and extracted at the goal.
     flux : float
-        Total current ``sum_f g_f (phi_s - phi_nb)`` leaving the start cell (equal to the
-        current entering the goal); in units of the normalised conductance.
+        Total current from source to sink for this normalisation of phi, ``1 / span`` [in
+        units of the normalised conductance].
+    error_estimate : float
+        Estimated largest error of phi (a posteriori, see :meth:`PotentialOperator.solve`).
+    refinements : int
+        Steps of iterative refinement the solve needed (0 for almost every map).
     """
 
     operator: PotentialOperator
@@ -238,7 +327,11 @@ class PotentialField:
     phi: np.ndarray
     grad_x: np.ndarray
     grad_y: np.ndarray
+    source: PointSource
+    sink: PointSource
     flux: float
+    error_estimate: float
+    refinements: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -278,62 +371,196 @@ class PotentialOperator:
 
     @cached_property
     def factor(self) -> LDLFactor:
-        """L D L^T of L with node 0 grounded (computed on first use, then reused)."""
-        return LDLFactor.of(self.laplacian[1:, 1:].tocsc(), self.label)
+        """L D L^T of L with node `ground` grounded (computed on first use, then reused)."""
+        return LDLFactor.of(self.grounded_laplacian, self.label)
+
+    @cached_property
+    def ground(self) -> int:
+        """The grounded node (x = 0): the best-connected cell (largest diagonal of L).
+
+        Grounding where the conductance is high keeps ``A^-1 d`` (:attr:`error_gain`) small;
+        a ground in a weak corner would make it scale with the map's contrast.
+        """
+        return int(np.argmax(self.laplacian.diagonal()))
+
+    @property
+    def grounded_laplacian(self) -> sp.csc_matrix:
+        """L without the row and column of :attr:`ground` (symmetric positive definite)."""
+        keep = np.arange(self.nodes) != self.ground
+        return self.laplacian[keep][:, keep].tocsc()
+
+    @cached_property
+    def error_gain(self) -> float:
+        """``max(A^-1 d)`` for the grounded matrix A and its diagonal d (one solve per map).
+
+        A is a non-singular M-matrix, so ``A^-1 >= 0`` entrywise: a residual with
+        ``|r_c| <= rho d_c`` leaves an error ``|A^-1 r| <= rho A^-1 d``.
+        """
+        return float(self.factor.solve(np.delete(self.laplacian.diagonal(), self.ground)).max())
+
+    @cached_property
+    def conductance(self) -> np.ndarray:
+        """Normalised conductivity gamma / max(gamma) (ny, nx), 0 outside the region."""
+        return np.where(self.in_region, self.gamma / np.nanmax(self.gamma), 0.0)
 
     def __getstate__(self):
         """Pickle without the factor: a worker refactors once on first use."""
         state = self.__dict__.copy()
         state.pop("factor", None)
+        state.pop("error_gain", None)
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
 
-    def solve(self, start_cell: tuple[int, int], goal_cell: tuple[int, int]) -> PotentialField:
-        """phi with phi(start) = 1, phi(goal) = 0 for cells (iy, ix) of the region."""
-        s, g = int(self.node_of[start_cell]), int(self.node_of[goal_cell])
-        if s < 0 or g < 0:
-            raise SolverError(f"start {start_cell} or goal {goal_cell} is not in the region")
-        if s == g:
+    def cell_of(self, point_m) -> tuple[int, int]:
+        """(iy, ix) of the cell holding `point_m` (floor(x / h), clipped to the grid)."""
+        ny, nx = self.shape
+        h = self.resolution_m
+        ix = min(max(math.floor(float(point_m[0]) / h), 0), nx - 1)
+        iy = min(max(math.floor(float(point_m[1]) / h), 0), ny - 1)
+        return iy, ix
+
+    def point_source(self, point_m) -> tuple[np.ndarray, np.ndarray]:
+        """Cells (k, 2) and weights (k,) of the bilinear spread of a point (see PointSource)."""
+        h = self.resolution_m
+        ny, nx = self.shape
+        fx = float(point_m[0]) / h - 0.5
+        fy = float(point_m[1]) / h - 0.5
+        ix0, iy0 = math.floor(fx), math.floor(fy)
+        tx, ty = fx - ix0, fy - iy0
+        shares: dict[tuple[int, int], float] = {}
+        home = self.cell_of(point_m)
+        for dy, wy in ((0, 1 - ty), (1, ty)):
+            for dx, wx in ((0, 1 - tx), (1, tx)):
+                if wx * wy == 0.0:
+                    continue
+                cell = (iy0 + dy, ix0 + dx)
+                partners = (cell, (cell[0], ix0 + 1 - dx), (iy0 + 1 - dy, cell[1]), home)
+                for iy, ix in partners:  # itself, then its mirror across x, across y
+                    if 0 <= iy < ny and 0 <= ix < nx and self.in_region[iy, ix]:
+                        shares[(iy, ix)] = shares.get((iy, ix), 0.0) + wx * wy
+                        break
+        cells = np.array(list(shares), dtype=np.int64).reshape(-1, 2)
+        weights = np.array(list(shares.values()))
+        return cells, weights / weights.sum()
+
+    def solve(self, start_m, goal_m) -> PotentialField:
+        """phi for a unit current from the point `start_m` to the point `goal_m` [m].
+
+        ``L x = b`` with b the two bilinearly spread point currents (:class:`PointSource`),
+        one sparse solve on the factor; ``phi = (x - min_sink x) / span`` with
+        ``span = max_source x - min_sink x``, so that phi is in [0, 1] by the discrete
+        maximum principle (a source or sink on a cell centre is the Dirichlet condition
+        phi = 1 or 0 at that cell). Then the a-posteriori check (module docstring):
+        refined on the factor while the estimated error is above :data:`ACCURACY_TOL`, a
+        :class:`SolverError` if it stays above.
+        """
+        start_cell, goal_cell = self.cell_of(start_m), self.cell_of(goal_m)
+        for name, cell in (("start", start_cell), ("goal", goal_cell)):
+            if not self.in_region[cell]:
+                raise SolverError(f"the {name} cell {cell} is not in the {self.label} region")
+        if start_cell == goal_cell:
             raise SolverError("start and goal fall in the same grid cell; refine the grid")
-        # node 0 is grounded (x_0 = 0) and not an unknown: x[k - 1] is the potential of node k
-        x = self.factor.solve_dipole(s - 1, g - 1)
-        x_s = x[s - 1] if s > 0 else 0.0
-        x_g = x[g - 1] if g > 0 else 0.0
-        span = x_s - x_g
-        if not np.isfinite(span) or span <= 0:
-            raise SolverError(
-                f"the {self.label} potential solve failed (phi_s - phi_g = {span}); "
-                "the conductivity map may be degenerate, raise planner.gamma_floor_db"
-            )
-        phi, grad_x, grad_y, low, high = _potential_on_grid(
-            self.in_region, self.weight_x, self.weight_y, x, True, x_g, span, self.resolution_m
-        )
-        if low < -MAXIMUM_PRINCIPLE_TOL or high > 1 + MAXIMUM_PRINCIPLE_TOL:
+        src_cells, src_w = self.point_source(start_m)
+        snk_cells, snk_w = self.point_source(goal_m)
+        src_nodes = self.node_of[src_cells[:, 0], src_cells[:, 1]]
+        snk_nodes = self.node_of[snk_cells[:, 0], snk_cells[:, 1]]
+        nodes = np.concatenate([src_nodes, snk_nodes])
+        values = np.concatenate([src_w, -snk_w])
+        rhs = np.zeros(self.nodes)
+        np.add.at(rhs, nodes, values)
+        unknown = nodes != self.ground  # x_ground = 0; reduced index k - (k > ground)
+        reduced = nodes[unknown] - (nodes[unknown] > self.ground)
+        x = np.insert(self._solve_reduced(reduced, values[unknown]), self.ground, 0.0)
+        x, span, grid, error, refinements = self._checked(x, rhs, src_nodes, snk_nodes)
+        phi, grad_x, grad_y, low, high = grid
+        # round-off allowance of the maximum principle: the error estimate, plus the
+        # cancellation in x - bottom for potentials far from the grounded node's
+        slack = error + 64 * np.finfo(float).eps * max(1.0, np.abs(x).max() / span)
+        if low < -slack or high > 1 + slack:
             raise SolverError(
                 f"the {self.label} potential violates the maximum principle "
                 f"(min {low:.3e}, max {high:.3e}); raise planner.gamma_floor_db"
             )
-        return self._assemble_field(start_cell, goal_cell, phi, grad_x, grad_y)
-
-    def _field(self, start_cell, goal_cell, phi_nodes: np.ndarray) -> PotentialField:
-        """The field of given node potentials `phi_nodes` (nodes), already normalised."""
-        phi, grad_x, grad_y, _, _ = _potential_on_grid(
-            self.in_region,
-            self.weight_x,
-            self.weight_y,
-            phi_nodes,
-            False,
-            0.0,
-            1.0,
-            self.resolution_m,
+        source = self._source(start_m, src_cells, src_w, 1.0, span)
+        sink = self._source(goal_m, snk_cells, snk_w, -1.0, span)
+        return PotentialField(
+            self,
+            start_cell,
+            goal_cell,
+            phi,
+            grad_x,
+            grad_y,
+            source,
+            sink,
+            1.0 / span,
+            error,
+            refinements,
         )
-        return self._assemble_field(start_cell, goal_cell, phi, grad_x, grad_y)
 
-    def _assemble_field(self, start_cell, goal_cell, phi, grad_x, grad_y) -> PotentialField:
-        flux = self.cell_outflow(phi, start_cell)
-        return PotentialField(self, start_cell, goal_cell, phi, grad_x, grad_y, flux)
+    def _checked(self, x, rhs, src_nodes, snk_nodes):
+        """The a-posteriori check and refinement of :meth:`solve`.
+
+        Returns ``(x, span, grid, error, refinements)``: the (refined) reduced solution, the
+        normalisation ``phi = (x - min_sink x) / span``, :func:`_potential_on_grid` of it and
+        the estimated largest error of phi.
+        """
+        refinements = 0
+        steps: list[float] = []  # sizes of the refinement corrections, in units of phi
+        while True:
+            bottom = x[snk_nodes].min()
+            span = x[src_nodes].max() - bottom
+            if not np.isfinite(span) or span <= 0:
+                raise SolverError(
+                    f"the {self.label} potential solve failed (phi_s - phi_g = {span}); "
+                    "the conductivity map may be degenerate, raise planner.gamma_floor_db"
+                )
+            grid = _potential_on_grid(
+                self.in_region,
+                self.weight_x,
+                self.weight_y,
+                x,
+                bottom,
+                span,
+                self.resolution_m,
+            )
+            residual, worst = _residual(
+                self.in_region, self.weight_x, self.weight_y, grid[0], rhs / span, self.ground
+            )
+            error = 2 * worst * self.error_gain
+            if len(steps) >= 2 and steps[-1] < steps[-2]:
+                # contracting refinement: the remaining error is about q / (1 - q) times the
+                # last correction, q the observed contraction factor
+                q = steps[-1] / steps[-2]
+                error = min(error, 2 * steps[-1] * q / (1 - q))
+            if error <= ACCURACY_TOL or refinements == MAX_REFINEMENTS:
+                break
+            correction = (
+                np.insert(self.factor.solve(np.delete(residual, self.ground)), self.ground, 0.0)
+                * span
+            )
+            steps.append(float(np.abs(correction).max() / span))
+            x = x + correction
+            refinements += 1
+        if not error <= ACCURACY_TOL:
+            raise SolverError(
+                f"the {self.label} potential is not accurate to {ACCURACY_TOL:g} (estimated "
+                f"error {error:.1e} after {refinements} refinements): the conductivity map's "
+                "contrast is too high for double precision; raise planner.gamma_floor_db or "
+                "smooth the map"
+            )
+        return x, span, grid, error, refinements
+
+    def _solve_reduced(self, nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """``A^-1 b`` of the grounded system for a sparse b (the benchmark's baseline swaps it)."""
+        return self.factor.solve_sparse(nodes, values)
+
+    def _source(self, point_m, cells, weights, current, span) -> PointSource:
+        k = 1.0 / np.sum(weights / self.conductance[cells[:, 0], cells[:, 1]])
+        return PointSource(
+            np.asarray(point_m, dtype=float), cells, weights, current, current / (k * span)
+        )
 
     def cell_outflow(self, phi: np.ndarray, cell: tuple[int, int]) -> float:
         """Net current ``sum_f g_f (phi_c - phi_nb)`` leaving `cell` through its four faces.

@@ -7,9 +7,8 @@ other region or room border) carries a zero normal derivative, so the interpolat
 velocity vanishes on every wall face (except within half a cell of a convex corner, where the
 tracer slides).
 
-Start point (eqs. 7-9): `start_directions` points ``p_k = p_S + r (cos a_k, sin a_k)`` on the
-circle S of radius `start_radius_m`; ``rho_k = gamma(p_k) |grad phi(p_k)|`` (gamma of the cell
-holding p_k); the path starts at the free point with the largest rho.
+Start point (eqs. 7-9): rho on the start circle S is sampled by
+:mod:`hpfcan.planning.start_circle`; the path starts at the free point of S with the largest rho.
 
 Streamline (eq. 10): ``dp/ds = -grad phi / |grad phi|`` in arc length s, classical RK4 with a
 fixed step (`step_m`, default h/4, so a step never skips a cell). A step whose end, or whose
@@ -28,17 +27,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
 from hpfcan.planning.potential import PotentialField
-from hpfcan.scenario.grid import cell_index
+
+if TYPE_CHECKING:
+    from hpfcan.planning.start_circle import StartCircle
 
 __all__ = [
     "Trajectory",
-    "StartCircle",
-    "sample_start_circle",
+    "interpolate_face_gradients",
     "trace_streamline",
     "trace_from_best_start",
     "resample_by_arc_length",
@@ -80,22 +81,6 @@ class Trajectory:
     def length_m(self) -> float:
         """Arc length of the polyline [m]."""
         return float(np.sum(np.hypot(*np.diff(self.xy_m, axis=0).T)))
-
-
-@dataclass(frozen=True, eq=False)
-class StartCircle:
-    """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked)."""
-
-    angles_deg: np.ndarray
-    points_m: np.ndarray
-    rho: np.ndarray
-
-    @property
-    def best(self) -> int:
-        """Index of the largest rho among free points (-1 if none is free)."""
-        if not np.any(np.isfinite(self.rho)):
-            return -1
-        return int(np.nanargmax(self.rho))
 
 
 @njit(cache=True)
@@ -261,34 +246,14 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
 
 def gradient_at(field: PotentialField, xy_m: np.ndarray) -> np.ndarray:
     """Interpolated grad phi (..., 2) [1/m] at points (..., 2)."""
+    h = field.operator.resolution_m
+    return interpolate_face_gradients(field.grad_x, field.grad_y, h, xy_m).reshape(np.shape(xy_m))
+
+
+def interpolate_face_gradients(grad_x, grad_y, h: float, xy_m) -> np.ndarray:
+    """Staggered bilinear interpolation (k, 2) of face gradients (as in a PotentialField)."""
     pts = np.ascontiguousarray(np.asarray(xy_m, dtype=float).reshape(-1, 2))
-    grad = _gradient_many(field.grad_x, field.grad_y, field.operator.resolution_m, pts)
-    return grad.reshape(np.shape(xy_m))
-
-
-def sample_start_circle(
-    field: PotentialField, start_m, radius_m: float, directions: int
-) -> StartCircle:
-    """rho = gamma |grad phi| at `directions` equally spaced points of S (eq. 9)."""
-    op = field.operator
-    angles = np.arange(directions) * 360.0 / directions
-    rad = np.deg2rad(angles)
-    points = np.asarray(start_m, dtype=float) + radius_m * np.column_stack(
-        [np.cos(rad), np.sin(rad)]
-    )
-    h = op.resolution_m
-    ny, nx = op.shape
-    iy, ix = cell_index(points, h, op.shape)
-    # a point of S counts only if the straight ray from the start to it stays in the region
-    ray = np.asarray(start_m, dtype=float) + np.linspace(0, 1, 9)[:, None, None] * (
-        points - np.asarray(start_m, dtype=float)
-    )
-    inside = (ray >= 0).all(axis=-1) & (ray[..., 0] < nx * h) & (ray[..., 1] < ny * h)
-    ray_iy, ray_ix = cell_index(ray, h, op.shape)
-    free = np.all(inside & op.in_region[ray_iy, ray_ix], axis=0)
-    grad = gradient_at(field, points)
-    rho = np.where(free, op.gamma[iy, ix] * np.hypot(grad[:, 0], grad[:, 1]), np.nan)
-    return StartCircle(angles, points, rho)
+    return _gradient_many(grad_x, grad_y, h, pts)
 
 
 def trace_streamline(

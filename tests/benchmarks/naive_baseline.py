@@ -1,15 +1,13 @@
 """The naive baseline of the Monte-Carlo benchmark: a fresh sparse direct solve per pair.
 
-For every start/goal pair it imposes the Dirichlet conditions phi(start) = 1, phi(goal) = 0
-on the assembled finite-volume Laplacian L (drop the two rows and columns; the known values
-move to the right-hand side, ``A phi_free = -L[free, start]``) and calls
+For every start/goal pair it solves the same grounded system ``A x = b`` as the engine (the
+start and goal point currents, :meth:`PotentialOperator.solve`) with
 ``scipy.sparse.linalg.spsolve`` (SuperLU with its default COLAMD ordering: order, factor and
 solve again for every pair). That is what a straightforward implementation does; the engine
-instead factors L once per map and answers each pair with two triangular solves
+instead factors L once per map and answers each pair with one sparse triangular solve
 (:mod:`hpfcan.planning.potential`). Assembly of L itself is not repeated here, which only
-flatters the
-baseline. Everything after the potential (start circle, streamline, SNR sampling, metrics)
-is the same :func:`hpfcan.pipeline.pair.solve_pair` code.
+flatters the baseline. Everything else (normalisation, the accuracy check, start circle,
+streamline, SNR sampling, metrics) is the same :func:`hpfcan.pipeline.pair.solve_pair` code.
 """
 
 from __future__ import annotations
@@ -20,27 +18,19 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from hpfcan.pipeline import PlanningContext
-from hpfcan.planning.potential import PotentialField, PotentialOperator
+from hpfcan.planning.potential import PotentialOperator
 
 __all__ = ["NaiveDirichletOperator", "naive_context"]
 
 
 class NaiveDirichletOperator(PotentialOperator):
-    """A :class:`PotentialOperator` whose `solve` re-solves the Dirichlet problem from scratch."""
+    """A :class:`PotentialOperator` whose linear solve starts from scratch for every pair."""
 
-    def solve(self, start_cell, goal_cell) -> PotentialField:
-        """phi with phi(start) = 1, phi(goal) = 0 by one `spsolve` of the reduced system."""
-        s, g = int(self.node_of[start_cell]), int(self.node_of[goal_cell])
-        free = np.ones(self.nodes, dtype=bool)
-        free[[s, g]] = False
-        L = self.laplacian.tocsr()
-        rows = L[free]
-        A = rows[:, free].tocsc()
-        b = -rows[:, [s]].toarray().ravel()
-        phi_nodes = np.empty(self.nodes)
-        phi_nodes[free] = spla.spsolve(A, b)
-        phi_nodes[s], phi_nodes[g] = 1.0, 0.0
-        return self._field(start_cell, goal_cell, phi_nodes)
+    def _solve_reduced(self, nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """``A^-1 b`` by one `spsolve` of the grounded system."""
+        b = np.zeros(self.nodes - 1)
+        np.add.at(b, nodes, values)
+        return spla.spsolve(self.grounded_laplacian, b)
 
 
 def naive_context(ctx: PlanningContext) -> PlanningContext:

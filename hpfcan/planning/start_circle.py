@@ -1,0 +1,179 @@
+"""The start circle S (eqs. 7-9): rho = gamma |grad phi| on it, the singular part exact.
+
+Why a correction is needed: on S (radius eps, 2 cells at the default 0.1 m / 0.05 m) the
+potential of a point source is dominated by its singular part ``-ln(r) / (2 pi k)``, the
+same in every direction; the start rule (eq. 8) is decided by the O(1) regular part on top
+of it, a relative modulation of only O(eps / distance) (``rho max / min = 1.07`` for a 3 m
+pair at eps = 0.1 m). The 5-point discrete source is not isotropic: its lattice Green's
+function has a ``cos(4 theta) / (24 pi r^2)`` term (:mod:`hpfcan.planning.lattice_green`), a few per
+cent of the gradient at 2 cells, and bilinear interpolation of a 1/r gradient adds an error
+of the same order. Both exceed the physical modulation, and the argmax snapped to the grid
+axes whatever the grid.
+
+Method (singularity subtraction with the lattice Green's function): the solve injects the
+current as a bilinear spread over the cell centres around the start point
+(:class:`~hpfcan.planning.potential.PointSource`); near the source the discrete potential is
+
+    phi_h = sigma sum_i w_i G_lat(. - c_i) + w_h,
+
+with ``sigma = strength`` (``1 / (k span)``) and G_lat the exact lattice Green's function, so
+that w_h, the discrete regular part (the field of the goal and the walls, plus the
+``r ln r`` term of a varying conductivity), is smooth and well interpolated. On S we
+evaluate
+
+    grad phi(p) = -sigma (p - p_s) / (2 pi |p - p_s|^2) + I_h[grad_h w_h](p),
+
+the continuum singular part of a source exactly at the start point plus the staggered
+bilinear interpolation I_h of the face differences of w_h. The sink at the goal is treated
+the same way when it lies within :data:`MAX_OFFSET_CELLS` of S. On a closed face (wall) the
+regular part gets the normal derivative that makes grad phi . n = 0. gamma(p) is the bilinear
+interpolation of ln gamma between the free cell centres (not the value of the cell holding
+p, which jumps by a whole cell's change of SNR). The remaining error is the interpolation
+error of the smooth w_h, O(h^2), and the regular part's own discretisation error: rho on S
+then converges to the continuum rho at the configured radius (tests/test_start_circle.py).
+
+Alternatives considered: a local refined solve around S (a second, nested solve per pair:
+more code and cost for the same asymptotics); Dirichlet conditions on a disc of radius eps
+through a low-rank capacitance update of the factor (one extra solve per disc node, and a
+different start model: phi = 1 on the whole disc doubles the regular modulation on S, while
+the paper's start is a point with S a sampling circle). The subtraction costs a table
+look-up per window cell and keeps factor-once and one sparse solve per pair.
+
+The path starts from the rho-maximising point of S and follows -grad phi of the (lattice)
+field from there: at 2 cells the lattice anisotropy turns the streamline by about
+``1/(12 r^2)`` rad of stream function (1.2 deg at r = 2 cells, 0.3 deg at 4), the residual
+start-direction error of the path (not of the choice on S).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hpfcan.planning.lattice_green import potential_kernel
+from hpfcan.planning.potential import PointSource, PotentialField
+from hpfcan.planning.trajectory import gradient_at, interpolate_face_gradients
+from hpfcan.scenario.grid import cell_index
+
+__all__ = ["StartCircle", "sample_start_circle", "near_field_gradient", "MAX_OFFSET_CELLS"]
+
+#: Sources farther than this from the S window [cells] keep their lattice field: there the
+#: anisotropy, ``1 / (6 r^2)`` of the gradient, is below 4e-5.
+MAX_OFFSET_CELLS = 64
+#: Cells of margin around the points in the window of the regular part.
+_MARGIN = 3
+
+
+@dataclass(frozen=True, eq=False)
+class StartCircle:
+    """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked)."""
+
+    angles_deg: np.ndarray
+    points_m: np.ndarray
+    rho: np.ndarray
+
+    @property
+    def best(self) -> int:
+        """Index of the largest rho among free points (-1 if none is free)."""
+        if not np.any(np.isfinite(self.rho)):
+            return -1
+        return int(np.nanargmax(self.rho))
+
+
+def _singular_gradient(sources: list[PointSource], xy: np.ndarray) -> np.ndarray:
+    """``sum -strength (p - p_s) / (2 pi |p - p_s|^2)`` (..., 2) [1/m]."""
+    total = np.zeros(xy.shape)
+    for src in sources:
+        d = xy - src.point_m
+        total -= src.strength / (2 * np.pi) * d / np.sum(d * d, axis=-1, keepdims=True)
+    return total
+
+
+def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
+    """grad phi (k, 2) [1/m] at `points_m` (k, 2), the singular parts of source and sink exact."""
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    ix0 = max(int(np.floor(pts[:, 0].min() / h)) - _MARGIN, 0)
+    iy0 = max(int(np.floor(pts[:, 1].min() / h)) - _MARGIN, 0)
+    ix1 = min(int(np.floor(pts[:, 0].max() / h)) + _MARGIN + 1, nx)
+    iy1 = min(int(np.floor(pts[:, 1].max() / h)) + _MARGIN + 1, ny)
+    iy, ix = np.mgrid[iy0:iy1, ix0:ix1]
+    regular = field.phi[iy0:iy1, ix0:ix1].copy()
+    included = []
+    for src in (field.source, field.sink):
+        dy = np.abs(iy[..., None] - src.cells[:, 0])
+        dx = np.abs(ix[..., None] - src.cells[:, 1])
+        reach = int(max(dx.max(), dy.max()))
+        if reach > MAX_OFFSET_CELLS:
+            continue
+        kernel = potential_kernel(reach)
+        # phi_h - sigma sum_i w_i G_lat(. - c_i), with G_lat = -a
+        regular += src.strength * (kernel[dy, dx] @ src.weights)
+        included.append(src)
+    if not included:
+        return gradient_at(field, pts)
+    # face differences of the regular part; closed faces carry -d(singular)/dn
+    height, width = regular.shape
+    xs, ys = (ix0 + np.arange(width + 1)) * h, (iy0 + np.arange(height) + 0.5) * h
+    face_x = -_singular_gradient(included, np.stack(np.meshgrid(xs, ys), axis=-1))[..., 0]
+    xs, ys = (ix0 + np.arange(width) + 0.5) * h, (iy0 + np.arange(height + 1)) * h
+    face_y = -_singular_gradient(included, np.stack(np.meshgrid(xs, ys), axis=-1))[..., 1]
+    open_x = op.weight_x[iy0:iy1, ix0 : ix1 - 1] > 0
+    open_y = op.weight_y[iy0 : iy1 - 1, ix0:ix1] > 0
+    face_x[:, 1:-1] = np.where(open_x, np.diff(regular, axis=1) / h, face_x[:, 1:-1])
+    face_y[1:-1, :] = np.where(open_y, np.diff(regular, axis=0) / h, face_y[1:-1, :])
+    local = pts - np.array([ix0 * h, iy0 * h])
+    grad = interpolate_face_gradients(face_x, face_y, h, local)
+    return grad + _singular_gradient(included, pts)
+
+
+def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
+    """gamma (k,) at points: bilinear interpolation of ln gamma between free cell centres."""
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    fx = pts[:, 0] / h - 0.5
+    fy = pts[:, 1] / h - 0.5
+    ix0 = np.floor(fx).astype(int)
+    iy0 = np.floor(fy).astype(int)
+    tx, ty = fx - ix0, fy - iy0
+    log_sum = np.zeros(len(pts))
+    weight_sum = np.zeros(len(pts))
+    home_iy, home_ix = cell_index(pts, h, op.shape)
+    for dy, wy in ((0, 1 - ty), (1, ty)):
+        for dx, wx in ((0, 1 - tx), (1, tx)):
+            cy, cx = iy0 + dy, ix0 + dx
+            inside = (cy >= 0) & (cy < ny) & (cx >= 0) & (cx < nx)
+            cy, cx = np.clip(cy, 0, ny - 1), np.clip(cx, 0, nx - 1)
+            use = inside & op.in_region[cy, cx]
+            w = np.where(use, wx * wy, 0.0)
+            log_sum += w * np.log(np.where(use, op.gamma[cy, cx], 1.0))
+            weight_sum += w
+    home = op.gamma[home_iy, home_ix]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
+
+
+def sample_start_circle(
+    field: PotentialField, start_m, radius_m: float, directions: int
+) -> StartCircle:
+    """rho = gamma |grad phi| at `directions` equally spaced points of S (eq. 9)."""
+    op = field.operator
+    angles = np.arange(directions) * 360.0 / directions
+    rad = np.deg2rad(angles)
+    start = np.asarray(start_m, dtype=float)
+    points = start + radius_m * np.column_stack([np.cos(rad), np.sin(rad)])
+    h = op.resolution_m
+    ny, nx = op.shape
+    # a point of S counts only if the straight ray from the start to it stays in the region
+    ray = start + np.linspace(0, 1, 9)[:, None, None] * (points - start)
+    inside = (ray >= 0).all(axis=-1) & (ray[..., 0] < nx * h) & (ray[..., 1] < ny * h)
+    ray_iy, ray_ix = cell_index(ray, h, op.shape)
+    free = np.all(inside & op.in_region[ray_iy, ray_ix], axis=0)
+    grad = near_field_gradient(field, points)
+    rho = np.where(free, conductivity_at(field, points) * np.hypot(grad[:, 0], grad[:, 1]), np.nan)
+    return StartCircle(angles, points, rho)
