@@ -150,9 +150,7 @@ def test_a_point_source_is_spread_bilinearly_about_the_point(rng):
     tx, ty = (1.234 - 1.15) / 0.1, (0.876 - 0.85) / 0.1
     shares = {(8, 11): (1 - tx) * (1 - ty), (8, 12): tx * (1 - ty), (9, 11): (1 - tx) * ty}
     shares[(9, 12)] = tx * ty
-    assert dict(zip(map(tuple, field.source.cells), field.source.weights)) == pytest.approx(
-        shares
-    )
+    assert dict(zip(map(tuple, field.source.cells), field.source.weights)) == pytest.approx(shares)
     for cell, share in shares.items():
         assert op.cell_outflow(phi, cell) == pytest.approx(share * field.flux, rel=1e-9)
 

@@ -1,0 +1,168 @@
+"""rho on the start circle S against continuum references, and the start direction's convergence.
+
+References: blind, the Neumann rectangle's source-sink pair by its image series (closed form in
+x, exponentially convergent in y); aware, the analytic GHPF gamma = exp(2 kappa x), for which
+phi = exp(-kappa x) psi turns div(gamma grad phi) = 0 into lap(psi) = kappa^2 psi, whose point
+source is K0(kappa r) / (2 pi). Before the near-field correction rho on S was off by 10 to
+60 % (normalised) and the start direction by up to 170 deg on these cases.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.special import k0, k1
+
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.lattice_green import potential_kernel
+from hpfcan.planning.potential import build_operator
+from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.scenario.gallery import empty_room, wall_room
+
+RADIUS_M = 0.1
+DIRECTIONS = 72
+STEP_DEG = 360 / DIRECTIONS
+#: the issue's bar for rho(theta) / mean after normalisation
+RHO_TOL = 0.01
+FINE = np.linspace(0, 2 * np.pi, 7200, endpoint=False)
+
+
+def _circle(start, angles_rad):
+    return np.asarray(start) + RADIUS_M * np.column_stack([np.cos(angles_rad), np.sin(angles_rad)])
+
+
+def _rectangle_gradient(p, source, sink, width, height, terms=12):
+    """grad phi (k, 2) of a unit source and sink in a Neumann rectangle [0, W] x [0, H].
+
+    The four mirror images of each point repeat with periods 2W, 2H; summing the x images in
+    closed form, ``sum_n ln|z - z_j - 2 W n| = ln|sin(pi (z - z_j) / 2W)|``, leaves the complex
+    velocity ``-(1/2 pi) sum_j q_j sum_m (pi / 2W) cot(pi (z - z_j - 2 i H m) / 2W)``, whose
+    y images cancel exponentially (zero net charge).
+    """
+    z = p[:, 0] + 1j * p[:, 1]
+    total = np.zeros(len(z), dtype=complex)
+    for charge, (x0, y0) in ((1, source), (-1, sink)):
+        for zj in (x0 + 1j * y0, -x0 + 1j * y0, x0 - 1j * y0, -x0 - 1j * y0):
+            for m in range(-terms, terms + 1):
+                total += (
+                    charge
+                    * np.pi
+                    / (2 * width)
+                    / np.tan(np.pi * (z - zj - 2j * height * m) / (2 * width))
+                )
+    velocity = -total / (2 * np.pi)
+    return np.column_stack([velocity.real, -velocity.imag])
+
+
+def _ghpf_rho(p, source, sink, kappa):
+    """gamma |grad phi| (k,) of the free-space GHPF with gamma = exp(2 kappa x)."""
+    grad = np.zeros(p.shape)
+    for charge, c in ((1, source), (-1, sink)):
+        d = p - np.asarray(c)
+        r = np.hypot(d[:, 0], d[:, 1])
+        amp = charge * np.exp(-kappa * c[0]) / (2 * np.pi)
+        psi = amp * k0(kappa * r)
+        dpsi = -amp * kappa * k1(kappa * r)[:, None] * d / r[:, None]
+        dpsi[:, 0] -= kappa * psi
+        grad += np.exp(-kappa * p[:, 0])[:, None] * dpsi
+    return np.exp(2 * kappa * p[:, 0]) * np.hypot(grad[:, 0], grad[:, 1])
+
+
+def _angle_error(a_deg, b_deg):
+    return abs((a_deg - b_deg + 180) % 360 - 180)
+
+
+def test_lattice_green_function_exact_values_and_asymptotics():
+    a = potential_kernel(40)[:41, :41]
+    assert a[1, 0] == pytest.approx(0.25, abs=1e-14)
+    assert a[1, 1] == pytest.approx(1 / np.pi, abs=1e-14)
+    assert a[2, 0] == pytest.approx(1 - 2 / np.pi, abs=1e-14)
+    m, n = np.meshgrid(np.arange(41), np.arange(41), indexing="ij")
+    r, theta = np.hypot(m, n), np.arctan2(n, m)
+    far = r >= 10
+    expansion = (np.log(r[far]) + np.euler_gamma + 1.5 * np.log(2)) / (2 * np.pi) - np.cos(
+        4 * theta[far]
+    ) / (24 * np.pi * r[far] ** 2)
+    assert np.abs(a[far] - expansion).max() < 5e-6  # the O(r^-4) term
+    # the 5-point Laplacian of G = -a is -delta
+    full = -a[np.abs(np.arange(-30, 31))[:, None], np.abs(np.arange(-30, 31))[None, :]]
+    lap = full[:-2, 1:-1] + full[2:, 1:-1] + full[1:-1, :-2] + full[1:-1, 2:] - 4 * full[1:-1, 1:-1]
+    delta = np.zeros_like(lap)
+    delta[29, 29] = 1.0
+    assert np.abs(lap + delta).max() < 1e-12
+
+
+#: blind pairs in a 4 m x 3 m rectangle: start anywhere in its cell, bearing on and off the axes
+BLIND_PAIRS = [
+    ((1.0, 1.5), 0.0),
+    ((1.03, 1.21), 20.0),
+    ((0.93, 0.87), 30.0),
+    ((1.11, 0.77), 45.0),
+    ((1.37, 0.66), 65.0),
+    ((2.9, 1.9), 160.0),
+    ((2.13, 2.31), 250.0),
+]
+
+
+@pytest.mark.parametrize("resolution_m", [0.1, 0.05, 0.025])
+def test_blind_rho_on_s_matches_the_image_series(resolution_m):
+    width, height = 4.0, 3.0
+    shape = (round(height / resolution_m), round(width / resolution_m))
+    op = build_operator(np.ones(shape), np.ones(shape, dtype=bool), resolution_m, "blind")
+    for start, bearing in BLIND_PAIRS:
+        b = np.deg2rad(bearing)
+        goal = (start[0] + 1.6 * np.cos(b), start[1] + 1.6 * np.sin(b))
+        circle = sample_start_circle(op.solve(start, goal), start, RADIUS_M, DIRECTIONS)
+        ref = np.hypot(*_rectangle_gradient(circle.points_m, start, goal, width, height).T)
+        np.testing.assert_allclose(circle.rho / circle.rho.mean(), ref / ref.mean(), atol=RHO_TOL)
+        fine = np.hypot(*_rectangle_gradient(_circle(start, FINE), start, goal, width, height).T)
+        best = np.rad2deg(FINE[np.argmax(fine)])
+        assert _angle_error(circle.angles_deg[circle.best], best) <= STEP_DEG / 2 + 1e-9
+
+
+def test_aware_rho_on_s_matches_the_analytic_ghpf():
+    """gamma = exp(2 kappa x), kappa = 1/m (8.7 dB/m) in a 6 m room; second-order convergence."""
+    kappa, size = 1.0, 6.0
+    cases = [((2.63, 3.11), 20.0), ((3.13, 2.79), 135.0), ((2.98, 3.33), 250.0)]
+    errors = []
+    for resolution_m in (0.1, 0.05, 0.025):
+        n = round(size / resolution_m)
+        x = (np.arange(n) + 0.5) * resolution_m
+        gamma = np.exp(2 * kappa * x)[None, :].repeat(n, axis=0)
+        op = build_operator(gamma, np.ones((n, n), dtype=bool), resolution_m, "aware")
+        worst = 0.0
+        for start, bearing in cases:
+            b = np.deg2rad(bearing)
+            goal = (start[0] + 1.2 * np.cos(b), start[1] + 1.2 * np.sin(b))
+            circle = sample_start_circle(op.solve(start, goal), start, RADIUS_M, DIRECTIONS)
+            ref = _ghpf_rho(circle.points_m, start, goal, kappa)
+            worst = max(worst, np.abs(circle.rho / circle.rho.mean() - ref / ref.mean()).max())
+            best = np.rad2deg(FINE[np.argmax(_ghpf_rho(_circle(start, FINE), start, goal, kappa))])
+            # rho is flat near its maximum (1e-3 between neighbours): within one step
+            assert _angle_error(circle.angles_deg[circle.best], best) <= STEP_DEG
+        errors.append(worst)
+    # S is one cell wide at 0.1 m: 3.4 %; then 0.85 % and 0.2 %
+    assert errors[0] < 0.04 and errors[1] < RHO_TOL and errors[2] < RHO_TOL / 2
+    assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3
+
+
+def test_start_direction_and_path_length_converge_over_four_grids():
+    """0.1 / 0.05 / 0.025 / 0.0125 m, blind and aware (before: 315 / 95 / 355 / 15 deg)."""
+    bearing = np.deg2rad(30)
+    empty = ((0.83, 1.07), (0.83 + 3 * np.cos(bearing), 1.07 + 3 * np.sin(bearing)))
+    for make, (start, goal) in ((empty_room, empty), (wall_room, ((0.6, 2.8), (3.4, 2.8)))):
+        angles, lengths = {"blind": [], "aware": []}, {"blind": [], "aware": []}
+        for resolution_m in (0.1, 0.05, 0.025, 0.0125):
+            ctx = build_context(make(resolution_m=resolution_m, start_m=start, goal_m=goal))
+            pair = solve_pair(ctx, start, goal)
+            for planner in angles:
+                path = pair.planners[planner].trajectory
+                assert path.status == "reached"
+                angles[planner].append(path.start_angle_deg)
+                lengths[planner].append(path.length_m)
+        for planner in angles:
+            finest = angles[planner][-1]
+            assert all(_angle_error(a, finest) <= STEP_DEG for a in angles[planner])
+            assert np.allclose(lengths[planner], lengths[planner][-1], rtol=0.015)
+        if make is empty_room:  # nearly straight: 3.30 m for a 3.00 m pair before
+            assert lengths["blind"][-1] == pytest.approx(3.0, rel=0.01)
