@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse.linalg as spla
 from scipy import ndimage
 
-from hpfcan.errors import SolverError
+from hpfcan.errors import ConfigError, SolverError
 from hpfcan.planning.potential import aware_conductivity, build_operator
 
 #: Direct-solver agreement: residuals of SuperLU on these small SPD systems are ~1e-13.
@@ -138,6 +138,14 @@ def test_aware_conductivity_floor():
     assert np.allclose(gamma, [1e-3, 1e-3, 1.0, 100.0])
 
 
+def test_gamma_floor_is_checked_against_the_maps_range():
+    snr = np.array([[-10.0, 5.0], [12.0, 40.0]])
+    region = np.array([[True, True], [True, False]])  # 40 dB lies outside the region
+    assert aware_conductivity(snr, 11.0, region)[1, 0] == pytest.approx(10**1.2)
+    with pytest.raises(ConfigError, match=r"planner.gamma_floor_db: 12 dB .* \(12.0 dB\)"):
+        aware_conductivity(snr, 12.0, region)
+
+
 def test_a_point_source_is_spread_bilinearly_about_the_point(rng):
     """Off a cell centre, each of the four cells around the point injects its bilinear share."""
     gamma, region = _random_map(rng, shape=(30, 30), obstacle_share=0.0)
@@ -150,7 +158,8 @@ def test_a_point_source_is_spread_bilinearly_about_the_point(rng):
     tx, ty = (1.234 - 1.15) / 0.1, (0.876 - 0.85) / 0.1
     shares = {(8, 11): (1 - tx) * (1 - ty), (8, 12): tx * (1 - ty), (9, 11): (1 - tx) * ty}
     shares[(9, 12)] = tx * ty
-    assert dict(zip(map(tuple, field.source.cells), field.source.weights)) == pytest.approx(shares)
+    spread = dict(zip(map(tuple, field.source.cells), field.source.weights, strict=True))
+    assert spread == pytest.approx(shares)
     for cell, share in shares.items():
         assert op.cell_outflow(phi, cell) == pytest.approx(share * field.flux, rel=1e-9)
 
@@ -165,7 +174,7 @@ def _exact_potential(op, start_cell, goal_cell):
         (op.weight_x, op.node_of[:, :-1], op.node_of[:, 1:]),
         (op.weight_y, op.node_of[:-1, :], op.node_of[1:, :]),
     ):
-        for w, i, j in zip(weights.ravel(), a.ravel(), b.ravel()):
+        for w, i, j in zip(weights.ravel(), a.ravel(), b.ravel(), strict=True):
             if w > 0:
                 w = Fraction(float(w))
                 A[i][j] = A[i].get(j, 0) - w

@@ -147,8 +147,7 @@ def _uniform_field(ctx, grad_xy):
     grad_y = np.full((ny + 1, nx), grad_xy[1])
     grad_x[:, [0, -1]] = 0.0  # closed room border, as in every solved field
     grad_y[[0, -1], :] = 0.0
-    phi = np.zeros((ny, nx))
-    return PotentialField(op, (0, 0), (1, 1), phi, grad_x, grad_y, None, None, 1.0, 0.0, 0)
+    return PotentialField(op, (0, 0), (1, 1), np.zeros((ny, nx)), grad_x, grad_y, 1.0)
 
 
 def test_statuses_are_reported_not_raised():

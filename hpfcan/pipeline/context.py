@@ -70,7 +70,7 @@ def build_context(
     snr_for_planning = channel.planning_snr_db(plan_kind)
     operators = {
         "aware": build_operator(
-            aware_conductivity(snr_for_planning, cfg.planner.gamma_floor_db),
+            aware_conductivity(snr_for_planning, cfg.planner.gamma_floor_db, in_region),
             in_region,
             ws.resolution_m,
             "aware",

@@ -47,7 +47,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit
 
-from hpfcan.errors import SolverError
+from hpfcan.errors import ConfigError, SolverError
 
 __all__ = [
     "PotentialOperator",
@@ -65,8 +65,23 @@ ACCURACY_TOL = 1e-6
 MAX_REFINEMENTS = 4
 
 
-def aware_conductivity(snr_db: np.ndarray, gamma_floor_db: float) -> np.ndarray:
-    """Linear SNR with a floor: ``10^(max(snr_db, floor)/10)`` (ny, nx)."""
+def aware_conductivity(
+    snr_db: np.ndarray, gamma_floor_db: float, in_region: np.ndarray | None = None
+) -> np.ndarray:
+    """Linear SNR with a floor: ``10^(max(snr_db, floor)/10)`` (ny, nx).
+
+    With `in_region`, the floor is checked against the map's range there: a floor at or
+    above the highest SNR would make the aware conductivity uniform (the aware planner
+    silently blind), a :class:`ConfigError` naming ``planner.gamma_floor_db``.
+    """
+    if in_region is not None and np.any(in_region):
+        highest = float(np.nanmax(np.where(in_region, snr_db, -np.inf)))
+        if gamma_floor_db >= highest:
+            raise ConfigError(
+                f"planner.gamma_floor_db: {gamma_floor_db:g} dB is at or above the highest "
+                f"planning SNR of the region ({highest:.1f} dB), so the aware conductivity "
+                f"would be uniform; set it below {highest:.1f} dB"
+            )
     return 10.0 ** (np.maximum(snr_db, gamma_floor_db) / 10.0)
 
 
@@ -310,11 +325,12 @@ class PotentialField:
         d phi / dx [1/m] on the vertical faces at x = ix h (0 on closed faces).
     grad_y : (ny + 1, nx) ndarray
         d phi / dy [1/m] on the horizontal faces at y = iy h.
-    source, sink : PointSource
-        The unit current injected at the start and extracted at the goal.
     flux : float
         Total current from source to sink for this normalisation of phi, ``1 / span`` [in
         units of the normalised conductance].
+    source, sink : PointSource
+        The unit current injected at the start and extracted at the goal (None for a field
+        made by hand).
     error_estimate : float
         Estimated largest error of phi (a posteriori, see :meth:`PotentialOperator.solve`).
     refinements : int
@@ -327,11 +343,11 @@ class PotentialField:
     phi: np.ndarray
     grad_x: np.ndarray
     grad_y: np.ndarray
-    source: PointSource
-    sink: PointSource
     flux: float
-    error_estimate: float
-    refinements: int
+    source: PointSource | None = None
+    sink: PointSource | None = None
+    error_estimate: float = 0.0
+    refinements: int = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -492,9 +508,9 @@ class PotentialOperator:
             phi,
             grad_x,
             grad_y,
+            1.0 / span,
             source,
             sink,
-            1.0 / span,
             error,
             refinements,
         )

@@ -53,7 +53,7 @@ import numpy as np
 
 from hpfcan.planning.lattice_green import potential_kernel
 from hpfcan.planning.potential import PointSource, PotentialField
-from hpfcan.planning.trajectory import gradient_at, interpolate_face_gradients
+from hpfcan.planning.trajectory import _path_free, gradient_at, interpolate_face_gradients
 from hpfcan.scenario.grid import cell_index
 
 __all__ = ["StartCircle", "sample_start_circle", "near_field_gradient", "MAX_OFFSET_CELLS"]
@@ -82,11 +82,12 @@ class StartCircle:
 
 
 def _singular_gradient(sources: list[PointSource], xy: np.ndarray) -> np.ndarray:
-    """``sum -strength (p - p_s) / (2 pi |p - p_s|^2)`` (..., 2) [1/m]."""
+    """``sum -strength (p - p_s) / (2 pi |p - p_s|^2)`` (..., 2) [1/m] (0 at p = p_s)."""
     total = np.zeros(xy.shape)
     for src in sources:
         d = xy - src.point_m
-        total -= src.strength / (2 * np.pi) * d / np.sum(d * d, axis=-1, keepdims=True)
+        r2 = np.sum(d * d, axis=-1, keepdims=True)
+        total -= src.strength / (2 * np.pi) * np.divide(d, r2, out=np.zeros_like(d), where=r2 > 0)
     return total
 
 
@@ -168,12 +169,11 @@ def sample_start_circle(
     start = np.asarray(start_m, dtype=float)
     points = start + radius_m * np.column_stack([np.cos(rad), np.sin(rad)])
     h = op.resolution_m
-    ny, nx = op.shape
-    # a point of S counts only if the straight ray from the start to it stays in the region
-    ray = start + np.linspace(0, 1, 9)[:, None, None] * (points - start)
-    inside = (ray >= 0).all(axis=-1) & (ray[..., 0] < nx * h) & (ray[..., 1] < ny * h)
-    ray_iy, ray_ix = cell_index(ray, h, op.shape)
-    free = np.all(inside & op.in_region[ray_iy, ray_ix], axis=0)
+    # a point of S counts only if the straight segment from the start to it stays in the region
+    blocked = ~op.in_region
+    free = np.array(
+        [_path_free(blocked, h, start[0], start[1], x, y) for x, y in points], dtype=bool
+    )
     grad = near_field_gradient(field, points)
     rho = np.where(free, conductivity_at(field, points) * np.hypot(grad[:, 0], grad[:, 1]), np.nan)
     return StartCircle(angles, points, rho)

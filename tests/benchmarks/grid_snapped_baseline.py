@@ -40,9 +40,7 @@ class GridSnappedOperator(PotentialOperator):
         )
         if low < -1e-9 or high > 1 + 1e-9:
             raise SolverError("maximum principle")
-        return PotentialField(
-            self, start_cell, goal_cell, phi, grad_x, grad_y, None, None, 1 / span, 0.0, 0
-        )
+        return PotentialField(self, start_cell, goal_cell, phi, grad_x, grad_y, 1 / span)
 
 
 def grid_snapped_start_circle(field, start_m, radius_m, directions) -> StartCircle:
