@@ -11,8 +11,8 @@ from scipy.spatial.distance import directed_hausdorff
 from hpfcan.errors import ConfigError
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.potential import PotentialField
+from hpfcan.planning.start_circle import StartCircle
 from hpfcan.planning.trajectory import (
-    StartCircle,
     gradient_at,
     resample_by_arc_length,
     trace_from_best_start,

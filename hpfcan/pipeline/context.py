@@ -102,7 +102,7 @@ def build_context(
     floor_db = conductivity_floor_db(cfg.planner.gamma_floor_db, snr_for_planning[in_region])
     operators = {
         "aware": build_operator(
-            aware_conductivity(snr_for_planning, floor_db),
+            aware_conductivity(snr_for_planning, floor_db, in_region),
             in_region,
             ws.resolution_m,
             "aware",
