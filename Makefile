@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install demo test test-all lint smoke bench paper clean
+.PHONY: install demo test test-all explore lint smoke bench paper clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ test: $(STAMP)  ## the default test suite (CI runs this)
 
 test-all: $(STAMP)  ## every test, slow studies included
 	$(BIN)/python -m pytest --benchmark-skip -q
+
+explore: $(STAMP)  ## property tests on many fresh random examples (not part of `make test`)
+	HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -m "hypothesis and not slow" \
+		--benchmark-skip -q -p no:cacheprovider tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check hpfcan tests

@@ -14,10 +14,18 @@ from typer.testing import CliRunner
 REPO = Path(__file__).resolve().parents[1]
 CONFIGS = REPO / "configs"
 
-# CI runs the property tests on a fixed set of examples (no flakes); local runs explore anew.
-settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
-    settings.load_profile("ci")
+# Property tests (hypothesis) give the same verdict on every run of every machine: the suite's
+# profile draws a fixed set of examples (derandomize) and keeps no example database, so a
+# failure found once (by `make explore`, say) never lingers in a `.hypothesis/` folder to turn a
+# later `make test` red. `make explore` (HYPOTHESIS_PROFILE=explore) draws many fresh random
+# examples; it prints the `@reproduce_failure` blob of any failure, to be pinned as an `@example`.
+settings.register_profile(
+    "suite", max_examples=30, derandomize=True, database=None, print_blob=True
+)
+settings.register_profile(
+    "explore", max_examples=1000, derandomize=False, database=None, print_blob=True
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
 
 
 @pytest.fixture

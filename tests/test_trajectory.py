@@ -15,11 +15,13 @@ from hpfcan.planning.trajectory import (
     StartCircle,
     gradient_at,
     resample_by_arc_length,
+    segment_is_free,
     trace_from_best_start,
     trace_streamline,
 )
 from hpfcan.scenario.gallery import empty_room, scenario, wall_room
 from hpfcan.scenario.workspace import build_workspace
+from tests.exact_paths import first_violation
 
 #: Deviation allowed from the straight segment in a mirror-symmetric room: the S directions are
 #: 5 deg apart, and a start off the symmetry axis by half a direction step would bend the path
@@ -57,13 +59,6 @@ def test_paths_follow_the_negative_gradient():
         assert np.quantile(cosine, 0.01) > 0.99
 
 
-def _cells_on_segment_are_free(ws, a, b) -> bool:
-    """Dense sampling of the segment a -> b (every h/50) lies in free cells."""
-    count = max(2, int(np.ceil(np.hypot(*(b - a)) / (ws.resolution_m / 50))) + 1)
-    pts = a + np.linspace(0, 1, count)[:, None] * (b - a)
-    return bool(ws.is_free(pts).all())
-
-
 rectangles = st.lists(
     st.tuples(st.floats(0.2, 2.6), st.floats(0.2, 2.6), st.floats(0.1, 1.2), st.floats(0.1, 1.2)),
     min_size=1,
@@ -71,17 +66,7 @@ rectangles = st.lists(
 )
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(
-    rects=rectangles,
-    start=st.tuples(st.floats(0.1, 2.9), st.floats(0.1, 2.9)),
-    goal=st.tuples(st.floats(0.1, 2.9), st.floats(0.1, 2.9)),
-)
-# found by this test: a start circle point exactly on a cell border (x // h disagrees with
-# floor(x / h) there), and a final goal segment spanning two cells
-@example(rects=[(1.0, 2.0, 1.0, 1.0)], start=(1.0, 1.9375), goal=(1.0, 1.0))
-@example(rects=[(2.5, 1.375, 0.25, 1.0)], start=(1.0, 1.0), goal=(2.875, 1.5))
-def test_no_path_ever_enters_an_obstacle(rects, start, goal):
+def _room_with_rectangles(rects, start, goal):
     obstacles = [
         {
             "shape": "rectangle",
@@ -91,15 +76,42 @@ def test_no_path_ever_enters_an_obstacle(rects, start, goal):
         }
         for x, y, w, h in rects
     ]
+    return scenario(
+        size_m=(3.0, 3.0),
+        resolution_m=0.1,
+        obstacles=obstacles,
+        start_m=start,
+        goal_m=goal,
+        bs_m=(1.5, 0.0),
+    )
+
+
+def _assert_every_segment_is_safe(ctx, pair):
+    """No segment of any path (start to S, streamline, last step to the goal) enters a cell
+    outside the planning region, checked exactly (tests/exact_paths.py)."""
+    for planner, result in pair.planners.items():
+        blocked = ~result.field.operator.in_region
+        for path in [result.trajectory, *result.candidates]:
+            hit = first_violation(blocked, ctx.workspace.resolution_m, path.xy_m)
+            assert hit is None, (planner, path.start_angle_deg, path.status, hit)
+
+
+@settings(deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    rects=rectangles,
+    start=st.tuples(st.floats(0.1, 2.9), st.floats(0.1, 2.9)),
+    goal=st.tuples(st.floats(0.1, 2.9), st.floats(0.1, 2.9)),
+)
+# found by this test: a start circle point exactly on a cell border (x // h disagrees with
+# floor(x / h) there), a final goal segment spanning two cells, a start ray cutting the corner
+# of a blocked cell between two of its nine samples, and a point of S on the room border
+@example(rects=[(1.0, 2.0, 1.0, 1.0)], start=(1.0, 1.9375), goal=(1.0, 1.0))
+@example(rects=[(2.5, 1.375, 0.25, 1.0)], start=(1.0, 1.0), goal=(2.875, 1.5))
+@example(rects=[(1.3125, 0.75, 1.0, 1.0)], start=(1.3125, 0.6875), goal=(1.0, 1.0))
+@example(rects=[(1.0, 2.0, 1.0, 0.5)], start=(1.0, 2.8999999999999995), goal=(2.0, 2.5))
+def test_no_path_ever_enters_an_obstacle(rects, start, goal):
     try:
-        cfg = scenario(
-            size_m=(3.0, 3.0),
-            resolution_m=0.1,
-            obstacles=obstacles,
-            start_m=start,
-            goal_m=goal,
-            bs_m=(1.5, 0.0),
-        )
+        cfg = _room_with_rectangles(rects, start, goal)
     except ConfigError:
         assume(False)
     ws = build_workspace(cfg.workspace)
@@ -107,11 +119,56 @@ def test_no_path_ever_enters_an_obstacle(rects, start, goal):
     assume(ws.region_of(np.array(start)) == ws.region_of(np.array(goal)))
     ctx = build_context(cfg)
     pair = solve_pair(ctx, start, goal, with_candidates=True)
+    _assert_every_segment_is_safe(ctx, pair)
     for result in pair.planners.values():
-        for path in [result.trajectory, *result.candidates]:
-            for a, b in zip(path.xy_m[:-1], path.xy_m[1:], strict=True):
-                assert _cells_on_segment_are_free(ws, a, b), (path.status, a, b)
         assert result.trajectory.status == "reached"
+
+
+def test_a_start_ray_that_cuts_a_blocked_corner_is_refused():
+    # the issue's counterexample: the ray to S at 125 deg cuts the corner of blocked cell
+    # (ix 13, iy 7) between two of the nine points the old check sampled
+    start, goal = (1.3125, 0.6875), (1.0, 1.0)
+    cfg = _room_with_rectangles([(1.3125, 0.75, 1.0, 1.0)], start, goal)
+    ctx = build_context(cfg)
+    pair = solve_pair(ctx, start, goal, with_candidates=True)
+    _assert_every_segment_is_safe(ctx, pair)
+    blocked = ~ctx.operators["blind"].in_region
+    circle = pair.planners["blind"].circle
+    cutting = [
+        k
+        for k, point in enumerate(circle.points_m)
+        if first_violation(blocked, 0.1, np.array([start, point])) is not None
+    ]
+    assert 25 in cutting  # 125 deg
+    assert np.isnan(circle.rho[cutting]).all()
+    assert pair.planners["blind"].trajectory.reached
+
+
+def test_the_segment_test_is_exact_against_rational_arithmetic():
+    # segments through grid vertices, along faces, from faces, of any length and direction
+    rng = np.random.default_rng(7)
+    h = 0.1
+    refused_without_contact = 0
+    for _ in range(3000):
+        blocked = rng.random((6, 6)) < 0.4
+        kind = rng.random()
+        if kind < 0.3:  # through a grid vertex
+            vertex = rng.integers(1, 6, 2) * h
+            direction = rng.choice([-1.0, 1.0], 2) * rng.uniform(0.01, 0.2, 2)
+            a, b = vertex - direction, vertex + direction * rng.uniform(0.2, 2.0)
+        elif kind < 0.6:  # starting on a cell face
+            a = rng.uniform(0.0, 0.6, 2)
+            a[rng.integers(2)] = rng.integers(0, 7) * h
+            b = a + rng.uniform(-0.25, 0.25, 2)
+        else:
+            a = rng.uniform(0.0, 0.6, 2)
+            b = a + rng.uniform(-0.4, 0.4, 2) * rng.choice([0.0, 1.0], 2, p=[0.2, 0.8])
+        free = segment_is_free(~blocked, h, a, b)
+        touches = first_violation(blocked, h, np.array([a, b])) is not None
+        assert not (free and touches), (a, b)
+        refused_without_contact += (not free) and not touches
+    # refused without contact: only segments through a vertex of a blocked cell (CORNER_MARGIN)
+    assert refused_without_contact < 100
 
 
 def _aware_path(resolution_m):

@@ -12,16 +12,22 @@ circle S of radius `start_radius_m`; ``rho_k = gamma(p_k) |grad phi(p_k)|`` (gam
 holding p_k); the path starts at the free point with the largest rho.
 
 Streamline (eq. 10): ``dp/ds = -grad phi / |grad phi|`` in arc length s, classical RK4 with a
-fixed step (`step_m`, default h/4, so a step never skips a cell). A step whose end, or whose
-straight segment, would touch a blocked cell first slides along the wall (the component that
-enters the blocked cell is dropped: near a convex corner the interpolated field is not exactly
-wall-tangent), then is halved (up to 8 times); the trace stops with a status:
+fixed step (`step_m`, default h/4). A step whose straight segment would enter a blocked cell
+first slides along the wall (the component that enters the blocked cell is dropped: near a
+convex corner the interpolated field is not exactly wall-tangent), then is halved (up to 8
+times); the trace stops with a status:
 
 - ``reached``: within `goal_tolerance_m` of the goal (the goal is then appended),
 - ``stagnated``: |grad phi| vanished, or the path made no net progress over 256 steps,
 - ``max_steps``: longer than `max_path_factor` x (width + height),
 - ``blocked``: no step size avoids an obstacle (should not happen on a converged field),
 - ``start_blocked``: no point of S is free.
+
+Path safety, exact: every segment of a path (the start to its point of S, each streamline
+step, the last step to the goal) is tested against the blocked cells by separating axes
+(:func:`_segment_free`), not by sampling points on it, so no segment ever enters the interior
+of a blocked cell, a cut corner included; a segment through the very corner of a blocked cell
+is refused too (see `CORNER_MARGIN`), one along its face is allowed.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ __all__ = [
     "trace_from_best_start",
     "resample_by_arc_length",
     "gradient_at",
+    "segment_is_free",
     "STATUS",
 ]
 
@@ -150,44 +157,77 @@ def _is_free(blocked, h, x, y):
     return not blocked[int(y / h), int(x / h)]
 
 
+#: A corner of a blocked cell closer than this share of a cell to a segment's line counts as
+#: touched (the line test is the only one computed with round-off; this keeps it on the safe side).
+CORNER_MARGIN = 1e-9
+
+
 @njit(cache=True)
 def _segment_free(blocked, h, x0, y0, x1, y1):
-    """Both ends free and, for a diagonal cell change, the corner cell the segment passes too."""
-    if not (_is_free(blocked, h, x0, y0) and _is_free(blocked, h, x1, y1)):
+    """True when the closed segment stays in the room and enters no blocked cell.
+
+    Exact, by separating axes: the segment misses the open cell ``(a, b) x (c, d)`` iff its
+    x-range ends at or before a or starts at or after b, or the same in y, or all four cell
+    corners lie on one side of its line, ``s_k = dx (c_k,y - y0) - dy (c_k,x - x0)`` of one
+    sign. A corner on the line (within ``CORNER_MARGIN h``) counts as touched, so a segment
+    through a grid vertex next to a blocked cell is refused, and a segment along a cell face is
+    allowed. Cost: the cells of the segment's bounding box (see :func:`_path_free`).
+    """
+    ny, nx = blocked.shape
+    xmin, xmax = min(x0, x1), max(x0, x1)
+    ymin, ymax = min(y0, y1), max(y0, y1)
+    if xmin < 0.0 or ymin < 0.0 or xmax > nx * h or ymax > ny * h:
         return False
-    i0, j0 = int(x0 / h), int(y0 / h)
-    i1, j1 = int(x1 / h), int(y1 / h)
-    if i0 == i1 or j0 == j1:
-        return True
-    # parameter t at which the segment crosses the vertical and the horizontal grid line
-    gx_line = max(i0, i1) * h
-    gy_line = max(j0, j1) * h
-    tx = (gx_line - x0) / (x1 - x0)
-    ty = (gy_line - y0) / (y1 - y0)
-    if tx < ty:  # crosses x first: passes through cell (i1, j0)
-        return not blocked[j0, i1]
-    if ty < tx:
-        return not blocked[j1, i0]
-    return (not blocked[j0, i1]) and (not blocked[j1, i0])
+    dx, dy = x1 - x0, y1 - y0
+    tol = CORNER_MARGIN * h * math.hypot(dx, dy)
+    point = dx == 0.0 and dy == 0.0
+    for j in range(max(int(ymin / h) - 1, 0), min(int(ymax / h) + 2, ny)):
+        c, d = j * h, (j + 1) * h
+        if ymax <= c or ymin >= d:
+            continue
+        for i in range(max(int(xmin / h) - 1, 0), min(int(xmax / h) + 2, nx)):
+            if not blocked[j, i]:
+                continue
+            a, b = i * h, (i + 1) * h
+            if xmax <= a or xmin >= b:
+                continue
+            if point:
+                return False
+            s_lo = min(dx * (c - y0) - dy * (a - x0), dx * (c - y0) - dy * (b - x0))
+            s_hi = max(dx * (c - y0) - dy * (a - x0), dx * (c - y0) - dy * (b - x0))
+            s_lo = min(s_lo, dx * (d - y0) - dy * (a - x0), dx * (d - y0) - dy * (b - x0))
+            s_hi = max(s_hi, dx * (d - y0) - dy * (a - x0), dx * (d - y0) - dy * (b - x0))
+            if s_lo >= tol or s_hi <= -tol:
+                continue
+            return False
+    return True
+
+
+#: Longest piece :func:`_path_free` hands to :func:`_segment_free` [cells] (bounds its cost).
+_PIECE_CELLS = 4
 
 
 @njit(cache=True)
 def _path_free(blocked, h, x0, y0, x1, y1):
-    """A segment of any length: checked in pieces of at most h/4 (each exact, see above)."""
-    pieces = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / (0.25 * h))))
-    for k in range(pieces):
-        ta = k / pieces
-        tb = (k + 1) / pieces
-        if not _segment_free(
-            blocked,
-            h,
-            x0 + ta * (x1 - x0),
-            y0 + ta * (y1 - y0),
-            x0 + tb * (x1 - x0),
-            y0 + tb * (y1 - y0),
-        ):
+    """:func:`_segment_free` for a segment of any length, in pieces of at most 4 cells."""
+    pieces = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / (_PIECE_CELLS * h))))
+    xa, ya = x0, y0
+    for k in range(1, pieces + 1):
+        t = k / pieces
+        xb = x1 if k == pieces else x0 + t * (x1 - x0)
+        yb = y1 if k == pieces else y0 + t * (y1 - y0)
+        if not _segment_free(blocked, h, xa, ya, xb, yb):
             return False
+        xa, ya = xb, yb
     return True
+
+
+@njit(cache=True)
+def _rays_free(blocked, h, x0, y0, points):
+    out = np.empty(points.shape[0], dtype=np.bool_)
+    for k in range(points.shape[0]):
+        out[k] = _path_free(blocked, h, x0, y0, points[k, 0], points[k, 1])
+    return out
 
 
 @njit(cache=True)
@@ -230,7 +270,7 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
             else:
                 xn = x + ds * (d1x + 2 * d2x + 2 * d3x + d4x) / 6
                 yn = y + ds * (d1y + 2 * d2y + 2 * d3y + d4y) / 6
-            if _segment_free(blocked, h, x, y, xn, yn):
+            if _path_free(blocked, h, x, y, xn, yn):
                 moved = True
                 break
             # slide along the wall: drop the component of the step that enters the blocked
@@ -239,11 +279,11 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
                 first_x, first_y, second_x, second_y = xn, y, x, yn
             else:
                 first_x, first_y, second_x, second_y = x, yn, xn, y
-            if _segment_free(blocked, h, x, y, first_x, first_y):
+            if _path_free(blocked, h, x, y, first_x, first_y):
                 xn, yn = first_x, first_y
                 moved = True
                 break
-            if _segment_free(blocked, h, x, y, second_x, second_y):
+            if _path_free(blocked, h, x, y, second_x, second_y):
                 xn, yn = second_x, second_y
                 moved = True
                 break
@@ -257,6 +297,14 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
         out[n, 1] = y
         n += 1
     return n, 2
+
+
+def segment_is_free(in_region: np.ndarray, resolution_m: float, a_m, b_m) -> bool:
+    """True when the closed segment a -> b stays in the room and enters no cell outside
+    `in_region` (exactly, a cut corner included; see :func:`_segment_free`)."""
+    blocked = ~np.asarray(in_region, dtype=bool)
+    (x0, y0), (x1, y1) = np.asarray(a_m, dtype=float), np.asarray(b_m, dtype=float)
+    return bool(_path_free(blocked, float(resolution_m), x0, y0, x1, y1))
 
 
 def gradient_at(field: PotentialField, xy_m: np.ndarray) -> np.ndarray:
@@ -273,19 +321,13 @@ def sample_start_circle(
     op = field.operator
     angles = np.arange(directions) * 360.0 / directions
     rad = np.deg2rad(angles)
-    points = np.asarray(start_m, dtype=float) + radius_m * np.column_stack(
-        [np.cos(rad), np.sin(rad)]
-    )
+    start = np.asarray(start_m, dtype=float)
+    points = start + radius_m * np.column_stack([np.cos(rad), np.sin(rad)])
     h = op.resolution_m
-    ny, nx = op.shape
     iy, ix = cell_index(points, h, op.shape)
-    # a point of S counts only if the straight ray from the start to it stays in the region
-    ray = np.asarray(start_m, dtype=float) + np.linspace(0, 1, 9)[:, None, None] * (
-        points - np.asarray(start_m, dtype=float)
-    )
-    inside = (ray >= 0).all(axis=-1) & (ray[..., 0] < nx * h) & (ray[..., 1] < ny * h)
-    ray_iy, ray_ix = cell_index(ray, h, op.shape)
-    free = np.all(inside & op.in_region[ray_iy, ray_ix], axis=0)
+    # a point of S counts only if the straight segment from the start to it enters no
+    # blocked cell (exactly, corners included)
+    free = _rays_free(~op.in_region, h, float(start[0]), float(start[1]), points)
     grad = gradient_at(field, points)
     rho = np.where(free, op.gamma[iy, ix] * np.hypot(grad[:, 0], grad[:, 1]), np.nan)
     return StartCircle(angles, points, rho)
