@@ -53,6 +53,7 @@ def _format_summary(summary) -> str:
         "dcz_fraction": "DCZ share",
         "mean_cse_bps_hz": "mean CSE [b/s/Hz]",
         "upsilon": "Upsilon [m/(b/s/Hz)]",
+        "clearance_m": "clearance [m]",
         "rho_start": "rho on S",
     }
     table = summary[list(columns)].rename(columns=columns)
@@ -106,7 +107,7 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
 
     try:
         cfg = load_config(config, seed=seed)
-        ws = build_workspace(cfg.workspace)
+        ws = build_workspace(cfg.workspace, cfg.inflation_m)
         check_agent(ws, cfg)
     except HpfcanError as err:
         _fail(err)

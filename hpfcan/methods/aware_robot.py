@@ -8,6 +8,7 @@ antenna). The raw :class:`~hpfcan.robot.simulate.RobotRun` feeds ``robot.parquet
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -28,7 +29,10 @@ def run_robot_on_planner(
 ) -> RobotRun:
     """The robot of the scenario's ``robot`` section on one planner's field of a pair.
 
-    It launches towards the planner's chosen point of S (the rho maximum, eq. 8).
+    It launches towards the planner's chosen point of S (the rho maximum, eq. 8). The field
+    is solved in the configuration space of obstacles grown by ``planner.inflation_m``, so the
+    robot's centre keeps only ``radius_m - inflation_m`` (at least 0) from its blocked cells;
+    its reported clearance is measured to the physical obstacles.
     """
     cfg = ctx.cfg.robot
     path = planner_result.trajectory
@@ -47,7 +51,8 @@ def run_robot_on_planner(
         )
     tolerance = cfg.goal_tolerance_m or ctx.goal_tolerance_m
     max_time = cfg.max_time_s or ctx.max_length_m / cfg.max_speed_m_s
-    return simulate_robot(
+    ws = ctx.workspace
+    run = simulate_robot(
         planner_result.field,
         start,
         goal,
@@ -56,7 +61,10 @@ def run_robot_on_planner(
         goal_tolerance_m=tolerance,
         max_time_s=max_time,
         launch_radius_m=ctx.cfg.planner.start_radius_m,
+        body_margin_m=max(cfg.radius_m - ws.inflation_m, 0.0),
     )
+    # the field's region is the configuration space: report the physical clearance instead
+    return replace(run, min_clearance_m=ws.clearance_m(run.xy_m))
 
 
 def solve_aware_robot(
@@ -74,6 +82,7 @@ def solve_aware_robot(
         run.xy_m,
         aware.trajectory.rho_start,
         aware.trajectory.start_angle_deg,
+        len(aware.branches),
     )
     return result, run
 

@@ -27,6 +27,8 @@ __all__ = [
     "summary_frame",
     "summary_rows",
     "candidates_frame",
+    "branches_frame",
+    "fork_notes",
     "write_table",
     "read_table_metadata",
     "write_config",
@@ -37,6 +39,8 @@ SUMMARY_COLUMNS = (
     "method",
     "status",
     *METRIC_COLUMNS,
+    "clearance_m",
+    "branches",
     "rho_start",
     "start_angle_deg",
     "planner",
@@ -83,6 +87,8 @@ def summary_rows(pair, extra: dict[str, Any] | None = None) -> list[dict[str, An
                 "method": result.method,
                 "status": result.status,
                 **result.metrics,
+                "clearance_m": result.clearance_m,
+                "branches": result.branches,
                 "rho_start": result.rho_start,
                 "start_angle_deg": result.start_angle_deg,
                 "planner": result.planner,
@@ -115,6 +121,62 @@ def candidates_frame(ctx, pair) -> pd.DataFrame:
                 row.update(evaluate_path(ctx, path.xy_m, "reference")[3])
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def branches_frame(ctx, pair) -> pd.DataFrame:
+    """One row per planner and route of its near-best starts (:mod:`hpfcan.routes`).
+
+    Columns: ``planner, branch`` (0: the chosen path's route), ``chosen, signature`` (the
+    signed ray crossings, one per obstacle, comma-separated), ``start_angle_deg, rho_start,
+    rho_share, starts, status``, the path metrics (reference SNR) and ``clearance_m``.
+    """
+    rows = []
+    for planner, result in pair.planners.items():
+        for number, branch in enumerate(result.branches):
+            path = branch.trajectory
+            rows.append(
+                {
+                    "planner": planner,
+                    "branch": number,
+                    "chosen": number == 0,
+                    "signature": ",".join(str(c) for c in branch.signature),
+                    "start_angle_deg": path.start_angle_deg,
+                    "rho_start": path.rho_start,
+                    "rho_share": branch.rho_share,
+                    "starts": branch.starts,
+                    "status": path.status,
+                    **evaluate_path(ctx, path.xy_m, "reference")[3],
+                    "clearance_m": ctx.workspace.clearance_m(path.xy_m),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def fork_notes(ctx, pair) -> list[str]:
+    """One line per planner whose route forks: every branch with its metrics."""
+    from hpfcan.planning.routes import FORK_RHO_SHARE
+
+    notes = []
+    for planner, result in pair.planners.items():
+        if not result.fork:
+            continue
+        parts = []
+        for number, branch in enumerate(result.branches):
+            metrics = evaluate_path(ctx, branch.trajectory.xy_m, "reference")[3]
+            parts.append(
+                f"branch {number}{' (chosen)' if number == 0 else ''}: start "
+                f"{branch.trajectory.start_angle_deg:g} deg, rho {branch.rho_share:.3f} of the "
+                f"best, length {metrics['length_m']:.2f} m, upsilon {metrics['upsilon']:.3g}, "
+                f"DCZ {100 * metrics['dcz_fraction']:.0f} %"
+            )
+        notes.append(
+            f"fork: the {planner} route forks, starts within "
+            f"{100 * (1 - FORK_RHO_SHARE):.0f} % of the best rho lead along "
+            f"{len(result.branches)} routes around the obstacles; "
+            + "; ".join(parts)
+            + " (branches.parquet)"
+        )
+    return notes
 
 
 def _metadata_bytes(meta: dict[str, Any]) -> bytes:

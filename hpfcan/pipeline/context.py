@@ -1,7 +1,9 @@
 """Everything that depends on the map only, built once and shared by every start/goal pair.
 
-:func:`build_context` builds the workspace, the channel map and the factored aware and blind
-operators (``div(gamma grad phi) = 0`` with ``gamma`` = the SNR map, resp. ``gamma = 1``).
+:func:`build_context` builds the workspace (obstacles grown by ``planner.inflation_m``), the
+channel map (physical obstacles) and the factored aware and blind operators
+(``div(gamma grad phi) = 0`` with ``gamma`` = the SNR map, resp. ``gamma = 1``) on the
+configuration space.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import numpy as np
 
 from hpfcan.pipeline.methods import METHODS
 from hpfcan.planning.potential import PotentialOperator, aware_conductivity, build_operator
+from hpfcan.planning.routes import obstacle_anchors
 from hpfcan.radio.channel import ChannelMap, compute_channel_map
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.workspace import Workspace, build_workspace, check_agent
@@ -28,6 +31,8 @@ class PlanningContext:
     channel: ChannelMap
     operators: dict[str, PotentialOperator]
     region_label: int
+    #: one point inside each obstacle's hole (k, 2) [m], for route signatures (NaN: not seen)
+    anchors: np.ndarray
 
     @property
     def step_m(self) -> float:
@@ -60,7 +65,7 @@ def build_context(
     `region_label` selects the free region to plan in; by default the region that holds the
     scenario's start (which must also hold its goal).
     """
-    ws = build_workspace(cfg.workspace)
+    ws = build_workspace(cfg.workspace, cfg.inflation_m)
     if region_label is None:
         check_agent(ws, cfg)
         region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
@@ -77,4 +82,5 @@ def build_context(
         ),
         "blind": build_operator(np.ones(ws.shape), in_region, ws.resolution_m, "blind"),
     }
-    return PlanningContext(cfg, ws, channel, operators, region_label)
+    anchors = obstacle_anchors(ws, in_region)
+    return PlanningContext(cfg, ws, channel, operators, region_label, anchors)

@@ -26,6 +26,7 @@ import numpy as np
 
 from hpfcan.pipeline.metrics import path_metrics
 from hpfcan.planning.potential import PotentialField
+from hpfcan.planning.routes import Branch
 from hpfcan.planning.trajectory import StartCircle, Trajectory, resample_by_arc_length
 
 if TYPE_CHECKING:
@@ -63,6 +64,13 @@ class PlannerResult:
     circle: StartCircle
     trajectory: Trajectory
     candidates: list[Trajectory] = field(default_factory=list)
+    #: routes of the near-best points of S, the chosen path's first (more than one: a fork)
+    branches: list[Branch] = field(default_factory=list)
+
+    @property
+    def fork(self) -> bool:
+        """True when near-best starts lead along more than one route."""
+        return len(self.branches) > 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +88,10 @@ class MethodResult:
     metrics: dict[str, float]
     rho_start: float
     start_angle_deg: float
+    #: least distance from the path to a physical obstacle or the room border [m]
+    clearance_m: float = float("nan")
+    #: routes of its planner's near-best starts (1: no fork; 1 for the single geodesic)
+    branches: int = 1
 
 
 def evaluate_path(
@@ -100,8 +112,10 @@ def method_result(
     xy_m: np.ndarray,
     rho_start: float,
     start_angle_deg: float,
+    branches: int = 1,
 ) -> MethodResult:
-    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`."""
+    """Evaluate one method's path (samples, DCZ flags, metrics, clearance of the polyline
+    `xy_m`) into a :class:`MethodResult`."""
     s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
     return MethodResult(
         method=method,
@@ -115,6 +129,8 @@ def method_result(
         metrics=metrics,
         rho_start=rho_start,
         start_angle_deg=start_angle_deg,
+        clearance_m=ctx.workspace.clearance_m(xy_m),
+        branches=branches,
     )
 
 

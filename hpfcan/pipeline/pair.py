@@ -2,7 +2,11 @@
 
 With a :class:`~hpfcan.pipeline.context.PlanningContext` (the map-level work, done once),
 :func:`solve_pair` solves both potentials, samples rho on S, traces the streamlines and scores
-every method (:mod:`hpfcan.pipeline.methods`). `hpfcan solve` calls it once; the Monte-Carlo
+every method (:mod:`hpfcan.pipeline.methods`). Each planner also reports its branches
+(:mod:`hpfcan.planning.routes`): the routes its near-best points of S lead along; more than one
+is a fork, two corridors of nearly equal merit, reported instead of letting the grid choose
+silently. Every method reports its clearance, the least distance from its path to a physical
+obstacle or the room border. `hpfcan solve` calls it once; the Monte-Carlo
 engine calls the same function for every pair.
 """
 
@@ -22,6 +26,7 @@ from hpfcan.pipeline.methods import (
     PlannerResult,
     method_result,
 )
+from hpfcan.planning.routes import find_branches
 from hpfcan.planning.trajectory import sample_start_circle, trace_from_best_start
 
 __all__ = ["PairResult", "solve_pair"]
@@ -81,7 +86,10 @@ def solve_pair(
             if with_candidates
             else []
         )
-        planners[planner] = PlannerResult(planner, potential, circle, chosen, candidates)
+        branches = find_branches(
+            **trace, anchors=ctx.anchors, chosen=chosen, candidates=candidates or None
+        )
+        planners[planner] = PlannerResult(planner, potential, circle, chosen, candidates, branches)
     methods = {}
     for method in ctx.methods():
         planner, snr_kind = METHODS[method]
@@ -95,6 +103,7 @@ def solve_pair(
             path.xy_m,
             path.rho_start,
             path.start_angle_deg,
+            len(planners[planner].branches),
         )
     unknown = sorted(set(extra_methods) - set(EXTRA_METHODS))
     if unknown:

@@ -226,6 +226,7 @@ def simulate_robot(
     goal_tolerance_m: float,
     max_time_s: float,
     launch_radius_m: float = 0.0,
+    body_margin_m: float | None = None,
 ) -> RobotRun:
     """Drive the robot from rest at `start_m` (heading `heading_rad`) along `field` to `goal_m`.
 
@@ -239,9 +240,14 @@ def simulate_robot(
         The robot must stop within this distance of the goal [m].
     max_time_s : float
         Simulated time limit [s].
+    body_margin_m : float, optional
+        Distance the robot's centre keeps from the cells outside the field's region [m]:
+        the body radius (the default) on a physical grid, ``radius - inflation`` (at least 0)
+        when the region is already the configuration space of obstacles grown by the inflation.
     """
     op = field.operator
     h = op.resolution_m
+    margin = cfg.radius_m if body_margin_m is None else float(body_margin_m)
     dt = control_period_s(cfg, h)
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
@@ -258,7 +264,7 @@ def simulate_robot(
             cfg.speed_gain_1_s,
             cfg.slow_radius_m,
             cfg.bend_turn_fraction,
-            cfg.radius_m,
+            margin,
         ]
     )
     rows, code = _simulate(
@@ -274,7 +280,7 @@ def simulate_robot(
         goal[1],
         float(goal_tolerance_m),
         dt,
-        cfg.radius_m,
+        margin,
         max_steps,
         max(1, int(round(STALL_WINDOW_S / dt))),
         par,

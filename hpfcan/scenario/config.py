@@ -248,7 +248,10 @@ class PlannerConfig(_Section):
     below the floor conducts as if it were at the floor). `plan_on` picks the SNR map the aware
     planner uses: the reference antenna (``snr``, as in the paper) or ZF beamforming (``snr_zf``).
     `step_m` (default resolution/4) is the streamline integration step; the trace stops within
-    `goal_tolerance_m` (default 1.5 x resolution) of the goal.
+    `goal_tolerance_m` (default 1.5 x resolution) of the goal. `inflation_m` (default
+    ``robot.radius_m``) grows the obstacles and the room border for planning: the potentials
+    are solved in the configuration space of a round body of that radius
+    (:mod:`hpfcan.workspace`); the channel still sees the physical obstacles.
     """
 
     dcz_threshold_db: float = 0.0
@@ -260,6 +263,7 @@ class PlannerConfig(_Section):
     step_m: PositiveFloat | None = None
     goal_tolerance_m: PositiveFloat | None = None
     max_path_factor: float = Field(20.0, gt=1)
+    inflation_m: float | None = Field(None, ge=0)
 
 
 class AgentConfig(_Section):
@@ -315,8 +319,8 @@ class RobotConfig(_Section):
     `bend_turn_fraction` of the turn-rate limit. The controller runs every `control_period_s`
     (shortened to a quarter cell of travel at full speed if the grid is finer). `radius_m` = 0 is
     a point robot like the planner's agent; a positive radius is kept clear of obstacles as body
-    clearance (the planner does not inflate obstacles, so where its path passes closer the
-    robot ends ``stalled``).
+    clearance; the planner grows the obstacles by ``planner.inflation_m``, which defaults to
+    `radius_m`, so that its paths leave room for the body.
     `goal_tolerance_m` defaults to the planner's, `max_time_s` to the planner's longest path at
     full speed.
     """
@@ -412,6 +416,14 @@ class ScenarioConfig(_Section):
         if problems:
             raise ValueError("\n".join(problems))
         return self
+
+    @property
+    def inflation_m(self) -> float:
+        """Radius the obstacles are grown by for planning: ``planner.inflation_m``, by default
+        ``robot.radius_m`` [m]."""
+        if self.planner.inflation_m is None:
+            return self.robot.radius_m
+        return self.planner.inflation_m
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario (defaults filled in) as plain YAML-ready data.

@@ -4,6 +4,13 @@ Two predicates serve the whole package: :func:`contains` (which points lie insid
 used to rasterise the workspace) and :func:`crossed_by_rays` (which straight segments from one
 common origin, the base station, to many points cross a shape, used by the channel models
 for LOS/NLOS and wall losses). Points are given as separate coordinate arrays of any shape.
+
+Two distances serve the robot's body: :func:`box_distance` (from grid cells to a shape, to grow
+the obstacles by the body radius) and :func:`segment_distance` (from the segments of a path to
+a shape, its clearance). Both are exact: the distance between two disjoint closed polygonal
+sets is attained between a vertex of one and an edge of the other, so it is the least
+point-to-segment distance over those pairs, and zero when they meet (an edge crossing or one
+set inside the other).
 """
 
 from __future__ import annotations
@@ -12,7 +19,13 @@ import numpy as np
 
 from hpfcan.scenario.config import CircleObstacle, PolygonObstacle, RectangleObstacle
 
-__all__ = ["contains", "crossed_by_rays", "polygon_vertices"]
+__all__ = [
+    "box_distance",
+    "contains",
+    "crossed_by_rays",
+    "polygon_vertices",
+    "segment_distance",
+]
 
 Shape = RectangleObstacle | CircleObstacle | PolygonObstacle
 
@@ -80,3 +93,89 @@ def crossed_by_rays(shape: Shape, origin_m: tuple[float, float], x: np.ndarray, 
         side_p = _cross(xa, ya, xb, yb, x, y)
         hit |= (side_a * side_b < 0) & (side_o * side_p < 0)
     return hit
+
+
+def _point_segment_distance(px, py, ax, ay, bx, by):
+    """Distance from points p to the closed segments a-b (all arguments broadcast together)."""
+    dx, dy = bx - ax, by - ay
+    length2 = dx * dx + dy * dy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(length2 > 0, ((px - ax) * dx + (py - ay) * dy) / length2, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.hypot(px - ax - t * dx, py - ay - t * dy)
+
+
+def _segments_meet(ax, ay, bx, by, cx, cy, dx, dy):
+    """True where the closed segments a-b and c-d share a point (collinear overlap included)."""
+    d1 = _cross(cx, cy, dx, dy, ax, ay)
+    d2 = _cross(cx, cy, dx, dy, bx, by)
+    d3 = _cross(ax, ay, bx, by, cx, cy)
+    d4 = _cross(ax, ay, bx, by, dx, dy)
+    straddle = (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    collinear = (d1 == 0) & (d2 == 0)
+    overlap = (
+        np.maximum(np.minimum(ax, bx), np.minimum(cx, dx))
+        <= np.minimum(np.maximum(ax, bx), np.maximum(cx, dx))
+    ) & (
+        np.maximum(np.minimum(ay, by), np.minimum(cy, dy))
+        <= np.minimum(np.maximum(ay, by), np.maximum(cy, dy))
+    )
+    return np.where(collinear, overlap, straddle)
+
+
+def segment_distance(shape: Shape, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+    """Distance (K,) [m] from the closed segments a_m[k] -> b_m[k] ((K, 2) each) to `shape`.
+
+    Zero where a segment touches or enters the shape. A disc: distance from its centre to the
+    segment minus the radius; a polygon: see the module docstring.
+    """
+    a = np.asarray(a_m, dtype=float).reshape(-1, 2)
+    b = np.asarray(b_m, dtype=float).reshape(-1, 2)
+    ax, ay, bx, by = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
+    if isinstance(shape, CircleObstacle):
+        cx, cy = shape.center_m
+        centre = _point_segment_distance(cx, cy, ax, ay, bx, by)[:, 0]
+        return np.maximum(centre - shape.radius_m, 0.0)
+    v = polygon_vertices(shape)
+    w = np.roll(v, -1, axis=0)
+    vx, vy, wx, wy = v[:, 0], v[:, 1], w[:, 0], w[:, 1]
+    gap = np.minimum.reduce(
+        [
+            _point_segment_distance(ax, ay, vx, vy, wx, wy),
+            _point_segment_distance(bx, by, vx, vy, wx, wy),
+            _point_segment_distance(vx, vy, ax, ay, bx, by),
+            _point_segment_distance(wx, wy, ax, ay, bx, by),
+        ]
+    ).min(axis=1)
+    meet = _segments_meet(ax, ay, bx, by, vx, vy, wx, wy).any(axis=1)
+    meet |= contains(shape, a[:, 0], a[:, 1])
+    return np.where(meet, 0.0, gap)
+
+
+def box_distance(shape: Shape, lo_m: np.ndarray, hi_m: np.ndarray) -> np.ndarray:
+    """Distance (K,) [m] from the closed boxes [lo_m[k], hi_m[k]] ((K, 2) each) to `shape`.
+
+    A rectangle: the gaps between the intervals in x and in y, ``hypot(gap_x, gap_y)``; a disc:
+    the distance from its centre to the box minus the radius; a polygon: the least distance to
+    the box's four edges, zero when a vertex of the polygon lies in the box.
+    """
+    lo = np.asarray(lo_m, dtype=float).reshape(-1, 2)
+    hi = np.asarray(hi_m, dtype=float).reshape(-1, 2)
+    if isinstance(shape, RectangleObstacle):
+        low, high = np.asarray(shape.min_m), np.asarray(shape.max_m)
+        gap = np.maximum(0.0, np.maximum(low - hi, lo - high))
+        return np.hypot(gap[:, 0], gap[:, 1])
+    if isinstance(shape, CircleObstacle):
+        centre = np.asarray(shape.center_m)
+        gap = np.maximum(0.0, np.maximum(lo - centre, centre - hi))
+        return np.maximum(np.hypot(gap[:, 0], gap[:, 1]) - shape.radius_m, 0.0)
+    corners = [lo, np.column_stack([hi[:, 0], lo[:, 1]]), hi, np.column_stack([lo[:, 0], hi[:, 1]])]
+    edges = [segment_distance(shape, corners[k], corners[(k + 1) % 4]) for k in range(4)]
+    v = polygon_vertices(shape)
+    vertex_inside = (
+        (v[None, :, 0] >= lo[:, :1])
+        & (v[None, :, 0] <= hi[:, :1])
+        & (v[None, :, 1] >= lo[:, 1:])
+        & (v[None, :, 1] <= hi[:, 1:])
+    ).any(axis=1)
+    return np.where(vertex_inside, 0.0, np.minimum.reduce(edges))

@@ -1,9 +1,22 @@
-"""The workspace grid: cell centres, the rasterised obstacle mask and the free regions.
+"""The workspace grid: cell centres, the rasterised obstacles, the robot's configuration space.
 
 Axis order everywhere in hpfcan: arrays over the grid are indexed ``[iy, ix]`` (row = y).
 Cell ``(iy, ix)`` covers ``[ix h, (ix+1) h] x [iy h, (iy+1) h]`` with its centre at
-``((ix + 0.5) h, (iy + 0.5) h)``; a cell is blocked when its centre lies inside an obstacle.
-Free cells are connected through their four faces (the stencil of the potential solver).
+``((ix + 0.5) h, (iy + 0.5) h)``; a cell is `blocked` (physically) when its centre lies inside
+an obstacle. Free cells are connected through their four faces (the stencil of the potential
+solver).
+
+Configuration space (a round body of radius r = `inflation_m`, ``planner.inflation_m``): the
+planner moves the body's centre, which must keep a distance of at least r from every obstacle
+and from the room border. A streamline runs anywhere inside the free cells, not only through
+their centres, so a cell is free for the centre only if *all* of it is far enough: a cell is
+`inflated` (blocked for planning) when its closed box comes closer than r to an obstacle's
+exact shape or to the border, ``dist(cell, obstacle) < r``
+(:func:`~hpfcan.scenario.geometry.box_distance`).
+Then every point of every free cell, hence every path that stays in free cells, has a
+clearance of at least r. Testing the cell centre instead would let a path pass up to
+``h / sqrt(2)`` closer. With r = 0 the configuration space is the physical grid. The
+channel never sees the inflation: radio waves meet the physical obstacles only.
 """
 
 from __future__ import annotations
@@ -14,8 +27,8 @@ import numpy as np
 from scipy import ndimage
 
 from hpfcan.errors import WorkspaceError
-from hpfcan.scenario.config import ScenarioConfig, WorkspaceConfig
-from hpfcan.scenario.geometry import contains
+from hpfcan.scenario.config import CircleObstacle, ScenarioConfig, WorkspaceConfig
+from hpfcan.scenario.geometry import box_distance, contains, polygon_vertices, segment_distance
 from hpfcan.scenario.grid import cell_index
 
 __all__ = ["Workspace", "build_workspace", "check_agent"]
@@ -34,11 +47,18 @@ class Workspace:
     y_m : (ny,) ndarray
         Cell-centre y coordinates [m].
     blocked : (ny, nx) bool ndarray
-        True inside obstacles.
+        True inside obstacles (cell centre inside an obstacle shape).
     region : (ny, nx) int ndarray
-        Label of the 4-connected free region of each cell (0 for blocked cells).
+        Label of the 4-connected region of each cell free for planning (0 where `inflated`).
     obstacle_id : (ny, nx) int ndarray
-        Index of the obstacle that blocks a cell (-1 for free cells).
+        Index of the obstacle that blocks a cell (-1 for cells that are not `blocked`).
+    inflated : (ny, nx) bool ndarray
+        Cells blocked for the body's centre: closer than `inflation_m` to an obstacle or the
+        border (equal to `blocked` when `inflation_m` is 0).
+    inflation_m : float
+        Radius r the obstacles and the border are grown by [m].
+    obstacles : tuple
+        The physical obstacle shapes (``workspace.obstacles``), for exact clearances.
     """
 
     resolution_m: float
@@ -47,6 +67,9 @@ class Workspace:
     blocked: np.ndarray
     region: np.ndarray
     obstacle_id: np.ndarray
+    inflated: np.ndarray
+    inflation_m: float = 0.0
+    obstacles: tuple = ()
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -64,36 +87,100 @@ class Workspace:
         return cell_index(xy_m, self.resolution_m, self.shape)
 
     def is_free(self, xy_m) -> np.ndarray:
-        """True for points inside the room and in a free cell."""
+        """True for points inside the room and in a cell free for planning (not `inflated`)."""
         xy = np.asarray(xy_m, dtype=float)
         width, height = self.size_m
         inside = (
             (xy[..., 0] >= 0) & (xy[..., 0] < width) & (xy[..., 1] >= 0) & (xy[..., 1] < height)
         )
         iy, ix = self.cell_of(xy)
-        return inside & ~self.blocked[iy, ix]
+        return inside & ~self.inflated[iy, ix]
 
     def region_of(self, xy_m) -> np.ndarray:
-        """Free-region label at the points (0 where blocked)."""
+        """Planning-region label at the points (0 where inflated)."""
         iy, ix = self.cell_of(xy_m)
         return self.region[iy, ix]
 
     def free_fraction(self) -> float:
-        """Share of cells that are free."""
-        return float(1.0 - self.blocked.mean())
+        """Share of cells free for planning."""
+        return float(1.0 - self.inflated.mean())
+
+    def obstacle_distances_m(self, xy_m) -> np.ndarray:
+        """Distance [m] from one point to every obstacle (k,) and, last, to the room border."""
+        return self.clearances_m(np.asarray(xy_m, dtype=float).reshape(1, 2))[0]
+
+    def clearances_m(self, xy_m: np.ndarray) -> np.ndarray:
+        """Distances (K - 1, k + 1) [m] from each segment of a polyline (K, 2) to each obstacle
+        and (last column) to the room border; a single point counts as one segment."""
+        xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+        a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
+        width, height = self.size_m
+        border = np.minimum.reduce(
+            [
+                np.minimum(a[:, 0], b[:, 0]),
+                np.minimum(a[:, 1], b[:, 1]),
+                width - np.maximum(a[:, 0], b[:, 0]),
+                height - np.maximum(a[:, 1], b[:, 1]),
+            ]
+        )
+        columns = [segment_distance(shape, a, b) for shape in self.obstacles]
+        return np.column_stack([*columns, np.maximum(border, 0.0)])
+
+    def clearance_m(self, xy_m: np.ndarray) -> float:
+        """Least distance [m] from a polyline (K, 2) to the physical obstacles and the border."""
+        return float(self.clearances_m(xy_m).min())
 
     def summary(self) -> str:
         """One line for the CLI."""
         ny, nx = self.shape
         width, height = self.size_m
+        grown = (
+            f", obstacles grown by {self.inflation_m:g} m for the body" if self.inflation_m else ""
+        )
         return (
             f"workspace {width:g} x {height:g} m, {nx} x {ny} cells of {self.resolution_m:g} m, "
-            f"{100 * self.free_fraction():.1f} % free, {int(self.region.max())} free region(s)"
+            f"{100 * self.free_fraction():.1f} % free{grown}, "
+            f"{int(self.region.max())} free region(s)"
         )
 
 
-def build_workspace(cfg: WorkspaceConfig) -> Workspace:
-    """Rasterise the obstacles of `cfg` and label the 4-connected free regions."""
+def _bounding_box(shape) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(shape, CircleObstacle):
+        centre = np.asarray(shape.center_m)
+        return centre - shape.radius_m, centre + shape.radius_m
+    vertices = polygon_vertices(shape)
+    return vertices.min(axis=0), vertices.max(axis=0)
+
+
+def _inflate(cfg: WorkspaceConfig, blocked: np.ndarray, inflation_m: float) -> np.ndarray:
+    """Cells whose box lies closer than `inflation_m` to an obstacle or the border."""
+    h = cfg.resolution_m
+    ny, nx = blocked.shape
+    out = blocked.copy()
+    edge_x = np.arange(nx + 1) * h
+    edge_y = np.arange(ny + 1) * h
+    width, height = nx * h, ny * h
+    near_x = (edge_x[:-1] < inflation_m) | (width - edge_x[1:] < inflation_m)
+    near_y = (edge_y[:-1] < inflation_m) | (height - edge_y[1:] < inflation_m)
+    out[near_y, :] = True
+    out[:, near_x] = True
+    for shape in cfg.obstacles:
+        lo, hi = _bounding_box(shape)
+        i0, j0 = (np.floor((lo - inflation_m) / h).astype(int) - 1).clip(0)
+        i1 = min(int(np.ceil((hi[0] + inflation_m) / h)) + 1, nx)
+        j1 = min(int(np.ceil((hi[1] + inflation_m) / h)) + 1, ny)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        ix, iy = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1))
+        box_lo = np.column_stack([edge_x[ix.ravel()], edge_y[iy.ravel()]])
+        box_hi = np.column_stack([edge_x[ix.ravel() + 1], edge_y[iy.ravel() + 1]])
+        near = (box_distance(shape, box_lo, box_hi) < inflation_m).reshape(ix.shape)
+        out[j0:j1, i0:i1] |= near
+    return out
+
+
+def build_workspace(cfg: WorkspaceConfig, inflation_m: float = 0.0) -> Workspace:
+    """Rasterise the obstacles of `cfg`, grow them by `inflation_m` [m], label the free regions."""
     nx, ny = cfg.shape_xy
     h = cfg.resolution_m
     x_m = (np.arange(nx) + 0.5) * h
@@ -103,8 +190,27 @@ def build_workspace(cfg: WorkspaceConfig) -> Workspace:
     for index, shape in enumerate(cfg.obstacles):
         obstacle_id[contains(shape, xx, yy) & (obstacle_id < 0)] = index
     blocked = obstacle_id >= 0
-    region, _ = ndimage.label(~blocked)  # default structure: 4-connectivity
-    return Workspace(h, x_m, y_m, blocked, region.astype(np.int32), obstacle_id)
+    inflated = _inflate(cfg, blocked, inflation_m) if inflation_m > 0 else blocked
+    region, _ = ndimage.label(~inflated)  # default structure: 4-connectivity
+    return Workspace(
+        h,
+        x_m,
+        y_m,
+        blocked,
+        region.astype(np.int32),
+        obstacle_id,
+        inflated,
+        float(inflation_m),
+        tuple(cfg.obstacles),
+    )
+
+
+def _nearest_obstacle_name(ws: Workspace, cfg: ScenarioConfig, point: np.ndarray) -> str:
+    distances = ws.obstacle_distances_m(point)
+    index = int(np.argmin(distances))
+    if index == len(cfg.workspace.obstacles):
+        return "the room border"
+    return f"workspace.obstacles[{index}] ({cfg.workspace.obstacles[index].shape})"
 
 
 def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -> None:
@@ -112,20 +218,34 @@ def check_agent(ws: Workspace, cfg: ScenarioConfig, start_m=None, goal_m=None) -
     start = np.asarray(cfg.agent.start_m if start_m is None else start_m, dtype=float)
     goal = np.asarray(cfg.agent.goal_m if goal_m is None else goal_m, dtype=float)
     for name, point in (("start_m", start), ("goal_m", goal)):
-        if not ws.is_free(point):
-            iy, ix = ws.cell_of(point)
-            index = int(ws.obstacle_id[iy, ix])
+        if ws.is_free(point):
+            continue
+        iy, ix = ws.cell_of(point)
+        index = int(ws.obstacle_id[iy, ix])
+        width, height = ws.size_m
+        if not (0 <= point[0] < width and 0 <= point[1] < height):
+            what = "outside the workspace"
+        elif index >= 0:
             what = (
                 f"inside obstacle workspace.obstacles[{index}] "
                 f"({cfg.workspace.obstacles[index].shape})"
-                if index >= 0
-                else "outside the workspace"
             )
-            raise WorkspaceError(
-                f"agent.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; move it to free space"
+        else:
+            what = (
+                f"within planner.inflation_m = {ws.inflation_m:g} m (the robot's body) of "
+                f"{_nearest_obstacle_name(ws, cfg, point)}, in the grown obstacles"
             )
+        raise WorkspaceError(
+            f"agent.{name}: ({point[0]:g}, {point[1]:g}) lies {what}; move it to free space"
+        )
     if ws.region_of(start) != ws.region_of(goal):
+        grown = (
+            f" grown by planner.inflation_m = {ws.inflation_m:g} m (the robot's body)"
+            if ws.inflation_m
+            else ""
+        )
         raise WorkspaceError(
             f"agent.goal_m: ({goal[0]:g}, {goal[1]:g}) cannot be reached from agent.start_m "
-            f"({start[0]:g}, {start[1]:g}): obstacles separate them into different free regions"
+            f"({start[0]:g}, {start[1]:g}): obstacles{grown} separate them into different free "
+            "regions"
         )

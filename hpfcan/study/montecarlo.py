@@ -273,7 +273,7 @@ def run_montecarlo(
     t_start = time.perf_counter()
     store = ChunkStore(out_dir)
     store.check_usable(resume)
-    ws = build_workspace(cfg.workspace)
+    ws = build_workspace(cfg.workspace, cfg.inflation_m)
     check_agent(ws, cfg)
     region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
     in_region = ws.region == region_label

@@ -6,6 +6,9 @@ Files written into the output directory (atomically, see
 - ``samples.parquet``: ``method, s_m, x_m, y_m, snr_db, in_dcz``,
 - ``summary.parquet``: one row per method (:data:`hpfcan.output.tables.SUMMARY_COLUMNS`),
 - ``candidates.parquet``: rho and path metrics for every point of S, both planners,
+- ``branches.parquet``: the routes of each planner's near-best starts
+  (:func:`hpfcan.output.tables.branches_frame`); two or more rows of a planner are a fork,
+  also written as a note into ``manifest.json`` and printed by `hpfcan solve`,
 - ``robot.parquet``: the robot run of method ``aware_robot``
   (:data:`hpfcan.robot.simulate.ROBOT_COLUMNS`: ``t_s, x_m, y_m, theta_rad, v_m_s, u_rad_s,
   a_m_s2, heading_error_rad, v_desired_m_s``),
@@ -27,7 +30,9 @@ from hpfcan.methods import available_extra_methods
 from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import staged_output, write_json_atomic
 from hpfcan.output.tables import (
+    branches_frame,
     candidates_frame,
+    fork_notes,
     samples_frame,
     summary_frame,
     write_config,
@@ -76,6 +81,7 @@ def run_solve(
             ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True, extra_methods=extra
         )
         timings["solve_pair_s"] = time.perf_counter() - t0
+        notes = (*notes, *fork_notes(ctx, pair))
 
         t0 = time.perf_counter()
         meta = provenance(cfg)
@@ -83,6 +89,7 @@ def run_solve(
         write_table(samples_frame(pair), stage / "samples.parquet", meta)
         write_table(summary, stage / "summary.parquet", meta)
         write_table(candidates_frame(ctx, pair), stage / "candidates.parquet", meta)
+        write_table(branches_frame(ctx, pair), stage / "branches.parquet", meta)
         robot = pair.extras["aware_robot"]
         write_table(robot.frame(), stage / "robot.parquet", meta)
         ctx.channel.save(stage / "channel.npz")

@@ -91,7 +91,7 @@ TRAJECTORY_COLUMNS = (
 )
 SAMPLE_TABLE_COLUMNS = ("trajectory_id", "method", "s_m", "x_m", "y_m", "snr_db", "in_dcz")
 _STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error")
-_INT_COLUMNS = ("trajectory_id", "n_samples")
+_INT_COLUMNS = ("trajectory_id", "n_samples", "branches")
 
 
 def trajectory_seed(seed: int, trajectory_id: int) -> np.random.SeedSequence:
@@ -256,6 +256,7 @@ def _failed_rows(
                 "planner": planner,
                 "snr_kind": snr_kind,
                 "n_samples": 0,
+                "branches": 0,
                 "error": str(err),
             }
         )

@@ -1,0 +1,118 @@
+"""Routes around obstacles: signatures tell the two sides of an obstacle apart, and a planner
+whose near-best starts lead along both sides reports a fork with both branches."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.routes import FORK_RHO_SHARE, find_branches, route_signature
+from hpfcan.scenario.gallery import scenario
+from hpfcan.study.solve import run_solve
+
+SQUARE = {"shape": "rectangle", "min_m": [1.6, 1.6], "max_m": [2.4, 2.4], "loss_db": 12}
+
+
+def _diagonal_room(**kwargs):
+    """A square obstacle centred on the diagonal between start and goal: the grid, the
+    obstacle, the source cells and the 76 directions of S (none on the diagonal) are symmetric
+    under x <-> y, so the blind potential is, and both sides of the square are equally good."""
+    kwargs.setdefault("goal_m", (3.175, 3.175))
+    return scenario(
+        size_m=(4.0, 4.0),
+        resolution_m=0.05,
+        obstacles=[SQUARE],
+        start_m=(0.825, 0.825),
+        bs_m=(2.0, 0.0),
+        planner={"start_directions": 76},
+        **kwargs,
+    )
+
+
+@pytest.fixture(scope="module")
+def diagonal():
+    cfg = _diagonal_room()
+    ctx = build_context(cfg)
+    return ctx, solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m)
+
+
+def test_signatures_tell_the_sides_of_an_obstacle_apart():
+    anchors = np.array([[2.0, 2.0], [5.0, 5.0]])
+    above = np.array([[1.0, 1.0], [1.0, 3.0], [3.0, 3.0]])
+    below = np.array([[1.0, 1.0], [3.0, 1.0], [3.0, 3.0]])
+    wiggly_below = np.array([[1.0, 1.0], [1.5, 0.5], [2.5, 1.2], [3.5, 1.0], [3.0, 3.0]])
+    assert route_signature(above, anchors) == (1, 0)
+    assert route_signature(below, anchors) == (0, 0)
+    assert route_signature(wiggly_below, anchors) == route_signature(below, anchors)
+    # a loop once around the anchor: the difference of the two routes' counts
+    loop = np.vstack([above, below[::-1]])
+    assert route_signature(loop, anchors)[0] == 1
+    # NaN anchors (obstacles the grid does not see) count nothing
+    assert route_signature(above, np.array([[np.nan, np.nan]])) == (0,)
+
+
+def test_a_symmetric_obstacle_forks_the_blind_route_into_two_mirror_branches(diagonal):
+    ctx, pair = diagonal
+    blind = pair.planners["blind"]
+    assert blind.fork and len(blind.branches) == 2
+    first, second = blind.branches
+    assert first.index == blind.circle.best and first.trajectory is blind.trajectory
+    assert first.signature != second.signature
+    # mirror images: equal rho (to round-off), equal length, the second is the first mirrored
+    assert second.rho_share == pytest.approx(1.0, abs=1e-9)
+    assert second.trajectory.length_m == pytest.approx(first.trajectory.length_m, abs=1e-6)
+    mirrored = first.trajectory.xy_m[:, ::-1]
+    assert np.abs(mirrored - second.trajectory.xy_m).max() < 1e-6
+    # the methods of the blind planner carry the branch count
+    assert pair.methods["blind"].branches == 2
+
+
+def test_an_asymmetric_goal_gives_one_route(diagonal):
+    ctx, _ = diagonal
+    pair = solve_pair(ctx, (0.825, 0.825), (3.175, 1.0))  # clearly below-right of the square
+    blind = pair.planners["blind"]
+    assert blind.trajectory.reached and not blind.fork
+    assert [b.signature for b in blind.branches] == [(0,)]
+    assert pair.methods["blind"].branches == 1
+
+
+def test_branches_come_from_the_near_best_starts_only(diagonal):
+    ctx, pair = diagonal
+    blind = pair.planners["blind"]
+    trace = {
+        "step_m": ctx.step_m,
+        "goal_tolerance_m": ctx.goal_tolerance_m,
+        "max_length_m": ctx.max_length_m,
+    }
+    every = find_branches(
+        blind.field,
+        pair.start_m,
+        pair.goal_m,
+        blind.circle,
+        ctx.anchors,
+        chosen=blind.trajectory,
+        rho_share=0.0,
+        **trace,
+    )
+    near = sum(b.starts for b in blind.branches)
+    rho = blind.circle.rho
+    assert near == int(np.sum(rho >= FORK_RHO_SHARE * np.nanmax(rho)))
+    assert sum(b.starts for b in every) <= int(np.isfinite(rho).sum())
+    assert {b.signature for b in blind.branches} <= {b.signature for b in every}
+
+
+def test_solve_writes_both_branches_and_a_fork_note(tmp_path):
+    outcome = run_solve(_diagonal_room(), tmp_path / "out", figures=False)
+    branches = pd.read_parquet(tmp_path / "out" / "branches.parquet")
+    blind = branches[branches["planner"] == "blind"]
+    assert blind["branch"].tolist() == [0, 1] and blind["chosen"].tolist() == [True, False]
+    assert set(blind["signature"]) == {"1", "0"}
+    for column in ("length_m", "upsilon", "dcz_fraction", "clearance_m", "rho_share"):
+        assert np.isfinite(blind[column].astype(float)).all()
+    notes = json.loads((tmp_path / "out" / "manifest.json").read_text())["notes"]
+    assert any(note.startswith("fork: the blind route forks") for note in notes)
+    assert outcome.summary.set_index("method").loc["blind", "branches"] == 2
