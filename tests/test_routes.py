@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.planning.routes import FORK_RHO_SHARE, find_branches, route_signature
+from hpfcan.planning.routes import FORK_MERIT, find_branches, route_signature
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
 
@@ -64,6 +64,7 @@ def test_a_symmetric_obstacle_forks_the_blind_route_into_two_mirror_branches(dia
     assert first.signature != second.signature
     # mirror images: equal rho (to round-off), equal length, the second is the first mirrored
     assert second.rho_share == pytest.approx(1.0, abs=1e-9)
+    assert second.merit == pytest.approx(1.0, abs=1e-6)
     assert second.trajectory.length_m == pytest.approx(first.trajectory.length_m, abs=1e-6)
     mirrored = first.trajectory.xy_m[:, ::-1]
     assert np.abs(mirrored - second.trajectory.xy_m).max() < 1e-6
@@ -95,12 +96,13 @@ def test_branches_come_from_the_near_best_starts_only(diagonal):
         blind.circle,
         ctx.anchors,
         chosen=blind.trajectory,
-        rho_share=0.0,
+        merit=0.0,
         **trace,
     )
     near = sum(b.starts for b in blind.branches)
     rho = blind.circle.rho
-    assert near == int(np.sum(rho >= FORK_RHO_SHARE * np.nanmax(rho)))
+    lo, hi = np.nanmin(rho), np.nanmax(rho)
+    assert near == int(np.sum((rho - lo) >= FORK_MERIT * (hi - lo)))
     assert sum(b.starts for b in every) <= int(np.isfinite(rho).sum())
     assert {b.signature for b in blind.branches} <= {b.signature for b in every}
 
@@ -111,7 +113,7 @@ def test_solve_writes_both_branches_and_a_fork_note(tmp_path):
     blind = branches[branches["planner"] == "blind"]
     assert blind["branch"].tolist() == [0, 1] and blind["chosen"].tolist() == [True, False]
     assert set(blind["signature"]) == {"1", "0"}
-    for column in ("length_m", "upsilon", "dcz_fraction", "clearance_m", "rho_share"):
+    for column in ("length_m", "upsilon", "dcz_fraction", "clearance_m", "merit"):
         assert np.isfinite(blind[column].astype(float)).all()
     notes = json.loads((tmp_path / "out" / "manifest.json").read_text())["notes"]
     assert any(note.startswith("fork: the blind route forks") for note in notes)

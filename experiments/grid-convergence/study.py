@@ -1,16 +1,34 @@
-"""Grid convergence of Figs. 3 and 5.
+"""Grid convergence of the routes (every shipped scenario) and of the Fig. 5 DCZ shares.
 
 What the study runs and the claims it tests; its question is in README.md.
+
+Routes: every scenario of ``configs/`` is planned on grids of 0.1, 0.05, 0.025 and (where the
+finest grid has at most `FINEST_MAX_CELLS` cells) 0.0125 m, for its own start and goal and for
+`PAIRS` random pairs (drawn on the finest grid by the Monte-Carlo sampler, kept when free on
+every grid). Between successive grids a and b (a coarser) the Hausdorff distance of the chosen
+blind and aware paths is measured; they *agree* when it is at most ``2 a`` (issue 9: two cells
+of the coarser grid). Where they do not, the pair is *a fork* when either grid reports one
+(:mod:`hpfcan.planning.routes`: near-best starts of S along more than one route) and the two
+grids' branches along the same route agree; otherwise *unexplained*. The *common start*
+column re-traces every grid from the finest grid's chosen direction of S, which separates
+the start direction (rho on S) from the rest of the field as the cause of a disagreement.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.analysis import hausdorff_m
+from hpfcan.planning.trajectory import trace_from_best_start
+from hpfcan.scenario.config import load_config, parse_config
 from hpfcan.study.report import PAPER_DCZ_SHARE
 
 from studylib import (
+    HERE,
     Finding,
     Options,
     StudyResult,
@@ -18,88 +36,295 @@ from studylib import (
     montecarlo,
     out,
     pct,
-    solve,
+    random_pairs,
 )
 
 RANK = 70
+NAME = "grid-convergence"
+SCENARIOS = HERE.parent / "configs"
+LEVELS = (0.1, 0.05, 0.025, 0.0125)
+#: The finest level is run where its grid has at most this many cells (about 30 s a map).
+FINEST_MAX_CELLS = 1_000_000
+#: Random pairs per scenario (quick runs: QUICK_PAIRS).
+PAIRS = 30
+QUICK_PAIRS = 8
+#: Paths agree when their Hausdorff distance is at most this many cells of the coarser grid.
+AGREE_CELLS = 2
+PLANNERS = ("blind", "aware")
+
+
+@dataclass
+class Route:
+    """One planner's answer for one pair on one grid."""
+
+    xy_m: np.ndarray
+    reached: bool
+    start_index: int
+    fork: bool
+    branches: dict[tuple[int, ...], np.ndarray]
+
+
+def _levels(cfg) -> tuple[float, ...]:
+    width, height = cfg.workspace.size_m
+    finest = LEVELS[-1]
+    fits = round(width / finest) * round(height / finest) <= FINEST_MAX_CELLS
+    return LEVELS if fits else LEVELS[:-1]
+
+
+def _on_grid(cfg, h: float):
+    data = cfg.to_dict()
+    data["workspace"] = {**data["workspace"], "resolution_m": h}
+    return parse_config(data, source=f"{cfg.name} at {h} m")
+
+
+def _routes(ctx, pairs, indices=None) -> tuple[list[dict[str, Route]], list[dict[str, np.ndarray]]]:
+    """Each pair's routes and its paths from the points of S `indices` (default: its own)."""
+    routes, common = [], []
+    for k, (start, goal) in enumerate(pairs):
+        pair = solve_pair(ctx, start, goal)
+        routes.append({})
+        common.append({})
+        for p, r in pair.planners.items():
+            routes[k][p] = Route(
+                r.trajectory.xy_m,
+                r.trajectory.reached,
+                r.circle.best,
+                r.fork,
+                {b.signature: b.trajectory.xy_m for b in r.branches},
+            )
+            index = r.circle.best if indices is None else indices[k][p]
+            if index == r.circle.best or not np.isfinite(r.circle.rho[index]):
+                common[k][p] = r.trajectory.xy_m
+            else:
+                common[k][p] = trace_from_best_start(
+                    r.field,
+                    start,
+                    goal,
+                    r.circle,
+                    ctx.step_m,
+                    ctx.goal_tolerance_m,
+                    ctx.max_length_m,
+                    index=index,
+                ).xy_m
+    return routes, common
+
+
+def _compare(a: Route, b: Route, limit_m: float) -> tuple[float, str]:
+    """Hausdorff distance of the chosen paths and the verdict: agree / fork / unexplained."""
+    distance = hausdorff_m(a.xy_m, b.xy_m)
+    if distance <= limit_m:
+        return distance, "agree"
+    shared = set(a.branches) & set(b.branches)
+    forked = (a.fork or b.fork) and shared
+    if forked and all(hausdorff_m(a.branches[s], b.branches[s]) <= limit_m for s in shared):
+        return distance, "fork"
+    return distance, "unexplained"
+
+
+def _scenario(path: Path, pair_count: int) -> dict:
+    base = load_config(path)
+    levels = _levels(base)
+    contexts = {h: build_context(_on_grid(base, h)) for h in levels}
+    finest = contexts[levels[-1]]
+    drawn = random_pairs(finest, 4 * pair_count)
+    usable = [
+        (s, g)
+        for s, g in drawn
+        if all(
+            ctx.workspace.is_free(np.array(s))
+            and ctx.workspace.is_free(np.array(g))
+            and ctx.workspace.region_of(np.array(s)) == ctx.region_label
+            and ctx.workspace.region_of(np.array(g)) == ctx.region_label
+            for ctx in contexts.values()
+        )
+    ][:pair_count]
+    pairs = [(tuple(base.agent.start_m), tuple(base.agent.goal_m)), *usable]
+    routes, common = {}, {}
+    routes[levels[-1]], common[levels[-1]] = _routes(finest, pairs)
+    indices = [{p: r[p].start_index for p in PLANNERS} for r in routes[levels[-1]]]
+    for h in levels[:-1]:
+        routes[h], common[h] = _routes(contexts[h], pairs, indices)
+    steps = []
+    for a, b in zip(levels[:-1], levels[1:], strict=True):
+        for p in PLANNERS:
+            rows = [
+                (
+                    *_compare(routes[a][k][p], routes[b][k][p], AGREE_CELLS * a),
+                    hausdorff_m(common[a][k][p], common[b][k][p]),
+                )
+                for k in range(len(pairs))
+                if routes[a][k][p].reached and routes[b][k][p].reached
+            ]
+            distance = np.array([r[0] for r in rows])
+            verdicts = [r[1] for r in rows]
+            fixed = np.array([r[2] for r in rows])
+            steps.append(
+                {
+                    "scenario": base.name,
+                    "step": f"{a} -> {b}",
+                    "coarse_m": a,
+                    "planner": p,
+                    "agent_m": distance[0],
+                    "agent_verdict": verdicts[0],
+                    "agent_common_m": fixed[0],
+                    "median_m": float(np.median(distance[1:])) if len(rows) > 1 else np.nan,
+                    "p90_m": float(np.percentile(distance[1:], 90)) if len(rows) > 1 else np.nan,
+                    "agree": float(np.mean([v == "agree" for v in verdicts[1:]])),
+                    "fork": float(np.mean([v == "fork" for v in verdicts[1:]])),
+                    "common_agree": float(np.mean(fixed[1:] <= AGREE_CELLS * a)),
+                    "pairs": len(rows) - 1,
+                }
+            )
+    forks = {
+        h: {p: float(np.mean([r[p].fork for r in routes[h][1:]])) for p in PLANNERS} for h in levels
+    }
+    agent_forks = {h: {p: routes[h][0][p].fork for p in PLANNERS} for h in levels}
+    agent_paths = {h: {p: routes[h][0][p].xy_m for p in PLANNERS} for h in levels}
+    return {
+        "name": base.name,
+        "levels": levels,
+        "steps": steps,
+        "forks": forks,
+        "agent_forks": agent_forks,
+        "agent_paths": agent_paths,
+    }
+
+
+def _table(studies: list[dict]) -> str:
+    lines = [
+        "| scenario | grids [m] | planner | agent's pair [m] | agent, common start [m] | "
+        f"pairs: median [m] | 90th pct [m] | agree (<= {AGREE_CELLS} cells) | fork | "
+        "agree, common start |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for study in studies:
+        for s in study["steps"]:
+            lines.append(
+                f"| {s['scenario']} | {s['step']} | {s['planner']} | {s['agent_m']:.3f} "
+                f"({s['agent_verdict']}) | {s['agent_common_m']:.3f} | {s['median_m']:.3f} | "
+                f"{s['p90_m']:.3f} | {pct(s['agree'])} | {pct(s['fork'])} | "
+                f"{pct(s['common_agree'])} |"
+            )
+    return "\n".join(lines)
 
 
 def run(opts: Options) -> StudyResult:
-    name = "grid-convergence"
-    resolutions = (0.1, 0.05, 0.025)
-    paths, shares = {}, {}
-    trajectories = 400 if opts.quick else 4000
-    for h in resolutions:
-        cfg = config(
-            name, workspace={"resolution_m": h}, montecarlo={"trajectories": trajectories}
-        )
-        outcome = solve(name, cfg, sub=f"solve-{h}")
-        paths[h] = {p: outcome.pair.planners[p].trajectory.xy_m for p in ("blind", "aware")}
-        _, plot = montecarlo(cfg, out(name, f"montecarlo-{h}"))
-        shares[h] = plot.stats.set_index("method")["dcz_share"]
-    steps = list(zip(resolutions[:-1], resolutions[1:], strict=True))
-    distance = {
-        p: [hausdorff_m(paths[a][p], paths[b][p]) for a, b in steps] for p in ("blind", "aware")
-    }
-    change = {m: [shares[b][m] - shares[a][m] for a, b in steps] for m in PAPER_DCZ_SHARE}
-    step_names = [f"{a} -> {b} m" for a, b in steps]
+    pair_count = QUICK_PAIRS if opts.quick else PAIRS
+    studies = [_scenario(path, pair_count) for path in sorted(SCENARIOS.glob("*.yaml"))]
+    finest_steps = [
+        s
+        for study in studies
+        for s in study["steps"]
+        if s["step"].endswith(str(study["levels"][-1]))
+    ]
+    explained = [s["agree"] + s["fork"] for s in finest_steps]
+    agent_ok = [s["agent_verdict"] != "unexplained" for s in finest_steps]
     findings = [
         Finding(
-            "(our check) The Fig. 3 paths converge under grid refinement.",
-            "Hausdorff distance between successive grids, "
-            + "; ".join(
-                f"{p}: "
-                + ", ".join(
-                    f"{d:.3f} m ({n})" for d, n in zip(distance[p], step_names, strict=True)
-                )
-                for p in ("blind", "aware")
+            "(our check, issue 9) Blind and aware paths agree within "
+            f"{AGREE_CELLS} cells of the coarser grid at the two finest levels, or the "
+            "planner reports a fork, on every shipped scenario and on random pairs.",
+            "; ".join(
+                f"{s['scenario']} {s['planner']} ({s['step']} m): agent's pair "
+                f"{s['agent_m']:.3f} m ({s['agent_verdict']}), {pct(s['agree'])} of "
+                f"{s['pairs']} pairs agree, {pct(s['fork'])} forks"
+                for s in finest_steps
             ),
-            "holds" if all(d[-1] < 0.25 and d[-1] < d[0] for d in distance.values()) else "differs",
+            "holds" if all(agent_ok) and min(explained) >= 0.95 else "differs",
         ),
         Finding(
-            "(our check) The Fig. 5 DCZ shares converge under grid refinement.",
-            "change of the DCZ share between successive grids, "
-            + "; ".join(
-                f"{m}: " + ", ".join(f"{100 * c:+.1f} pp" for c in change[m])
-                for m in PAPER_DCZ_SHARE
+            "(our check) With the start direction held fixed (the finest grid's point of S), "
+            "the paths agree.",
+            "; ".join(
+                f"{s['scenario']} {s['planner']}: agent's pair {s['agent_common_m']:.3f} m, "
+                f"{pct(s['common_agree'])} of pairs agree"
+                for s in finest_steps
+            ),
+            "holds"
+            if all(
+                s["common_agree"] >= 0.95 and s["agent_common_m"] <= AGREE_CELLS * s["coarse_m"]
+                for s in finest_steps
             )
-            + f" ({trajectories} pairs per grid)",
-            "holds" if max(abs(c[-1]) for c in change.values()) < 0.02 else "differs",
+            else "differs",
         ),
     ]
-    figure = _grid_figure(paths, resolutions, out(name))
     notes = [
-        "DCZ shares by grid: "
+        "Hausdorff distance between the chosen paths of successive grids (the agent's own "
+        "pair, and random pairs); 'common start': every grid traced from the finest grid's "
+        "point of S.",
+        "",
+        _table(studies),
+        "",
+        "Forks (share of random pairs whose planner reports near-best starts of S along more "
+        "than one route): "
         + "; ".join(
-            f"{h} m: " + ", ".join(f"{m} {pct(shares[h][m])}" for m in PAPER_DCZ_SHARE)
-            for h in resolutions
-        )
+            f"{study['name']}: "
+            + ", ".join(
+                f"{h} m blind {pct(f['blind'])} aware {pct(f['aware'])}"
+                for h, f in study["forks"].items()
+            )
+            for study in studies
+        ),
     ]
-    return StudyResult(name, "Grid convergence of Figs. 3 and 5", findings, [figure], notes)
+    dcz_finding, dcz_note = _dcz_shares(opts)
+    findings.append(dcz_finding)
+    notes += ["", dcz_note]
+    cluttered = next(s for s in studies if s["name"] == "paper-cluttered")
+    figure = _grid_figure(cluttered["agent_paths"], cluttered["levels"], out(NAME))
+    return StudyResult(
+        NAME, "Grid convergence of the routes and of Fig. 5", findings, [figure], notes
+    )
+
+
+def _dcz_shares(opts: Options) -> tuple[Finding, str]:
+    resolutions = LEVELS[:3]
+    trajectories = 400 if opts.quick else 4000
+    shares = {}
+    for h in resolutions:
+        cfg = config(NAME, workspace={"resolution_m": h}, montecarlo={"trajectories": trajectories})
+        _, plot = montecarlo(cfg, out(NAME, f"montecarlo-{h}"))
+        shares[h] = plot.stats.set_index("method")["dcz_share"]
+    steps = list(zip(resolutions[:-1], resolutions[1:], strict=True))
+    change = {m: [shares[b][m] - shares[a][m] for a, b in steps] for m in PAPER_DCZ_SHARE}
+    finding = Finding(
+        "(our check) The Fig. 5 DCZ shares converge under grid refinement.",
+        "change of the DCZ share between successive grids, "
+        + "; ".join(
+            f"{m}: " + ", ".join(f"{100 * c:+.1f} pp" for c in change[m]) for m in PAPER_DCZ_SHARE
+        )
+        + f" ({trajectories} pairs per grid)",
+        "holds" if max(abs(c[-1]) for c in change.values()) < 0.02 else "differs",
+    )
+    note = "DCZ shares by grid: " + "; ".join(
+        f"{h} m: " + ", ".join(f"{m} {pct(shares[h][m])}" for m in PAPER_DCZ_SHARE)
+        for h in resolutions
+    )
+    return finding, note
 
 
 def _grid_figure(paths, resolutions, out_dir: Path) -> Path:
     from hpfcan.output.figures import draw_obstacles, pyplot, save_figure
 
     plt = pyplot()
-    cfg = config("grid-convergence")
+    cfg = load_config(SCENARIOS / "paper-cluttered.yaml")
     fig, ax = plt.subplots(figsize=(6.2, 6.2), layout="constrained")
     draw_obstacles(ax, cfg)
-    styles = {0.1: ":", 0.05: "--", 0.025: "-"}
+    styles = {0.1: ":", 0.05: "--", 0.025: "-.", 0.0125: "-"}
     for h in resolutions:
         for planner, color in (("aware", "#d62728"), ("blind", "#1f77b4")):
             ax.plot(
                 *paths[h][planner].T,
                 styles[h],
                 color=color,
-                linewidth=1.6,
+                linewidth=1.4,
                 label=f"{planner}, {h} m cells",
             )
-    ax.set_xlim(0, 10)
-    ax.set_ylim(0, 10)
+    width, height = cfg.workspace.size_m
+    ax.set_xlim(0, width)
+    ax.set_ylim(0, height)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title("Fig. 3 paths on three grids")
+    ax.set_title("paper-cluttered: the agent's paths on four grids")
     ax.legend(loc="lower left", fontsize=8)
     return save_figure(fig, out_dir / "paths_by_grid")[1]

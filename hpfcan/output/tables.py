@@ -128,7 +128,7 @@ def branches_frame(ctx, pair) -> pd.DataFrame:
 
     Columns: ``planner, branch`` (0: the chosen path's route), ``chosen, signature`` (the
     signed ray crossings, one per obstacle, comma-separated), ``start_angle_deg, rho_start,
-    rho_share, starts, status``, the path metrics (reference SNR) and ``clearance_m``.
+    rho_share, merit, starts, status``, the path metrics (reference SNR) and ``clearance_m``.
     """
     rows = []
     for planner, result in pair.planners.items():
@@ -143,6 +143,7 @@ def branches_frame(ctx, pair) -> pd.DataFrame:
                     "start_angle_deg": path.start_angle_deg,
                     "rho_start": path.rho_start,
                     "rho_share": branch.rho_share,
+                    "merit": branch.merit,
                     "starts": branch.starts,
                     "status": path.status,
                     **evaluate_path(ctx, path.xy_m, "reference")[3],
@@ -154,7 +155,7 @@ def branches_frame(ctx, pair) -> pd.DataFrame:
 
 def fork_notes(ctx, pair) -> list[str]:
     """One line per planner whose route forks: every branch with its metrics."""
-    from hpfcan.planning.routes import FORK_RHO_SHARE
+    from hpfcan.planning.routes import FORK_MERIT
 
     notes = []
     for planner, result in pair.planners.items():
@@ -165,13 +166,13 @@ def fork_notes(ctx, pair) -> list[str]:
             metrics = evaluate_path(ctx, branch.trajectory.xy_m, "reference")[3]
             parts.append(
                 f"branch {number}{' (chosen)' if number == 0 else ''}: start "
-                f"{branch.trajectory.start_angle_deg:g} deg, rho {branch.rho_share:.3f} of the "
-                f"best, length {metrics['length_m']:.2f} m, upsilon {metrics['upsilon']:.3g}, "
+                f"{branch.trajectory.start_angle_deg:g} deg, merit {branch.merit:.3f}, "
+                f"length {metrics['length_m']:.2f} m, upsilon {metrics['upsilon']:.3g}, "
                 f"DCZ {100 * metrics['dcz_fraction']:.0f} %"
             )
         notes.append(
-            f"fork: the {planner} route forks, starts within "
-            f"{100 * (1 - FORK_RHO_SHARE):.0f} % of the best rho lead along "
+            f"fork: the {planner} route forks, starts of S whose rho excess over its minimum "
+            f"is within {100 * (1 - FORK_MERIT):.0f} % of the best lead along "
             f"{len(result.branches)} routes around the obstacles; "
             + "; ".join(parts)
             + " (branches.parquet)"

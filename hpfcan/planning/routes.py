@@ -14,10 +14,14 @@ compare across grids.
 
 Fork (the planner's honest answer to "which corridor?"): the HPF path starts at the point of
 S with the largest rho = gamma |grad phi| (eq. 8), the steepest descent of the potential
-towards the goal. Streamlines from neighbouring points of S may take other routes; when a
-point of S whose rho is within `FORK_RHO_SHARE` of the maximum leads along another route,
-the two corridors have nearly equal merit in the planner's own measure, and which one wins is
-decided by discretisation error (the grid, the number of S directions), not by the physics.
+towards the goal. On the small circle S, rho is dominated by the isotropic point source
+(``rho ~ q / (2 pi r)``, the same in every direction); only its small anisotropic part, of
+relative size ``~ r |grad phi_far| 2 pi / q`` (a few per cent to a few tens of per cent on the
+shipped scenarios), says where the goal lies. The *merit* of a point k of S is therefore
+measured on that part, ``m_k = (rho_k - min rho) / (max rho - min rho)`` (1 at the chosen
+point). When a point of S with ``m_k >= FORK_MERIT`` leads along another route, two corridors
+have nearly equal merit in the planner's own measure, and which one wins is decided by
+discretisation error (the grid, the number of S directions), not by the physics.
 :func:`find_branches` traces every such point of S and returns one :class:`Branch` per route,
 best first (the chosen path's route is branch 0); more than one branch is a fork.
 """
@@ -34,17 +38,18 @@ from hpfcan.scenario.config import CircleObstacle, RectangleObstacle
 from hpfcan.scenario.geometry import contains, polygon_vertices
 
 __all__ = [
-    "FORK_RHO_SHARE",
+    "FORK_MERIT",
     "Branch",
     "obstacle_anchors",
     "route_signature",
     "find_branches",
 ]
 
-#: A point of S whose rho is at least this share of the maximum is a near-best start: the
-#: routes these points lead to are the branches (the 5-point solution's rho on S is accurate to
-#: about 1 %, so a 5 % gap is resolved by the physics, a smaller one might not be).
-FORK_RHO_SHARE = 0.95
+#: A point of S whose merit (the anisotropic part of rho, see the module docstring) is at
+#: least this share of the best is a near-best start; the routes these points lead to are the
+#: branches. For rho ~ A + B cos(theta - theta_goal) this is a cone of +-26 deg around the
+#: steepest direction.
+FORK_MERIT = 0.95
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +68,8 @@ class Branch:
         How many near-best points of S lead along this route.
     rho_share : float
         rho at `index` over the largest rho on S (1 for the chosen route).
+    merit : float
+        The merit ``(rho - min rho) / (max rho - min rho)`` on S at `index` (1: chosen route).
     """
 
     signature: tuple[int, ...]
@@ -70,6 +77,7 @@ class Branch:
     trajectory: Trajectory
     starts: int
     rho_share: float
+    merit: float
 
 
 def _inside_point(shape) -> np.ndarray:
@@ -136,19 +144,21 @@ def find_branches(
     max_length_m: float,
     chosen: Trajectory,
     candidates: list[Trajectory] | None = None,
-    rho_share: float = FORK_RHO_SHARE,
+    merit: float = FORK_MERIT,
 ) -> list[Branch]:
     """The routes of the near-best points of S, the chosen path's first (see module docstring).
 
-    `chosen` is the path from the rho maximum; the other points with rho >= `rho_share` x max
-    are traced (or taken from `candidates`, the paths from every point of S, when given).
-    Paths that do not reach the goal are no route. Empty when `chosen` did not reach it.
+    `chosen` is the path from the rho maximum; the other points with a merit of at least
+    `merit` are traced (or taken from `candidates`, the paths from every point of S, when
+    given). Paths that do not reach the goal are no route. Empty when `chosen` did not.
     """
     best = circle.best
     if best < 0 or not chosen.reached:
         return []
     rho = circle.rho
-    near = np.flatnonzero(np.nan_to_num(rho, nan=-np.inf) >= rho_share * rho[best])
+    span = rho[best] - np.nanmin(rho)
+    merits = (rho - np.nanmin(rho)) / span if span > 0 else np.where(np.isfinite(rho), 1.0, 0.0)
+    near = np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= merit)
     near = sorted(near, key=lambda k: (-rho[k], k))
     routes: dict[tuple[int, ...], list[int]] = {}
     paths: dict[int, Trajectory] = {}
@@ -165,6 +175,8 @@ def find_branches(
             paths[k] = path
             routes.setdefault(route_signature(path.xy_m, anchors), []).append(k)
     return [
-        Branch(sig, ks[0], paths[ks[0]], len(ks), float(rho[ks[0]] / rho[best]))
+        Branch(
+            sig, ks[0], paths[ks[0]], len(ks), float(rho[ks[0]] / rho[best]), float(merits[ks[0]])
+        )
         for sig, ks in routes.items()
     ]
