@@ -16,8 +16,8 @@ the start direction (rho on S) from the rest of the field as the cause of a disa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,9 +53,9 @@ AGREE_CELLS = 2
 PLANNERS = ("blind", "aware")
 
 
-@dataclass
-class Route:
-    """One planner's answer for one pair on one grid."""
+class Route(NamedTuple):
+    """One planner's answer for one pair on one grid (a tuple: the runner loads studies
+    without registering them as modules, which dataclasses need)."""
 
     xy_m: np.ndarray
     reached: bool
