@@ -63,7 +63,7 @@ def test_rays_from_the_base_station():
 GRAZING_MARGIN_M = 1e-3
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)  # examples: the profile (tests/conftest.py)
 @given(
     x=st.floats(0.0, 10.0),
     y=st.floats(0.0, 10.0),

@@ -160,7 +160,9 @@ class RobotRun:
         Body radius [m] (0: point robot).
     min_clearance_m : float
         Smallest distance from the robot centre to a blocked cell or the border along the run
-        (capped at :data:`CLEARANCE_REPORT_CAP_M`) [m].
+        (capped at :data:`CLEARANCE_REPORT_CAP_M`) [m]; the ``aware_robot`` method
+        (:func:`hpfcan.methods.aware_robot.run_robot_on_planner`) replaces it by the exact
+        distance to the physical obstacles, its field's cells being the grown ones.
     final_goal_distance_m : float
         Distance from the final position to the goal [m].
     """
