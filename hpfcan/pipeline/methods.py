@@ -30,6 +30,7 @@ import numpy as np
 
 from hpfcan.pipeline.metrics import METRIC_COLUMNS, path_metrics
 from hpfcan.planning.potential import PotentialField
+from hpfcan.planning.routes import Branch
 from hpfcan.planning.start_circle import StartCircle
 from hpfcan.planning.trajectory import Trajectory, resample_by_arc_length
 
@@ -71,6 +72,13 @@ class PlannerResult:
     circle: StartCircle
     trajectory: Trajectory
     candidates: list[Trajectory] = field(default_factory=list)
+    #: routes of the near-best points of S, the chosen path's first (more than one: a fork)
+    branches: list[Branch] = field(default_factory=list)
+
+    @property
+    def fork(self) -> bool:
+        """True when near-best starts lead along more than one route."""
+        return len(self.branches) > 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,6 +96,10 @@ class MethodResult:
     metrics: dict[str, float]
     rho_start: float
     start_angle_deg: float
+    #: least distance from the path to a physical obstacle or the room border [m]
+    clearance_m: float = float("nan")
+    #: routes of its planner's near-best starts (1: no fork; 1 for the single geodesic)
+    branches: int = 1
 
 
 def evaluate_path(
@@ -108,16 +120,21 @@ def method_result(
     xy_m: np.ndarray,
     rho_start: float,
     start_angle_deg: float,
+    branches: int = 1,
 ) -> MethodResult:
-    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`.
+    """Evaluate one method's path (samples, DCZ flags, metrics, clearance of the polyline
+    `xy_m`) into a :class:`MethodResult`.
 
-    A path whose `status` is not :data:`REACHED` gets NaN metrics and no samples.
+    A path whose `status` is not :data:`REACHED` gets NaN metrics (clearance too) and no
+    samples.
     """
     if status == REACHED:
         s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+        clearance = ctx.workspace.clearance_m(xy_m)
     else:
         s_m, xy, snr_db = np.empty(0), np.empty((0, 2)), np.empty(0)
         metrics = dict.fromkeys(METRIC_COLUMNS, float("nan"))
+        clearance = float("nan")
     return MethodResult(
         method=method,
         planner=planner,
@@ -130,6 +147,8 @@ def method_result(
         metrics=metrics,
         rho_start=rho_start,
         start_angle_deg=start_angle_deg,
+        clearance_m=clearance,
+        branches=branches,
     )
 
 

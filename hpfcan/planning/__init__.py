@@ -7,6 +7,7 @@
 - :mod:`.trajectory`: streamlines of ``-grad phi``, resampling.
 - :mod:`.fast_marching`: ``|grad T| = c`` by fast marching in double-double (any cost range).
 - :mod:`.geodesic`: the fast-marching minimiser of ``integral ds / eta`` (the Upsilon optimum).
+- :mod:`.routes`: homotopy classes of paths around the obstacles, forks of the chosen route.
 - :mod:`.analysis`: rho and phi along paths, the Upsilon identity, path distances.
 
 May import: hpfcan.errors, hpfcan.scenario

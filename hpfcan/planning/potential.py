@@ -8,8 +8,9 @@ with no special code. Positive weights make the matrix an M-matrix, so the discr
 principle holds exactly (checked after every solve, to the solve's estimated accuracy).
 
 Factor once, solve per pair (`docs/method.md`, "One factorisation per map"): the graph
-Laplacian L depends on the map only. With one node grounded, the reduced L is symmetric positive definite and factored once (SuperLU, symmetric
-mode, kept as L D L^T: :class:`LDLFactor`). A start/goal pair is a unit current injected at
+Laplacian L depends on the map only. With one node grounded, the reduced L is symmetric
+positive definite and factored once (SuperLU, symmetric mode, kept as L D L^T:
+:class:`LDLFactor`). A start/goal pair is a unit current injected at
 the start point and extracted at the goal point (:class:`PointSource`: each spread bilinearly
 over the surrounding cell centres, so the discrete source sits at the point, not at a cell
 centre); x = L^-1 b is discrete-harmonic everywhere else, and

@@ -312,7 +312,7 @@ def run_montecarlo(
     clean_stale(out_dir)
     store = ChunkStore(out_dir)
     store.check_usable(resume)
-    ws = build_workspace(cfg.workspace)
+    ws = build_workspace(cfg.workspace, cfg.inflation_m)
     check_agent(ws, cfg)
     region_label = int(ws.region_of(np.asarray(cfg.robots[0][1].start_m)))
     in_region = ws.region == region_label

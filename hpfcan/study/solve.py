@@ -6,6 +6,9 @@ Files written into the output directory (atomically, see
 - ``samples.parquet``: ``method, s_m, x_m, y_m, snr_db, in_dcz``,
 - ``summary.parquet``: one row per method (:data:`hpfcan.output.tables.SUMMARY_COLUMNS`),
 - ``candidates.parquet``: rho and path metrics for every point of S, both planners,
+- ``branches.parquet``: the routes of each planner's near-best starts
+  (:func:`hpfcan.output.tables.branches_frame`); two or more rows of a planner are a fork,
+  also written as a note into ``manifest.json`` and printed by `hpfcan solve`,
 - ``robot.parquet``: the robot run of method ``aware_robot``
   (:data:`hpfcan.robot.simulate.ROBOT_COLUMNS`: ``t_s, x_m, y_m, theta_rad, v_m_s, u_rad_s,
   a_m_s2, heading_error_rad, v_desired_m_s``),
@@ -31,7 +34,9 @@ from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import staged_output
 from hpfcan.output.tables import (
+    branches_frame,
     candidates_frame,
+    fork_notes,
     samples_frame,
     summary_frame,
     write_config,
@@ -114,6 +119,7 @@ def run_solve(
             )
             + tuple(ctx.notes())
             + _pair_notes(pair)
+            + tuple(fork_notes(ctx, pair))
         )
 
         t0 = time.perf_counter()
@@ -123,6 +129,7 @@ def run_solve(
         write_table(summary, stage / "summary.parquet", meta)
         candidates = candidates_frame(ctx, pair)
         write_table(candidates, stage / "candidates.parquet", meta)
+        write_table(branches_frame(ctx, pair), stage / "branches.parquet", meta)
         robot = pair.extras["aware_robot"]
         write_table(robot.frame(), stage / "robot.parquet", meta)
         ctx.channel.save(stage / "channel.npz")

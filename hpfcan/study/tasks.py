@@ -108,7 +108,7 @@ TEAM_TRAJECTORY_COLUMNS = (
 )
 TEAM_SAMPLE_COLUMNS = ("trajectory_id", "agent", "method", "t_s", *SAMPLE_TABLE_COLUMNS[2:])
 _STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error", "agent")
-_INT_COLUMNS = ("trajectory_id", "n_samples")
+_INT_COLUMNS = ("trajectory_id", "n_samples", "branches")
 
 
 def trajectory_seed(seed: int, trajectory_id: int, agent: int = 0) -> np.random.SeedSequence:
@@ -325,6 +325,7 @@ def _failed_rows(
                 "planner": planner,
                 "snr_kind": snr_kind,
                 "n_samples": 0,
+                "branches": 0,
                 "error": str(err),
             }
         )
