@@ -28,6 +28,9 @@ COLORS = {
     "blind_zf": "#17becf",
     "aware_robot": "#ff00ff",
     "geodesic": "black",
+    "aware_predicted": "#2ca02c",
+    "aware_cautious": "#9467bd",
+    "aware_online": "#8c564b",
 }
 LABELS = {
     "aware": "aware (reference antenna)",
@@ -36,6 +39,9 @@ LABELS = {
     "blind_zf": "blind + ZF",
     "aware_robot": "aware, robot (realised)",
     "geodesic": "geodesic (optimal Upsilon)",
+    "aware_predicted": "aware on predicted map",
+    "aware_cautious": "aware on mean - k std",
+    "aware_online": "aware online (re-plans)",
 }
 
 

@@ -23,9 +23,10 @@ from hpfcan.pipeline.methods import (
     evaluate_path,
     method_result,
     register_extra_method,
+    scenario_extra_methods,
 )
 from hpfcan.pipeline.metrics import METRIC_COLUMNS, path_metrics
-from hpfcan.pipeline.pair import PairResult, solve_pair
+from hpfcan.pipeline.pair import PairResult, plan_path, solve_pair
 
 __all__ = [
     "EXTRA_METHODS",
@@ -41,6 +42,8 @@ __all__ = [
     "evaluate_path",
     "method_result",
     "path_metrics",
+    "plan_path",
     "register_extra_method",
+    "scenario_extra_methods",
     "solve_pair",
 ]

@@ -30,6 +30,7 @@ from hpfcan.planning.trajectory import StartCircle, Trajectory, resample_by_arc_
 
 if TYPE_CHECKING:
     from hpfcan.pipeline.context import PlanningContext
+    from hpfcan.scenario.config import ScenarioConfig
 
 __all__ = [
     "METHODS",
@@ -42,6 +43,7 @@ __all__ = [
     "evaluate_path",
     "method_result",
     "register_extra_method",
+    "scenario_extra_methods",
 ]
 
 #: method -> (planner whose path is followed, SNR kind evaluated along it)
@@ -128,12 +130,17 @@ ExtraSolver = Callable[
 
 @dataclass(frozen=True)
 class ExtraMethod:
-    """An opt-in method: its name, the planner whose field or map it uses, how to solve it."""
+    """An opt-in method: its name, the planner whose field or map it uses, how to solve it.
+
+    `enabled_by` (if set) says which scenarios switch the method on (e.g. those with a ``csi``
+    section); such a method runs exactly for those scenarios.
+    """
 
     name: str
     planner: str
     solve: ExtraSolver
     available: Callable[[], bool] = field(default=lambda: True)
+    enabled_by: Callable[[ScenarioConfig], bool] | None = None
 
 
 #: Registered extra methods, by name, in registration order.
@@ -141,14 +148,36 @@ EXTRA_METHODS: dict[str, ExtraMethod] = {}
 
 
 def register_extra_method(
-    name: str, planner: str, solve: ExtraSolver, available: Callable[[], bool] | None = None
+    name: str,
+    planner: str,
+    solve: ExtraSolver,
+    available: Callable[[], bool] | None = None,
+    enabled_by: Callable[[ScenarioConfig], bool] | None = None,
 ) -> None:
-    """Register an extra method; `available` says whether its optional dependencies exist."""
+    """Register an extra method; `available` says whether its optional dependencies exist,
+    `enabled_by` which scenarios switch it on (see :class:`ExtraMethod`)."""
     if name in METHODS or name in EXTRA_METHODS:
         raise ValueError(f"method {name!r} is registered twice")
-    EXTRA_METHODS[name] = ExtraMethod(name, planner, solve, available or (lambda: True))
+    EXTRA_METHODS[name] = ExtraMethod(name, planner, solve, available or (lambda: True), enabled_by)
 
 
-def available_extra_methods() -> tuple[str, ...]:
-    """Registered extra methods whose optional dependencies are installed."""
-    return tuple(name for name, method in EXTRA_METHODS.items() if method.available())
+def available_extra_methods(cfg: ScenarioConfig | None = None) -> tuple[str, ...]:
+    """Registered extra methods whose optional dependencies are installed.
+
+    Methods with an `enabled_by` rule are included only when `cfg` switches them on.
+    """
+    return tuple(
+        name
+        for name, method in EXTRA_METHODS.items()
+        if method.available()
+        and (method.enabled_by is None or (cfg is not None and method.enabled_by(cfg)))
+    )
+
+
+def scenario_extra_methods(cfg: ScenarioConfig) -> tuple[str, ...]:
+    """The extra methods the scenario itself switches on (their `enabled_by` holds)."""
+    return tuple(
+        name
+        for name, method in EXTRA_METHODS.items()
+        if method.enabled_by is not None and method.enabled_by(cfg)
+    )

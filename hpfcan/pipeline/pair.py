@@ -24,7 +24,7 @@ from hpfcan.pipeline.methods import (
 )
 from hpfcan.planning.trajectory import sample_start_circle, trace_from_best_start
 
-__all__ = ["PairResult", "solve_pair"]
+__all__ = ["PairResult", "plan_path", "solve_pair"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,6 +37,40 @@ class PairResult:
     methods: dict[str, MethodResult]
     #: raw result of each extra method (RobotRun for aware_robot, GeodesicPath for geodesic)
     extras: dict[str, object] = field(default_factory=dict)
+
+
+def plan_path(
+    ctx: PlanningContext, operator, planner: str, start_m, goal_m, with_candidates: bool = False
+) -> PlannerResult:
+    """One planner's potential between the cells of `start_m` and `goal_m` on `operator`
+    (a factored :class:`~hpfcan.planning.potential.PotentialOperator`), rho on S and the path
+    from its maximum (and, with `with_candidates`, from every point of S)."""
+    start = np.asarray(start_m, dtype=float)
+    goal = np.asarray(goal_m, dtype=float)
+    ws = ctx.workspace
+    start_cell = tuple(int(i) for i in ws.cell_of(start))
+    goal_cell = tuple(int(i) for i in ws.cell_of(goal))
+    planner_cfg = ctx.cfg.planner
+    potential = operator.solve(start_cell, goal_cell)
+    circle = sample_start_circle(
+        potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
+    )
+    trace = {
+        "field": potential,
+        "start_m": start,
+        "goal_m": goal,
+        "circle": circle,
+        "step_m": ctx.step_m,
+        "goal_tolerance_m": ctx.goal_tolerance_m,
+        "max_length_m": ctx.max_length_m,
+    }
+    chosen = trace_from_best_start(**trace)
+    candidates = (
+        [trace_from_best_start(**trace, index=k) for k in range(len(circle.rho))]
+        if with_candidates
+        else []
+    )
+    return PlannerResult(planner, potential, circle, chosen, candidates)
 
 
 def solve_pair(
@@ -57,31 +91,10 @@ def solve_pair(
             raise WorkspaceError(
                 f"{name} ({point[0]:g}, {point[1]:g}) is not in the planning region"
             )
-    start_cell = tuple(int(i) for i in ws.cell_of(start))
-    goal_cell = tuple(int(i) for i in ws.cell_of(goal))
-    planner_cfg = ctx.cfg.planner
-    planners: dict[str, PlannerResult] = {}
-    for planner in PLANNERS:
-        potential = ctx.operators[planner].solve(start_cell, goal_cell)
-        circle = sample_start_circle(
-            potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
-        )
-        trace = {
-            "field": potential,
-            "start_m": start,
-            "goal_m": goal,
-            "circle": circle,
-            "step_m": ctx.step_m,
-            "goal_tolerance_m": ctx.goal_tolerance_m,
-            "max_length_m": ctx.max_length_m,
-        }
-        chosen = trace_from_best_start(**trace)
-        candidates = (
-            [trace_from_best_start(**trace, index=k) for k in range(len(circle.rho))]
-            if with_candidates
-            else []
-        )
-        planners[planner] = PlannerResult(planner, potential, circle, chosen, candidates)
+    planners = {
+        planner: plan_path(ctx, ctx.operators[planner], planner, start, goal, with_candidates)
+        for planner in PLANNERS
+    }
     methods = {}
     for method in ctx.methods():
         planner, snr_kind = METHODS[method]

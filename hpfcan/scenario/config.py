@@ -41,6 +41,9 @@ __all__ = [
     "MonteCarloConfig",
     "RobotConfig",
     "GeodesicConfig",
+    "CsiConfig",
+    "CSI_METHODS",
+    "MAX_CSI_MEASUREMENTS",
     "load_config",
     "load_config_text",
     "parse_config",
@@ -371,6 +374,52 @@ class GeodesicConfig(_Section):
     fmm_order: Literal[1, 2] = 2
 
 
+#: Methods the ``csi`` section adds to `hpfcan solve` and `hpfcan montecarlo`.
+CSI_METHODS = ("aware_predicted", "aware_cautious", "aware_online")
+#: Most prior measurements a prediction takes (its kriging system is dense: N^2 x 8 bytes).
+MAX_CSI_MEASUREMENTS = 4000
+
+
+class CsiConfig(_Section):
+    """Partial channel knowledge (:mod:`hpfcan.radio.prediction`, :mod:`hpfcan.methods.csi`).
+
+    The planner knows `measurements` noisy SNR samples (std `noise_db` [dB]) placed by
+    `layout`: ``random`` (distinct free cells of the planning region, uniform), ``grid`` (a
+    square lattice over the region, the spacing chosen so that about `measurements` points
+    fall on free cells) or ``along_path`` (equally spaced along the blind path from
+    ``agent.start_m`` to ``agent.goal_m``: what a robot that drove that route once recorded).
+    ``aware_cautious`` plans on ``mean - caution x std`` [dB]; ``aware_online`` measures along
+    its own path every `measure_every_m` and re-predicts and re-plans every `replan_every_m`.
+    `methods` are the partial-CSI methods to run (default all three).
+    """
+
+    measurements: int = Field(ge=5, le=MAX_CSI_MEASUREMENTS)
+    layout: Literal["random", "grid", "along_path"] = "random"
+    noise_db: float = Field(0.0, ge=0, le=30)
+    caution: float = Field(1.0, ge=0)
+    measure_every_m: PositiveFloat = 0.25
+    replan_every_m: PositiveFloat = 1.0
+    methods: list[Literal["aware_predicted", "aware_cautious", "aware_online"]] = Field(
+        default_factory=lambda: list(CSI_METHODS)
+    )
+
+    @field_validator("methods")
+    @classmethod
+    def _distinct(cls, methods: list[str]) -> list[str]:
+        if len(set(methods)) != len(methods):
+            raise ValueError("each partial-CSI method may be listed once")
+        return methods
+
+    @model_validator(mode="after")
+    def _replan_after_measuring(self) -> CsiConfig:
+        if self.replan_every_m < self.measure_every_m:
+            raise ValueError(
+                f"replan_every_m = {self.replan_every_m:g} m is shorter than measure_every_m = "
+                f"{self.measure_every_m:g} m: a re-plan would see no new measurement"
+            )
+        return self
+
+
 class ScenarioConfig(_Section):
     """A whole scenario file; see the module docstring."""
 
@@ -385,6 +434,7 @@ class ScenarioConfig(_Section):
     montecarlo: MonteCarloConfig = MonteCarloConfig()
     robot: RobotConfig = RobotConfig()
     geodesic: GeodesicConfig = GeodesicConfig()
+    csi: CsiConfig | None = None
 
     @field_validator("name")
     @classmethod
@@ -422,7 +472,10 @@ class ScenarioConfig(_Section):
         unused = set() if self.channel.model == "winner2_a1" else set(WINNER_ONLY_FIELDS)
         if self.channel.path is None:
             unused.add("path")
-        return self.model_dump(mode="json", exclude={"channel": unused})
+        exclude: dict[str, Any] = {"channel": unused}
+        if self.csi is None:
+            exclude["csi"] = True
+        return self.model_dump(mode="json", exclude=exclude)
 
 
 def default_config_path() -> Path:

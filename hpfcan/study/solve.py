@@ -10,6 +10,9 @@ Files written into the output directory (atomically, see
   (:data:`hpfcan.robot.simulate.ROBOT_COLUMNS`: ``t_s, x_m, y_m, theta_rad, v_m_s, u_rad_s,
   a_m_s2, heading_error_rad, v_desired_m_s``),
 - ``channel.npz``: the channel map (:class:`hpfcan.radio.channel.ChannelMap`),
+- with a ``csi`` section: ``prediction.npz`` (``x_m, y_m, mean_snr_db, std_snr_db,
+  measured_xy_m, measured_snr_db``, :class:`hpfcan.radio.prediction.ChannelPrediction`) and
+  ``figures/prediction.{pdf,png}``,
 - ``figures/solve.{pdf,png}``, ``figures/channel.{pdf,png}``, ``figures/robot.{pdf,png}``
   (the paper's Fig. 8) and ``figures/geodesic.{pdf,png}``,
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, timings).
@@ -24,6 +27,7 @@ from pathlib import Path
 import pandas as pd
 
 from hpfcan.methods import available_extra_methods
+from hpfcan.methods.csi import csi_state, prediction_quality
 from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import staged_output, write_json_atomic
 from hpfcan.output.tables import (
@@ -51,6 +55,31 @@ class SolveOutcome:
     notes: tuple[str, ...] = ()
 
 
+def _csi_outputs(ctx: PlanningContext, pair: PairResult, stage: Path) -> dict:
+    """Write ``prediction.npz``; return the manifest's ``csi`` entry (quality, fit, costs)."""
+    state = csi_state(ctx)
+    prediction = state.prediction
+    prediction.save(stage / "prediction.npz")
+    entry = {
+        "measurements": len(state.prior),
+        "layout": ctx.cfg.csi.layout,
+        "noise_db": ctx.cfg.csi.noise_db,
+        **prediction_quality(ctx, prediction),
+        "fitted": prediction.parameters,
+        "timings_s": dict(state.timings_s),
+    }
+    online = pair.extras.get("aware_online")
+    if online is not None:
+        entry["online"] = {
+            "replans": online.replans,
+            "online_measurements": len(online.online_xy_m),
+            "predict_s": online.predict_s,
+            "factor_s": online.factor_s,
+            "plan_s": online.plan_s,
+        }
+    return entry
+
+
 def run_solve(
     cfg: ScenarioConfig, out_dir: str | Path, overwrite: bool = False, figures: bool = True
 ) -> SolveOutcome:
@@ -62,7 +91,7 @@ def run_solve(
         for op in ctx.operators.values():
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
         timings["context_s"] = time.perf_counter() - t0
-        extra = available_extra_methods()
+        extra = available_extra_methods(cfg)
         notes = (
             ()
             if "geodesic" in extra
@@ -86,6 +115,7 @@ def run_solve(
         robot = pair.extras["aware_robot"]
         write_table(robot.frame(), stage / "robot.parquet", meta)
         ctx.channel.save(stage / "channel.npz")
+        csi = _csi_outputs(ctx, pair, stage) if cfg.csi is not None else None
         write_config(cfg, stage / "config.yaml")
         timings["write_s"] = time.perf_counter() - t0
         if figures:
@@ -103,6 +133,13 @@ def run_solve(
             save_figure(robot_figure(ctx, pair), stage / "figures" / "robot")
             if "geodesic" in pair.extras:
                 save_figure(geodesic_figure(ctx, pair), stage / "figures" / "geodesic")
+            if csi is not None:
+                from hpfcan.output.prediction_figure import prediction_figure
+
+                prediction = csi_state(ctx).prediction
+                save_figure(
+                    prediction_figure(ctx, pair, prediction), stage / "figures" / "prediction"
+                )
             timings["figures_s"] = time.perf_counter() - t0
         manifest = {
             **meta,
@@ -132,5 +169,7 @@ def run_solve(
                 "metric": geodesic.metric,
                 "fmm_travel_time": geodesic.travel_time,
             }
+        if csi is not None:
+            manifest["csi"] = csi
         write_json_atomic(manifest, stage / "manifest.json")
     return SolveOutcome(ctx, pair, summary, Path(out_dir), timings, notes)

@@ -14,13 +14,14 @@ the cell; both are drawn afresh until they lie in different cells at least
 Chunks. Chunk k holds the ids ``k c .. k c + c - 1`` (c the chunk size); a task computes one
 chunk with :func:`compute_chunk`. Every pair is answered by
 :func:`hpfcan.pipeline.pair.solve_pair`, the code path of `hpfcan solve`, for every method the
-map supports (blind, blind_zf, aware, aware_zf). The map-level work (workspace, channel, both
-factored operators) is done once per worker process, on its first chunk, and kept in a small
-per-process cache keyed by a hash of the scenario (:func:`map_key`); a task carries only the
-scenario and the chunk index, never a matrix or a factor. (The cache holds results of a
-deterministic computation, so it changes no number.) A pair whose potential solve fails (a
-:class:`~hpfcan.errors.SolverError`) is recorded with status ``solver_error`` and its
-message in the ``error`` column; it never aborts the study.
+map supports (blind, blind_zf, aware, aware_zf), the ``montecarlo.extra_methods`` and the
+methods the scenario switches on (the partial-CSI ones of a ``csi`` section). The map-level work
+(workspace, channel, both factored operators; the prediction) is done once per worker process,
+on its first chunk, and kept in a small per-process cache keyed by a hash of the scenario
+(:func:`map_key`); a task carries only the scenario and the chunk index, never a matrix or a
+factor. (The cache holds results of a deterministic computation, so it changes no number.) A
+pair whose potential solve fails (a :class:`~hpfcan.errors.SolverError`) is recorded with status
+``solver_error`` and its message in the ``error`` column; it never aborts the study.
 
 Tables of a chunk: :data:`TRAJECTORY_COLUMNS` (one row per trajectory and method; any
 column a future method adds to :func:`hpfcan.output.tables.summary_rows` follows them) and
@@ -46,7 +47,7 @@ import pandas as pd
 
 from hpfcan._version import __version__
 from hpfcan.errors import ConfigError, SolverError
-from hpfcan.methods import EXTRA_METHODS
+from hpfcan.methods import EXTRA_METHODS, scenario_extra_methods
 from hpfcan.output.tables import SUMMARY_COLUMNS, sample_columns, summary_rows
 from hpfcan.pipeline import METHODS, PlanningContext, build_context, solve_pair
 from hpfcan.scenario.config import ScenarioConfig
@@ -294,6 +295,7 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
     ctx = state.context
     ws = ctx.workspace
     mc = spec.cfg.montecarlo
+    extra_methods = (*mc.extra_methods, *scenario_extra_methods(spec.cfg))
     rows: list[dict[str, Any]] = []
     samples: list[dict[str, Any]] = []
     for trajectory_id in spec.chunk_ids(chunk):
@@ -307,9 +309,9 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
         )
         pair_columns = dict(zip(_PAIR_COLUMNS, (trajectory_id, *start, *goal), strict=True))
         try:
-            pair = solve_pair(ctx, start, goal, extra_methods=tuple(mc.extra_methods))
+            pair = solve_pair(ctx, start, goal, extra_methods=extra_methods)
         except SolverError as err:
-            rows += _failed_rows(ctx, pair_columns, err, mc.extra_methods)
+            rows += _failed_rows(ctx, pair_columns, err, extra_methods)
             continue
         rows += summary_rows(pair, {**pair_columns, "error": ""})
         samples.append(sample_columns(pair, {"trajectory_id": trajectory_id}))
