@@ -192,12 +192,18 @@ def test_every_configurable_channel_model_and_extra_method_is_registered():
     import hpfcan.methods
     from hpfcan.pipeline.methods import EXTRA_METHODS
     from hpfcan.radio.channel import CHANNEL_MODELS
-    from hpfcan.scenario.config import ChannelConfig, MonteCarloConfig
+    from hpfcan.scenario.config import ChannelConfig, CsiConfig, MonteCarloConfig
 
     models = typing.get_args(ChannelConfig.model_fields["model"].annotation)
     assert set(models) == set(CHANNEL_MODELS)
-    extra = MonteCarloConfig.model_fields["extra_methods"].annotation
-    names = {arg for inner in typing.get_args(extra) for arg in typing.get_args(inner)}
+    names = set()
+    for field in (
+        MonteCarloConfig.model_fields["extra_methods"],
+        CsiConfig.model_fields["methods"],
+    ):
+        names |= {
+            arg for inner in typing.get_args(field.annotation) for arg in typing.get_args(inner)
+        }
     assert names == set(EXTRA_METHODS) == set(hpfcan.methods.EXTRA_METHODS)
 
 
