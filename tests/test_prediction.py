@@ -242,3 +242,21 @@ def test_solve_writes_the_prediction_and_montecarlo_runs_the_csi_methods(tmp_pat
     methods = set(tables[0]["method"])
     assert {"aware_predicted", "aware_cautious", "aware_online"} <= methods
     pd.testing.assert_frame_equal(tables[0], tables[1])
+
+
+def test_a_distance_trend_knows_no_obstacles_and_predicts_worse_with_few_measurements():
+    results = {}
+    for trend in ("walls", "distance"):
+        cfg = _scenario(
+            "configs/paper-cluttered.yaml",
+            resolution_m=0.1,
+            measurements=30,
+            noise_db=1.0,
+            trend=trend,
+        )
+        ctx = build_context(cfg)
+        state = csi_state(ctx)
+        assert len(state.site.obstacles) == (0 if trend == "distance" else 6)
+        assert (state.predictor.parameters["wall_gain_db"] == 0) == (trend == "distance")
+        results[trend] = prediction_quality(ctx, state.prediction)["rmse_plan_db"]
+    assert results["distance"] > results["walls"] + 1.0, results

@@ -180,7 +180,8 @@ class CsiState:
     def site(self) -> SiteKnowledge:
         """What the predictor may know of the site."""
         ws = self.ctx.workspace
-        return SiteKnowledge.of(self.ctx.cfg, ws, ws.region == self.ctx.region_label)
+        in_region = ws.region == self.ctx.region_label
+        return SiteKnowledge.of(self.ctx.cfg, ws, in_region, self.ctx.cfg.csi.trend)
 
     @cached_property
     def prior(self) -> Measurements:

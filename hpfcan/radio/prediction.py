@@ -1,8 +1,9 @@
 """Channel prediction from sparse measurements (Malmirchegini and Mostofi, IEEE TWC 2012).
 
 What the predictor may know (:class:`SiteKnowledge`): the BS position, the room (its grid and
-the planning region) and the *shapes* of the obstacles, hence the number of obstacles the
-straight BS ray to any point crosses. What it may not know: the channel model, its parameters,
+the planning region) and, with ``csi.trend: walls`` (the default), the *shapes* of the
+obstacles, hence the number of obstacles the straight BS ray to any point crosses (with
+``distance``: not even those). What it may not know: the channel model, its parameters,
 the obstacles' ``loss_db`` (stripped from the shapes it is given) and the true map. It reads the
 channel only through a :class:`Measurements` object, SNR samples at points (taken by
 :func:`hpfcan.radio.measurement.measure`, the one place that reads the true map for it); this
@@ -124,9 +125,17 @@ class SiteKnowledge:
     in_region: np.ndarray
 
     @classmethod
-    def of(cls, cfg: ScenarioConfig, ws: Workspace, in_region: np.ndarray) -> SiteKnowledge:
-        """The BS position, the grid, the region and the obstacle shapes (losses set to 0)."""
-        shapes = tuple(o.model_copy(update={"loss_db": 0.0}) for o in cfg.workspace.obstacles)
+    def of(
+        cls, cfg: ScenarioConfig, ws: Workspace, in_region: np.ndarray, trend: str = "walls"
+    ) -> SiteKnowledge:
+        """The BS position, the grid, the region and, with `trend` ``walls``, the obstacle
+        shapes (losses set to 0); with ``distance`` no obstacles (the walls column is then 0
+        everywhere and dropped)."""
+        shapes = (
+            tuple(o.model_copy(update={"loss_db": 0.0}) for o in cfg.workspace.obstacles)
+            if trend == "walls"
+            else ()
+        )
         return cls(
             tuple(cfg.base_station.position_m),
             shapes,

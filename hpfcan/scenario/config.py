@@ -390,6 +390,9 @@ class CsiConfig(_Section):
     ``agent.start_m`` to ``agent.goal_m``: what a robot that drove that route once recorded).
     ``aware_cautious`` plans on ``mean - caution x std`` [dB]; ``aware_online`` measures along
     its own path every `measure_every_m` and re-predicts and re-plans every `replan_every_m`.
+    `trend` says what the predictor knows of the site besides the BS position and the room:
+    ``walls`` the obstacle shapes (its path-loss trend counts the obstacles the BS ray
+    crosses), ``distance`` nothing more (the paper's log-distance trend alone).
     `methods` are the partial-CSI methods to run (default all three).
     """
 
@@ -399,6 +402,7 @@ class CsiConfig(_Section):
     caution: float = Field(1.0, ge=0)
     measure_every_m: PositiveFloat = 0.25
     replan_every_m: PositiveFloat = 1.0
+    trend: Literal["walls", "distance"] = "walls"
     methods: list[Literal["aware_predicted", "aware_cautious", "aware_online"]] = Field(
         default_factory=lambda: list(CSI_METHODS)
     )

@@ -1,0 +1,77 @@
+"""Partial-CSI costs on the default room (10 m x 10 m at 0.05 m): the prediction (fit, mean
+and std on the 40,000-cell grid) against the measurement count, one re-plan of aware_online
+(re-fit, new mean map, new operator and factor, solve and trace), and the per-pair cost of
+aware_predicted and aware_online. Run by `make bench`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hpfcan.methods  # noqa: F401  (registers the extra methods)
+from hpfcan.methods.csi import csi_state, predicted_operator
+from hpfcan.methods.csi_online import _replan as replan
+from hpfcan.methods.csi_online import solve_aware_online
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.radio.prediction import fit_predictor
+from hpfcan.scenario.config import load_config, parse_config
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+@pytest.fixture(scope="module")
+def room():
+    return build_context(load_config(CONFIGS / "paper-cluttered.yaml"))
+
+
+def _with_csi(ctx, count: int):
+    data = ctx.cfg.to_dict()
+    data["csi"] = {"measurements": count, "noise_db": 2.0, "replan_every_m": 2.0}
+    return dataclasses.replace(ctx, cfg=parse_config(data))
+
+
+@pytest.mark.parametrize("count", [10, 100, 1000])
+def test_bench_prediction(benchmark, room, count):
+    ctx = _with_csi(room, count)
+    state = csi_state(ctx)
+
+    def predict():
+        return fit_predictor(state.site, state.prior).predict_grid(with_std=True)
+
+    prediction = benchmark.pedantic(predict, rounds=2, iterations=1)
+    assert np.isfinite(prediction.std_snr_db[ctx.workspace.region == ctx.region_label]).all()
+
+
+@pytest.mark.parametrize("count", [10, 1000])
+def test_bench_one_replan(benchmark, room, count):
+    """What one re-plan of aware_online costs: new prediction, new factor, solve and trace."""
+    ctx = _with_csi(room, count)
+    state = csi_state(ctx)
+    position, goal = np.array([1.0, 9.0]), np.array([9.0, 9.0])
+
+    def one_replan():
+        mean = fit_predictor(state.site, state.prior).predict_grid(with_std=False).mean_snr_db
+        operator = predicted_operator(ctx, mean, "aware_online")
+        return replan(ctx, operator, position, goal, np.array([1.0, 0.0]))
+
+    path = benchmark.pedantic(one_replan, rounds=3, iterations=1)
+    assert path.status == "reached"
+
+
+@pytest.mark.parametrize("method", ["aware_predicted", "aware_online"])
+def test_bench_per_pair(benchmark, room, method):
+    ctx = _with_csi(room, 100)
+    state = csi_state(ctx)
+    state.operator("aware_predicted")  # the map-level part, shared by every pair
+    pair = solve_pair(ctx, (1.0, 9.0), (9.0, 9.0))
+    solve = hpfcan.methods.EXTRA_METHODS[method].solve
+    if method == "aware_online":
+        assert solve is solve_aware_online
+    result, _ = benchmark.pedantic(
+        solve, args=(ctx, pair.planners, pair.start_m, pair.goal_m), rounds=2, iterations=1
+    )
+    assert result.status == "reached"
