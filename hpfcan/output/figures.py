@@ -32,6 +32,7 @@ __all__ = [
     "figure_formats",
     "parse_figure_formats",
     "METHOD_STYLES",
+    "COLORS",
     "LABELS",
     "pyplot",
     "save_figure",
@@ -121,7 +122,12 @@ METHOD_STYLES = {
     "aware_zf": LineStyle("#ff7f0e", (0, (5, 2)), 1.6, 4.3),
     "geodesic": LineStyle("black", (0, (6, 2, 1, 2)), 1.5, 4.4),
     "aware_robot": LineStyle("#b000b5", (0, (1.5, 1.2)), 1.5, 4.5),
+    "aware_predicted": LineStyle("#2ca02c", "-", 1.8, 4.6),
+    "aware_cautious": LineStyle("#9467bd", (0, (4, 1.5)), 1.8, 4.7),
+    "aware_online": LineStyle("#8c564b", (0, (5, 1.5, 1, 1.5)), 1.8, 4.8),
 }
+#: The colour of each method's style (figures drawn outside this module use it).
+COLORS = {method: style.color for method, style in METHOD_STYLES.items()}
 _FALLBACK_STYLE = LineStyle("0.35", (0, (3, 1, 1, 1)), 1.4, 4.6)
 LABELS = {
     "aware": "aware (reference antenna)",
@@ -130,6 +136,9 @@ LABELS = {
     "blind_zf": "blind + ZF",
     "aware_robot": "aware, robot (realised)",
     "geodesic": "geodesic (least Upsilon)",
+    "aware_predicted": "aware on predicted map",
+    "aware_cautious": "aware on mean - k std",
+    "aware_online": "aware online (re-plans)",
 }
 OBSTACLE_STYLE = {"facecolor": "#c9c9c9", "edgecolor": "black", "linewidth": 0.7}
 

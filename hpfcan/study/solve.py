@@ -13,6 +13,9 @@ Files written into the output directory (atomically, see
   (:data:`hpfcan.robot.simulate.ROBOT_COLUMNS`: ``t_s, x_m, y_m, theta_rad, v_m_s, u_rad_s,
   a_m_s2, heading_error_rad, v_desired_m_s``),
 - ``channel.npz``: the channel map (:class:`hpfcan.radio.channel.ChannelMap`),
+- with a ``csi`` section: ``prediction.npz`` (``x_m, y_m, mean_snr_db, std_snr_db,
+  measured_xy_m, measured_snr_db``, :class:`hpfcan.radio.prediction.ChannelPrediction`) and
+  ``figures/prediction.{pdf,png}``,
 - ``figures/``, in the formats asked for (PNG by default; PDF, both or none):
   ``solve`` (the paper's Fig. 3), ``start_circle`` (Fig. 4: rho and Upsilon against the angle
   on S, from ``candidates.parquet``), ``channel``, ``robot`` (Fig. 8) and ``geodesic``,
@@ -30,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from hpfcan.methods import EXTRA_METHODS, available_extra_methods
+from hpfcan.methods.csi import csi_state, prediction_quality
 from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.provenance import provenance
 from hpfcan.output.staging import staged_output
@@ -78,6 +82,31 @@ def _pair_notes(pair: PairResult) -> tuple[str, ...]:
     return tuple(notes)
 
 
+def _csi_outputs(ctx: PlanningContext, pair: PairResult, stage: Path) -> dict:
+    """Write ``prediction.npz``; return the manifest's ``csi`` entry (quality, fit, costs)."""
+    state = csi_state(ctx)
+    prediction = state.prediction
+    prediction.save(stage / "prediction.npz")
+    entry = {
+        "measurements": len(state.prior),
+        "layout": ctx.cfg.csi.layout,
+        "noise_db": ctx.cfg.csi.noise_db,
+        **prediction_quality(ctx, prediction),
+        "fitted": prediction.parameters,
+        "timings_s": dict(state.timings_s),
+    }
+    online = pair.extras.get("aware_online")
+    if online is not None:
+        entry["online"] = {
+            "replans": online.replans,
+            "online_measurements": len(online.online_xy_m),
+            "predict_s": online.predict_s,
+            "factor_s": online.factor_s,
+            "plan_s": online.plan_s,
+        }
+    return entry
+
+
 def run_solve(
     cfg: ScenarioConfig,
     out_dir: str | Path,
@@ -105,7 +134,7 @@ def run_solve(
         if trajectory_id is not None:
             cfg = _pair_config(ctx, trajectory_id)
         timings["context_s"] = time.perf_counter() - t0
-        extra = available_extra_methods()
+        extra = available_extra_methods(cfg)
         t0 = time.perf_counter()
         pair = solve_pair(
             ctx, cfg.agent.start_m, cfg.agent.goal_m, with_candidates=True, extra_methods=extra
@@ -114,8 +143,8 @@ def run_solve(
         notes = (
             tuple(
                 f"method {name} skipped: its optional dependencies are not installed"
-                for name in EXTRA_METHODS
-                if name not in extra
+                for name, method in EXTRA_METHODS.items()
+                if not method.available() and (method.enabled_by is None or method.enabled_by(cfg))
             )
             + tuple(ctx.notes())
             + _pair_notes(pair)
@@ -133,11 +162,22 @@ def run_solve(
         robot = pair.extras["aware_robot"]
         write_table(robot.frame(), stage / "robot.parquet", meta)
         ctx.channel.save(stage / "channel.npz")
+        csi = _csi_outputs(ctx, pair, stage) if cfg.csi is not None else None
         write_config(cfg, stage / "config.yaml")
         timings["write_s"] = time.perf_counter() - t0
         if formats:
             t0 = time.perf_counter()
             _write_figures(ctx, pair, candidates, stage / "figures", formats)
+            if csi is not None:
+                from hpfcan.output.figures import save_figure
+                from hpfcan.output.prediction_figure import prediction_figure
+
+                prediction = csi_state(ctx).prediction
+                save_figure(
+                    prediction_figure(ctx, pair, prediction),
+                    stage / "figures" / "prediction",
+                    formats,
+                )
             timings["figures_s"] = time.perf_counter() - t0
         manifest = {
             **meta,
@@ -174,6 +214,8 @@ def run_solve(
                 "fmm_travel_time": geodesic.travel_time,
                 "capped_cells": geodesic.capped_cells,
             }
+        if csi is not None:
+            manifest["csi"] = csi
         write_json_atomic(manifest, stage / "manifest.json")
     return SolveOutcome(ctx, pair, summary, Path(out_dir), timings, notes)
 
