@@ -32,7 +32,8 @@ from hpfcan.methods.csi import (
 )
 from hpfcan.pipeline import PlanningContext, method_result, plan_path, register_extra_method
 from hpfcan.pipeline.methods import MethodResult
-from hpfcan.planning.trajectory import Trajectory, sample_start_circle, trace_from_best_start
+from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.trajectory import Trajectory, point_at_arc_length, trace_from_best_start
 from hpfcan.radio.measurement import measure
 from hpfcan.radio.prediction import Measurements, fit_predictor
 
@@ -97,17 +98,6 @@ def _follow(xy_m: np.ndarray, length_m: float) -> tuple[np.ndarray, bool]:
     return np.vstack([xy_m[:k], end]), False
 
 
-def _points_at(xy_m: np.ndarray, arc_m: np.ndarray) -> np.ndarray:
-    seg = np.hypot(*np.diff(xy_m, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    keep = np.concatenate([[True], seg > 0])
-    return np.column_stack([np.interp(arc_m, s[keep], xy_m[keep, axis]) for axis in (0, 1)])
-
-
-def _cell(ctx: PlanningContext, xy_m) -> tuple[int, int]:
-    return tuple(int(i) for i in ctx.workspace.cell_of(xy_m))
-
-
 def _heading(xy_m: np.ndarray) -> np.ndarray:
     """Unit direction of the last non-degenerate segment of a polyline."""
     steps = np.diff(xy_m, axis=0)
@@ -123,7 +113,7 @@ def _replan(ctx: PlanningContext, operator, position, goal, heading: np.ndarray)
     direction of travel keeps the motion smooth (the rho maximum of eq. 8 could point back).
     """
     planner = ctx.cfg.planner
-    field = operator.solve(_cell(ctx, position), _cell(ctx, goal))
+    field = operator.solve(np.asarray(position, float), np.asarray(goal, float))
     circle = sample_start_circle(field, position, planner.start_radius_m, planner.start_directions)
     direction = circle.points_m - position
     alignment = np.where(np.isfinite(circle.rho), direction @ heading, -np.inf)
@@ -169,7 +159,7 @@ def solve_aware_online(
         length = float(np.sum(np.hypot(*np.diff(piece, axis=0).T)))
         arcs = np.arange(next_measure, travelled + length + 1e-12, csi.measure_every_m)
         if len(arcs):
-            points = _points_at(piece, arcs - travelled)
+            points = point_at_arc_length(piece, arcs - travelled)
             measurements = measurements.extended(
                 points, measure(ctx.channel, points, kind, csi.noise_db, rng).snr_db
             )
@@ -184,7 +174,7 @@ def solve_aware_online(
         if travelled >= ctx.max_length_m:
             status = "max_steps"
             break
-        if _cell(ctx, position) == _cell(ctx, goal):
+        if np.array_equal(ctx.workspace.cell_of(position), ctx.workspace.cell_of(goal)):
             status = "reached"  # inside the goal cell: closer than the goal tolerance
             break
         replans.append(position)

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hpfcan.planning.potential import PotentialField
-from hpfcan.planning.trajectory import StartCircle, Trajectory, trace_from_best_start
+from hpfcan.planning.start_circle import StartCircle
+from hpfcan.planning.trajectory import Trajectory, trace_from_best_start
 from hpfcan.scenario.config import CircleObstacle, RectangleObstacle
 from hpfcan.scenario.geometry import contains, polygon_vertices
 
