@@ -277,7 +277,9 @@ def test_the_conductivity_floor_share_is_reported_and_auto_follows_the_map(tmp_p
     # made the aware path worse than the blind one
     frame = _lattice_table(spacing=0.1)
     ctx = _file_context(tmp_path, frame, name="map.csv")
-    shifted = frame.assign(snr_db=frame["snr_db"] - 50.0)  # mean -35 dB, under the -30 dB floor
+    # best cell at -25 dB: most cells under the -30 dB floor, the best ones still above it (a
+    # floor above the whole map is refused, see test_potential)
+    shifted = frame.assign(snr_db=frame["snr_db"] - frame["snr_db"].max() - 25.0)
     low = _file_context(tmp_path, shifted, name="low.csv")
     assert ctx.floor_share == 0.0 and not any("floor" in n for n in ctx.notes())
     assert low.floor_share > 0.05

@@ -23,8 +23,13 @@ from hpfcan.study.report import load_result_dir, method_statistics
 from tests.montecarlo_scenarios import TINY_SCENARIO
 
 #: The tiny room with a robot of 0.26 m radius: it cannot pass the 0.4 m and 0.5 m gaps beside
-#: the wall, so it stalls on the pairs that need them; the point-like planners reach every goal.
-FAT_ROBOT = {**TINY_SCENARIO, "robot": {"radius_m": 0.26}}
+#: the wall, so it stalls on the pairs that need them; the planners, told to plan for a point
+#: (planner.inflation_m: 0), reach every goal.
+FAT_ROBOT = {
+    **TINY_SCENARIO,
+    "planner": {**TINY_SCENARIO.get("planner", {}), "inflation_m": 0.0},
+    "robot": {"radius_m": 0.26},
+}
 
 
 def _write(path, data):
@@ -83,7 +88,7 @@ def test_pooled_statistics_leave_failed_paths_out_and_count_them(tmp_path):
     )
     stats = method_statistics(load_result_dir(tmp_path / "mc")).set_index("method")
     row = stats.loc["aware_robot"]
-    assert f"{int((~stalled).sum())} reached" in row["paths_by_status"]
+    assert f"reached {int((~stalled).sum())}" in row["status_counts"]
     # the pooled share is over the samples of the arrived paths only
     arrived = robot[~stalled]
     pooled = (arrived["dcz_fraction"] * arrived["n_samples"]).sum() / arrived["n_samples"].sum()

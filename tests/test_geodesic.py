@@ -245,12 +245,13 @@ HIGH_CONTRAST_PAIRS = [
 ]
 
 
-@pytest.mark.parametrize("loss_db", [30.0, 250.0])
+@pytest.mark.parametrize("loss_db", [30.0, 200.0])
 def test_geodesic_reaches_the_goal_on_maps_of_any_dynamic_range(loss_db):
-    # 30 dB walls: SNR down to -66 dB, eta spans 3e7; 250 dB walls: cells near -290 dB, where
-    # log2(1 + gamma) is 0 and the speed used to be refused
+    # 30 dB walls: SNR down to -66 dB, eta spans 3e7; 200 dB walls (the largest loss_db a
+    # scenario accepts): cells near -240 dB, where log2(1 + gamma) is 0 and the speed used to
+    # be refused
     ctx = build_context(_l_block_config(loss_db))
-    assert np.nanmin(ctx.channel.snr_db) < (-60 if loss_db == 30 else -250)
+    assert np.nanmin(ctx.channel.snr_db) < (-60 if loss_db == 30 else -200)
     for start, goal in HIGH_CONTRAST_PAIRS:
         pair = solve_pair(ctx, start, goal, extra_methods=("geodesic",))
         geodesic = pair.methods["geodesic"]

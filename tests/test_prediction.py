@@ -74,6 +74,10 @@ def test_noise_free_kriging_interpolates_its_measurements(smoke_ctx):
     assert np.min(std_noisy) > 0.1
 
 
+#: Measurement draws averaged per count in the quality tests.
+QUALITY_DRAWS = 3
+
+
 @pytest.fixture(scope="module")
 def quality():
     """RMSE and 95 % coverage against the count, on a log_distance and a winner2_a1 map."""
@@ -84,9 +88,15 @@ def quality():
     ):
         base = build_context(_scenario(path, resolution_m=0.1))
         for count in (10, 100, 1000):
-            cfg = _scenario(path, resolution_m=0.1, measurements=count, noise_db=1.0)
-            ctx = dataclasses.replace(base, cfg=cfg)
-            results[name, count] = prediction_quality(ctx, csi_state(ctx).prediction)
+            # three measurement draws per count (the map stays the same): one draw of 10 points
+            # can land well or badly, so the averages are compared
+            draws = []
+            for offset in range(QUALITY_DRAWS):
+                cfg = _scenario(path, resolution_m=0.1, measurements=count, noise_db=1.0)
+                cfg = cfg.model_copy(update={"seed": cfg.seed + offset})
+                ctx = dataclasses.replace(base, cfg=cfg)
+                draws.append(prediction_quality(ctx, csi_state(ctx).prediction))
+            results[name, count] = {key: float(np.mean([d[key] for d in draws])) for key in draws[0]}
     return results
 
 

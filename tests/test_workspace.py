@@ -145,12 +145,13 @@ def test_a_robot_with_a_body_reaches_the_goal_on_every_shipped_scenario(name):
     cfg = parse_config(data)
     ctx = build_context(cfg)
     assert ctx.workspace.inflation_m == BODY_M
-    pair = solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m)
-    run = run_robot_on_planner(ctx, pair.planners["aware"], pair.start_m, pair.goal_m)
-    assert run.status == "reached"
-    assert run.min_clearance_m >= BODY_M
-    assert run.min_clearance_m == pytest.approx(ctx.workspace.clearance_m(run.xy_m))
-    for method, result in pair.methods.items():
-        assert result.status == "reached", method
-        # every path lies in the free cells, all of whose points keep the body's distance
-        assert result.clearance_m >= BODY_M - 1e-12, method
+    for _, agent in cfg.robots:  # every robot of a multi-robot scenario
+        pair = solve_pair(ctx, agent.start_m, agent.goal_m)
+        run = run_robot_on_planner(ctx, pair.planners["aware"], pair.start_m, pair.goal_m)
+        assert run.status == "reached"
+        assert run.min_clearance_m >= BODY_M
+        assert run.min_clearance_m == pytest.approx(ctx.workspace.clearance_m(run.xy_m))
+        for method, result in pair.methods.items():
+            assert result.status == "reached", method
+            # every path lies in the free cells, all of whose points keep the body's distance
+            assert result.clearance_m >= BODY_M - 1e-12, method

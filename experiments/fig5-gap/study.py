@@ -26,9 +26,18 @@ from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.trajectory import gradient_at
 from hpfcan.scenario.config import ScenarioConfig, load_config, parse_config
 from hpfcan.study.montecarlo import run_montecarlo
-from hpfcan.study.report import PAPER_DCZ_SHARE
 
-from studylib import HERE, Finding, Options, StudyResult, config, out, pct, random_pairs
+from studylib import (
+    HERE,
+    PAPER_DCZ_SHARE,
+    Finding,
+    Options,
+    StudyResult,
+    config,
+    out,
+    pct,
+    random_pairs,
+)
 
 RANK = 35
 NAME = "fig5-gap"

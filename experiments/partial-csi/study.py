@@ -26,7 +26,7 @@ from hpfcan.study.report import BOOTSTRAP_RESAMPLES, BOOTSTRAP_STREAM
 
 from studylib import HERE, Finding, Options, StudyResult, config, montecarlo, out
 
-RANK = 90
+RANK = 95
 NAME = "partial-csi"
 COUNTS = (10, 30, 100, 300, 1000)
 ONLINE_COUNTS = (10, 100, 1000)
