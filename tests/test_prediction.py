@@ -96,7 +96,7 @@ def quality():
                 cfg = cfg.model_copy(update={"seed": cfg.seed + offset})
                 ctx = dataclasses.replace(base, cfg=cfg)
                 draws.append(prediction_quality(ctx, csi_state(ctx).prediction))
-            results[name, count] = {key: float(np.mean([d[key] for d in draws])) for key in draws[0]}
+            results[name, count] = {k: float(np.mean([d[k] for d in draws])) for k in draws[0]}
     return results
 
 
