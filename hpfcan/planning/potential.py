@@ -8,7 +8,8 @@ with no special code. Positive weights make the matrix an M-matrix, so the discr
 principle holds exactly (checked after every solve, to the solve's estimated accuracy).
 
 Factor once, solve per pair: the graph Laplacian L depends on the map only. With one node
-grounded, the reduced L is symmetric positive definite and factored once (SuperLU, symmetric
+grounded (:attr:`PotentialOperator.ground`, the best-connected cell), the reduced L is
+symmetric positive definite and factored once (SuperLU, symmetric
 mode, kept as L D L^T: :class:`LDLFactor`). A start/goal pair is a unit current injected at
 the start point and extracted at the goal point (:class:`PointSource`: each spread bilinearly
 over the surrounding cell centres, so the discrete source sits at the point, not at a cell
@@ -22,10 +23,13 @@ evaluated with that part exact (:mod:`hpfcan.planning.start_circle`).
 Accuracy (a posteriori, every solve): the residual ``r = b / span - L phi`` is computed face by
 face. The grounded matrix A is an M-matrix, so ``A^-1 >= 0`` entrywise and
 ``|error| <= max_c(|r_c| / d_c) A^-1 d`` (d its diagonal): with ``error_gain = max(A^-1 d)``
-(one solve per map) the bound costs one pass over the grid per pair, and on ordinary maps it
-is ~1e-10 at round-off. Above :data:`ACCURACY_TOL` the solve is refined on the factor
-(``x += A^-1 r``): a +-60 dB cell-to-cell map loses its weak faces to round-off in the
-factor (phi off by 1e-3 to 1e-1 unrefined). After two or more corrections of sizes
+(one solve per map) the bound costs one pass over the grid per pair; on the shipped
+scenarios it is ~1e-9 at round-off. Above :data:`ACCURACY_TOL` the solve is refined on the
+factor (``x += A^-1 r``, one full solve per step; on a smooth 20 dB log-normal map this
+happens for a few pairs in ten): a +-60 dB cell-to-cell map loses its weak faces to round-off
+in the factor (phi off by ~2e-5 unrefined on 10 x 10 cells, checked against exact rational
+arithmetic in the tests; a first correction of 2e-3 on 20 x 20), and two refinements bring
+it to ~1e-13. After two or more corrections of sizes
 ``c_k`` the estimate is also ``c_k q / (1 - q)`` with ``q = c_k / c_(k-1)`` the observed
 contraction. A solve whose estimate stays above the tolerance after :data:`MAX_REFINEMENTS`
 steps raises :class:`SolverError`. The maximum-principle guard allows the estimated error

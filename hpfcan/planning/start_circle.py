@@ -39,10 +39,15 @@ different start model: phi = 1 on the whole disc doubles the regular modulation 
 the paper's start is a point with S a sampling circle). The subtraction costs a table
 look-up per window cell and keeps factor-once and one sparse solve per pair.
 
+Measured (tests/test_start_circle.py): blind, rho(theta) / mean within 2e-4 of the
+Neumann rectangle's image series and the argmax within half a direction step at 0.1, 0.05 and
+0.025 m; aware (gamma = exp(2 x / m)), within 3.4 %, 0.85 %, 0.2 % of the closed form (S is a
+single cell wide at 0.1 m). Before, 10 to 60 % and start directions snapped to the axes.
+
 The path starts from the rho-maximising point of S and follows -grad phi of the (lattice)
-field from there: at 2 cells the lattice anisotropy turns the streamline by about
-``1/(12 r^2)`` rad of stream function (1.2 deg at r = 2 cells, 0.3 deg at 4), the residual
-start-direction error of the path (not of the choice on S).
+field from there, without a near-source correction: the traced path stays within about h/4
+of the continuum streamline from the same point (Hausdorff 24, 12, 6 mm at 0.1, 0.05,
+0.025 m, blind rectangle), first-order convergent, well inside the grid's own resolution.
 """
 
 from __future__ import annotations
