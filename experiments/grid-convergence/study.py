@@ -326,5 +326,5 @@ def _grid_figure(paths, resolutions, out_dir: Path) -> Path:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title("paper-cluttered: the agent's paths on four grids")
-    ax.legend(loc="lower left", fontsize=8)
+    ax.legend(loc="lower right", fontsize=8)
     return save_figure(fig, out_dir / "paths_by_grid")[1]
