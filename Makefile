@@ -3,8 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
+LOWEST := .venv-lowest
+LOWEST_STAMP := $(LOWEST)/.installed-stamp
 
-.PHONY: install demo test test-all lint smoke bench paper clean
+.PHONY: install demo test test-all test-lowest lint smoke bench paper clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,6 +25,20 @@ test: $(STAMP)  ## the default test suite (CI runs this)
 test-all: $(STAMP)  ## every test, slow studies included
 	$(BIN)/python -m pytest --benchmark-skip -q
 
+# A separate venv with the lowest declared version of every dependency (pins derived from
+# pyproject.toml by tools/lowest_requirements.py; transitive dependencies resolve as usual).
+$(LOWEST_STAMP): pyproject.toml tools/lowest_requirements.py
+	rm -rf $(LOWEST)
+	$(PYTHON) -m venv $(LOWEST)
+	$(LOWEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LOWEST)/bin/python tools/lowest_requirements.py > $(LOWEST)/lowest-requirements.txt
+	$(LOWEST)/bin/python -m pip install --quiet -r $(LOWEST)/lowest-requirements.txt
+	$(LOWEST)/bin/python -m pip install --quiet --no-deps -e .
+	touch $(LOWEST_STAMP)
+
+test-lowest: $(LOWEST_STAMP)  ## the default suite on the lowest declared dependency versions
+	$(LOWEST)/bin/python -m pytest -m "not slow" --benchmark-skip -q
+
 lint: $(STAMP)
 	$(BIN)/ruff check hpfcan tests
 
@@ -38,4 +54,4 @@ paper: $(STAMP)  ## every study of the paper; writes experiments/REPORT.md
 	$(BIN)/python experiments/paper.py
 
 clean:
-	rm -rf results .pytest_cache .benchmarks bench/out
+	rm -rf results .pytest_cache .benchmarks bench/out $(LOWEST)

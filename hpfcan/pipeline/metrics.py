@@ -13,6 +13,7 @@ With SNR samples gamma_i (linear) at arc lengths s_i [m] and eta = log2(1 + gamm
 from __future__ import annotations
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 __all__ = ["path_metrics", "METRIC_COLUMNS"]
 
@@ -38,6 +39,6 @@ def path_metrics(s_m: np.ndarray, snr_db: np.ndarray, dcz_threshold_db: float) -
             "min_snr_db": float(np.min(snr_db)),
             "dcz_fraction": float(np.mean(snr_db <= dcz_threshold_db)),
             "mean_cse_bps_hz": float(np.mean(eta)),
-            "upsilon": float(np.trapezoid(1.0 / eta, s_m)) if len(s_m) > 1 else 0.0,
-            "upsilon_gamma": float(np.trapezoid(1.0 / gamma, s_m)) if len(s_m) > 1 else 0.0,
+            "upsilon": float(trapezoid(1.0 / eta, s_m)) if len(s_m) > 1 else 0.0,
+            "upsilon_gamma": float(trapezoid(1.0 / gamma, s_m)) if len(s_m) > 1 else 0.0,
         }

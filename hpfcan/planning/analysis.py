@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
+from scipy.integrate import trapezoid
 from scipy.spatial.distance import directed_hausdorff
 
 from hpfcan.planning.potential import PotentialField
@@ -105,10 +106,10 @@ def upsilon_phi_integral(field: PotentialField, xy_m: np.ndarray) -> tuple[float
     iy, ix = cell_index(inner, op.resolution_m, op.shape)
     gamma = op.gamma[iy, ix]
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(inner, axis=0).T))])
-    by_length = float(np.trapezoid(1.0 / gamma, s))
+    by_length = float(trapezoid(1.0 / gamma, s))
     phi = phi_along_path(field, inner)
     rho = rho_along_path(field, inner)
-    by_potential = float(np.trapezoid(1.0 / rho, -phi))
+    by_potential = float(trapezoid(1.0 / rho, -phi))
     return by_length, by_potential
 
 
