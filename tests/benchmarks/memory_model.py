@@ -29,11 +29,10 @@ DEFAULT_RESOLUTIONS = (0.025, 0.02, 0.0125, 0.01, 0.008, 0.00625)
 
 _CHILD = """
 import json, resource, sys
-import yaml
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.scenario.config import parse_config
+from hpfcan.scenario.config import load_config, parse_config
 
-data = yaml.safe_load(open(sys.argv[1]))
+data = load_config(sys.argv[1]).to_dict()
 warm = parse_config({**data, "workspace": {**data["workspace"], "resolution_m": 0.25}})
 solve_pair(build_context(warm), warm.agent.start_m, warm.agent.goal_m)  # compile the kernels
 data["workspace"]["resolution_m"] = float(sys.argv[2])
