@@ -6,6 +6,13 @@ typo never passes silently. All lengths are metres (`_m`), powers dBm, frequenci
 
 `load_config(path)` turns every problem into one :class:`~hpfcan.errors.ConfigError` that
 names the file and lists one ``section.field: message`` line per problem.
+
+Nothing passes unchecked: values are validated strictly (no coercion of ``true`` or ``"5"``
+to numbers, nor of ``2.0`` to a count), every number is bounded (the ``MAX_*`` and
+``*_RANGE_*`` constants below, plus cross-field bounds on the work one path may cost), a key
+given twice is an error (:class:`_Loader`), and only regular files of sane size are read
+(:mod:`hpfcan.scenario.files`). Whether the grid fits this machine's memory is checked by
+:mod:`hpfcan.study.resources`.
 """
 
 from __future__ import annotations
