@@ -98,81 +98,82 @@ def _heap_pop(keys_hi, keys_lo, cells, size):
     return cell, size
 
 
+@njit(cache=True, inline="always")
+def _upwind(hi, lo, known, iy, ix, dy, dx, order):
+    """Along one axis (dy, dx): the smaller accepted neighbour T1 of cell (iy, ix) and, for
+    second order, T2 beyond it when accepted and not above T1; as (has1, T1 hi, T1 lo, has2,
+    T2 hi, T2 lo)."""
+    ny, nx = hi.shape
+    has1 = False
+    has2 = False
+    t1h = t1l = t2h = t2l = 0.0
+    for step in (-1, 1):
+        jy = iy + step * dy
+        jx = ix + step * dx
+        if jy < 0 or jy >= ny or jx < 0 or jx >= nx or not known[jy, jx]:
+            continue
+        if has1 and not _less(hi[jy, jx], lo[jy, jx], t1h, t1l):
+            continue
+        has1 = True
+        t1h = hi[jy, jx]
+        t1l = lo[jy, jx]
+        has2 = False
+        if order == 2:
+            ky = jy + step * dy
+            kx = jx + step * dx
+            if (
+                0 <= ky < ny
+                and 0 <= kx < nx
+                and known[ky, kx]
+                and not _less(t1h, t1l, hi[ky, kx], lo[ky, kx])
+            ):
+                has2 = True
+                t2h = hi[ky, kx]
+                t2l = lo[ky, kx]
+    return has1, t1h, t1l, has2, t2h, t2l
+
+
+@njit(cache=True, inline="always")
+def _coefficients(has1, t1h, t1l, has2, t2h, t2l, mh, ml):
+    """(a, b) of one axis' term ``a (delta - b)^2`` relative to the reference m (a = 0: none)."""
+    if not has1:
+        return 0.0, 0.0
+    u1 = (t1h - mh) + (t1l - ml)
+    if has2:
+        u2 = (t2h - mh) + (t2l - ml)
+        return 2.25, (4.0 * u1 - u2) / 3.0
+    return 1.0, u1
+
+
 @njit(cache=True)
 def _trial(hi, lo, known, cost, h, iy, ix, order):
     """Trial value (hi, lo) of cell (iy, ix) from its accepted neighbours (module docstring)."""
-    ny, nx = hi.shape
-    # per axis: smallest accepted neighbour T1 and, for second order, T2 beyond it
-    t1h = np.empty(2)
-    t1l = np.empty(2)
-    t2h = np.empty(2)
-    t2l = np.empty(2)
-    has1 = np.zeros(2, dtype=np.bool_)
-    has2 = np.zeros(2, dtype=np.bool_)
-    for axis in range(2):
-        for step in (-1, 1):
-            jy = iy + step * (axis == 1)
-            jx = ix + step * (axis == 0)
-            if jy < 0 or jy >= ny or jx < 0 or jx >= nx or not known[jy, jx]:
-                continue
-            if not has1[axis] or _less(hi[jy, jx], lo[jy, jx], t1h[axis], t1l[axis]):
-                has1[axis] = True
-                t1h[axis] = hi[jy, jx]
-                t1l[axis] = lo[jy, jx]
-                has2[axis] = False
-                if order == 2:
-                    ky = jy + step * (axis == 1)
-                    kx = jx + step * (axis == 0)
-                    inside = 0 <= ky < ny and 0 <= kx < nx
-                    if (
-                        inside
-                        and known[ky, kx]
-                        and not _less(hi[jy, jx], lo[jy, jx], hi[ky, kx], lo[ky, kx])
-                    ):
-                        has2[axis] = True
-                        t2h[axis] = hi[ky, kx]
-                        t2l[axis] = lo[ky, kx]
+    xh1, xt1h, xt1l, xh2, xt2h, xt2l = _upwind(hi, lo, known, iy, ix, 0, 1, order)
+    yh1, yt1h, yt1l, yh2, yt2h, yt2l = _upwind(hi, lo, known, iy, ix, 1, 0, order)
     # reference m: the smallest T1
-    first = True
-    mh = 0.0
-    ml = 0.0
-    for axis in range(2):
-        if has1[axis] and (first or _less(t1h[axis], t1l[axis], mh, ml)):
-            mh = t1h[axis]
-            ml = t1l[axis]
-            first = False
+    if xh1 and (not yh1 or _less(xt1h, xt1l, yt1h, yt1l)):
+        mh, ml = xt1h, xt1l
+    else:
+        mh, ml = yt1h, yt1l
+    ax, bx = _coefficients(xh1, xt1h, xt1l, xh2, xt2h, xt2l, mh, ml)
+    ay, by = _coefficients(yh1, yt1h, yt1l, yh2, yt2h, yt2l, mh, ml)
     f = h * cost[iy, ix]
-    a = np.zeros(2)
-    b = np.zeros(2)
-    for axis in range(2):
-        if not has1[axis]:
-            continue
-        u1 = (t1h[axis] - mh) + (t1l[axis] - ml)
-        if has2[axis]:
-            u2 = (t2h[axis] - mh) + (t2l[axis] - ml)
-            a[axis] = 2.25
-            b[axis] = (4.0 * u1 - u2) / 3.0
-        else:
-            a[axis] = 1.0
-            b[axis] = u1
     # best one-axis update
     delta = np.inf
-    for axis in range(2):
-        if a[axis] > 0:
-            one = b[axis] + f / math.sqrt(a[axis])
-            if one < delta:
-                delta = one
-    if a[0] > 0 and a[1] > 0:
-        big_a = a[0] + a[1]
-        big_b = a[0] * b[0] + a[1] * b[1]
-        big_c = a[0] * b[0] ** 2 + a[1] * b[1] ** 2 - f * f
+    if ax > 0:
+        delta = min(delta, bx + f / math.sqrt(ax))
+    if ay > 0:
+        delta = min(delta, by + f / math.sqrt(ay))
+    if ax > 0 and ay > 0:
+        big_a = ax + ay
+        big_b = ax * bx + ay * by
+        big_c = ax * bx**2 + ay * by**2 - f * f
         disc = big_b * big_b - big_a * big_c
         if disc >= 0.0:
             two = (big_b + math.sqrt(disc)) / big_a
-            if two >= max(b[0], b[1]) and two < delta:
+            if two >= max(bx, by) and two < delta:
                 delta = two
-    s = ml + delta
-    return _two_sum(mh, s)
+    return _two_sum(mh, ml + delta)
 
 
 @njit(cache=True)
