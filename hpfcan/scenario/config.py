@@ -297,9 +297,9 @@ class MonteCarloConfig(_Section):
     of the ``robot`` section, about 6 ms a pair; ``geodesic``: the fast-marching Upsilon optimum
     of the ``geodesic`` section, about 0.2 s a pair on the shipped room). Execution settings
     (they never change the numbers): `workers` parallel processes; `chunk_size` pairs per task
-    and per saved chunk (at most; smaller when needed to give every worker four chunks); `backend` ``loky`` (local
-    processes) or ``dask`` (a Dask cluster at `scheduler`, e.g. ``tcp://10.0.0.5:8786``, or a
-    local one of `workers` processes when `scheduler` is not set).
+    and per saved chunk (at most; smaller when needed to give every worker four chunks);
+    `backend` ``loky`` (local processes) or ``dask`` (a Dask cluster at `scheduler`, e.g.
+    ``tcp://10.0.0.5:8786``, or a local one of `workers` processes when `scheduler` is not set).
     """
 
     trajectories: int = Field(4000, ge=1)
