@@ -87,15 +87,21 @@ def solve(
 
     Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo --overwrite
     """
+    import warnings
+
     from hpfcan.scenario.config import load_config
     from hpfcan.study.solve import run_solve
 
     try:
         cfg = load_config(config, seed=seed)
         out_dir = out or Path("results") / f"{cfg.name}-solve"
-        outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
     except HpfcanError as err:
         _fail(err)
+    for warning in caught:
+        typer.echo(f"warning: {warning.message}", err=True)
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
