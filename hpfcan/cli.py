@@ -148,6 +148,8 @@ def solve(
 
     Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo --overwrite
     """
+    import warnings
+
     from hpfcan.scenario.config import load_config
     from hpfcan.study.solve import run_solve
     from hpfcan.study.team_solve import run_team_solve
@@ -159,6 +161,7 @@ def solve(
         out_dir = out or Path("results") / (
             f"{cfg.name}-solve" if trajectory is None else f"{cfg.name}-pair-{trajectory}"
         )
+        caught: list = []
         if cfg.is_team:
             if trajectory is not None:
                 raise ConfigError(
@@ -167,13 +170,17 @@ def solve(
                 )
             outcome = run_team_solve(cfg, out_dir, overwrite=overwrite, figures=formats)
         else:
-            outcome = run_solve(
-                cfg, out_dir, overwrite=overwrite, figures=formats, trajectory_id=trajectory
-            )
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("default")
+                outcome = run_solve(
+                    cfg, out_dir, overwrite=overwrite, figures=formats, trajectory_id=trajectory
+                )
     except (HpfcanError, OSError) as err:
         _fail(err)
     except KeyboardInterrupt:
         _interrupted("nothing was written; the output directory is as it was")
+    for warning in caught:
+        typer.echo(f"warning: {warning.message}", err=True)
     if cfg.is_team:
         _echo_team(outcome)
         return
