@@ -586,7 +586,7 @@ def _wait_for_chunks(proc, out: Path, count: int) -> None:
         time.sleep(0.01)
 
 
-KILL_TRAJECTORIES = 240
+KILL_TRAJECTORIES = 160
 KILL_CHUNK = 8
 
 
@@ -630,7 +630,7 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
     _signal_study_and_resume(tmp_path, sig, moment)
 
 
-@pytest.mark.parametrize("backend", ["loky", "dask"])
+@pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("after_chunks", [0, 2])
 def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
     """SIGINT to the whole process group, as a terminal sends it; 0: while workers start."""

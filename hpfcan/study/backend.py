@@ -108,6 +108,8 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
+                        # its HTTP server (health checks) on a free port, not a busy 8787
+                        scheduler_kwargs={"dashboard_address": ":0"},
                         # a Ctrl-C or an error ends the run with one message, not worker logs
                         silence_logs=logging.CRITICAL,
                     )

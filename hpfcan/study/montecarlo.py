@@ -55,6 +55,8 @@ from hpfcan.study.workers import owner
 
 __all__ = ["MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
 
+#: joblib's warning when a generator is closed early (its text starts with one of these).
+_UNUSED_TASKS_WARNING = "[0-9]+ tasks (have been successfully executed|which were still being)"
 #: Each worker should get at least this many chunks, so that the load balances.
 CHUNKS_PER_WORKER = 4
 
@@ -209,9 +211,9 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
                 return_as="generator_unordered", batch_size=1, **backend.parallel_kwargs
             )
             # closing cancels what is left on an error or a Ctrl-C, and joblib's warning
-            # about the cancelled tasks is not shown: one message, not two
+            # about the unused or cancelled tasks is not shown: one message, not two
             with warnings.catch_warnings(), closing(parallel(tasks)) as results:
-                warnings.filterwarnings("ignore", ".* tasks which were still being processed")
+                warnings.filterwarnings("ignore", _UNUSED_TASKS_WARNING)
                 for result in results:
                     store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
                     session.worker_busy_s += result.compute_s
