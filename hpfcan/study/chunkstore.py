@@ -346,15 +346,22 @@ class ChunkStore:
         write_table_atomic(trajectories, self.trajectories_path, meta)
         write_json_atomic(manifest, self.manifest_path)
         self.tidy()
-        names = ["config.yaml", "trajectories.parquet", "manifest.json", *plan["files"]]
-        seal(self.root, _KIND, [*names, self._relative(self.plan_path)])
+        names = {"config.yaml", "trajectories.parquet", "manifest.json", *plan["files"]}
+        names.add(self._relative(self.plan_path))
+        earlier = (read_marker(self.root) or {"files": {}})["files"]  # e.g. what plot wrote
+        names |= {name for name in earlier if (self.root / name).is_file()}
+        seal(self.root, _KIND, names)
 
     def verify_complete(self) -> list[str]:
         """Problems of a complete run (empty when every sealed file verifies, nothing stray)."""
         return verify_seal(self.root, strict_folders=("chunks", "samples.parquet"))
 
     def reopen(self) -> None:
-        """Turn a complete but damaged run back into an unfinished one (its chunks are kept)."""
+        """Turn a complete but damaged run back into an unfinished one (its chunks are kept).
+
+        The marker keeps its seal until :meth:`finish` seals the repaired run (with what
+        `hpfcan plot` had added to it).
+        """
         if not self.has_plan():
             raise ResultsError(
                 f"{self.root}: is damaged and holds no chunks/plan.json to repair it from; "
@@ -362,7 +369,6 @@ class ChunkStore:
             )
         self.manifest_path.unlink(missing_ok=True)
         self.trajectories_path.unlink(missing_ok=True)
-        write_marker(self.root, _KIND)
 
     def tidy(self) -> None:
         """Remove hidden temporaries left by killed writers (never the lock or the marker)."""

@@ -14,6 +14,13 @@ Outputs in DIR:
   :data:`~hpfcan.study.tasks.SAMPLE_TABLE_COLUMNS` (every SNR sample of every path),
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, backend,
   workers, timings, counts by status, peak memory, the plan and its sessions).
+- ``chunks/`` (the plan with every chunk's SHA-256, and the chunks' trajectory rows: kept, so
+  that ``--resume`` can repair a damaged part later) and ``.hpfcan`` (the marker and seal of
+  :mod:`hpfcan.output.marker`).
+
+Resuming verifies every file first; a complete directory whose seal does not verify is
+reopened and only its damaged chunks are computed again. Foreign or stray files are refused
+by name (:meth:`~hpfcan.study.chunkstore.ChunkStore.chunk_state`).
 
 Every parquet file carries the scenario, its seed and the versions in its ``hpfcan`` metadata.
 """
