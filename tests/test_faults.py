@@ -660,3 +660,50 @@ def test_a_malformed_scheduler_fails_before_anything_starts(runner, tmp_path):
     )
     _one_line_error(result, "'not an address': not a Dask scheduler address")
     assert not out.exists()
+
+
+# -- real file systems (a small tmpfs; needs permission to mount, i.e. root) -------------------
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 160 KiB tmpfs: a 40-trajectory tiny study (about 370 KiB) fills it halfway through."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(disk)], capture_output=True
+    )
+    if mounted.returncode:
+        pytest.skip("mounting a tmpfs needs root")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=True)
+
+
+def _remount(disk: Path, options: str) -> None:
+    subprocess.run(["mount", "-o", f"remount,{options}", str(disk)], check=True)
+
+
+@pytest.mark.slow
+def test_a_really_full_disk_during_montecarlo_then_resume(
+    runner, tmp_path, small_disk, reference_study
+):
+    config = write_tiny_config(tmp_path / "tiny.yaml")
+    out = small_disk / "mc"
+    result = runner.invoke(app, ["montecarlo", str(config), "--out", str(out)])
+    _one_line_error(result, "No space left on device", "--resume")
+    assert not list(out.rglob(".*.tmp"))
+    _remount(small_disk, "size=4m")
+    result = runner.invoke(app, ["montecarlo", str(config), "--out", str(out), "--resume"])
+    assert result.exit_code == 0, result.output
+    _assert_same_tables(out, reference_study)
+
+
+@pytest.mark.slow
+def test_a_really_read_only_file_system(runner, tmp_path, small_disk):
+    config = write_tiny_config(tmp_path / "tiny.yaml")
+    _remount(small_disk, "ro")
+    for command in (
+        _solve_args(config, small_disk / "out"),
+        ["montecarlo", str(config), "--out", str(small_disk / "mc")],
+        ["calibrate", "--condition", "los", "--drops", "5", "--out", str(small_disk / "cal")],
+    ):
+        _one_line_error(runner.invoke(app, command), str(small_disk), "Read-only file system")
+    assert list(small_disk.iterdir()) == []
