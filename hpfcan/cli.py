@@ -87,15 +87,20 @@ def solve(
     """
     from hpfcan.scenario.config import load_config
     from hpfcan.study.solve import run_solve
+    from hpfcan.study.team_solve import run_team_solve
 
     try:
         cfg = load_config(config, seed=seed)
         out_dir = out or Path("results") / f"{cfg.name}-solve"
-        outcome = run_solve(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
+        job = run_team_solve if cfg.is_team else run_solve
+        outcome = job(cfg, out_dir, overwrite=overwrite, figures=not no_figures)
     except (HpfcanError, OSError) as err:
         _fail(err)
     except KeyboardInterrupt:
         _interrupted("nothing was written; the output directory is as it was")
+    if cfg.is_team:
+        _echo_team(outcome)
+        return
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
     typer.echo(ctx.channel.summary())
@@ -105,6 +110,35 @@ def solve(
         typer.echo(f"note: {note}")
     total = sum(outcome.timings_s.values())
     typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
+
+
+def _echo_team(outcome) -> None:
+    """The console summary of a multi-robot solve: one line per robot and method."""
+    ctx = outcome.context
+    typer.echo(ctx.workspace.summary())
+    typer.echo(ctx.channel.summary())
+    table = outcome.agents.copy()
+    table["dcz_fraction"] = 100 * table["dcz_fraction"]
+    columns = {
+        "agent": "robot",
+        "method": "method",
+        "status": "status",
+        "length_m": "length [m]",
+        "arrival_s": "arrival [s]",
+        "mean_sinr_db": "mean SINR [dB]",
+        "dcz_fraction": "DCZ [%]",
+        "mean_rate_bps_hz": "rate [b/s/Hz]",
+    }
+    shown = table[list(columns)].rename(columns=columns)
+    typer.echo(shown.to_string(index=False, float_format="%.2f"))
+    coupled = outcome.result.coupled
+    rounds = ", ".join(f"{j:.1f}" for j in coupled.objective_by_round)
+    typer.echo(
+        f"coupled planner: joint objective J by round {rounds} (round 0 = independent aware); "
+        f"kept round {coupled.best_round}, "
+        + ("converged" if coupled.converged else "stopped at the round limit")
+    )
+    typer.echo(f"wrote {outcome.out_dir}/ in {sum(outcome.timings_s.values()):.2f} s")
 
 
 @app.command()
@@ -234,16 +268,19 @@ def plot(
 
     Example: hpfcan plot results/paper-cluttered-montecarlo
     """
-    from hpfcan.study.report import run_plot
+    from hpfcan.study.report import load_result_dir, run_plot
+    from hpfcan.study.team_report import run_team_plot
 
     try:
-        outcome = run_plot(directory)
+        result = load_result_dir(directory)
+        team = bool(result.manifest.get("team"))
+        outcome = run_team_plot(result) if team else run_plot(directory)
     except (HpfcanError, OSError) as err:
         _fail(err)
     except KeyboardInterrupt:
         _interrupted("the figures and report may be incomplete; run hpfcan plot again")
     typer.echo(outcome.table)
-    typer.echo("DCZ share, paper vs this run:")
+    typer.echo("The price of ignoring the others:" if team else "DCZ share, paper vs this run:")
     for line in outcome.comparison:
         typer.echo(f"  {line.removeprefix('- ')}")
     for path in [*outcome.figures, outcome.report_path]:

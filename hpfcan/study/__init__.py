@@ -8,7 +8,8 @@
 - :mod:`.workers`: worker processes that stop with their study and ignore Ctrl-C.
 - :mod:`.report`: `hpfcan plot`: statistics, intervals, figures and ``report.md``.
 - :mod:`.calibrate`: `hpfcan calibrate`: WINNER II A1 drops against their tables.
+- :mod:`.team_solve`: `hpfcan solve` for a multi-robot scenario (``agents:``).
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
-hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.output
+hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.team, hpfcan.output
 """

@@ -97,6 +97,11 @@ def _check_separation(region: np.ndarray, resolution_m: float, min_separation_m:
 
 
 def _check_extra_methods(cfg: ScenarioConfig) -> None:
+    if cfg.is_team and cfg.montecarlo.extra_methods:
+        raise ConfigError(
+            "montecarlo.extra_methods: extra methods run for one robot; a multi-robot study "
+            "(agents:) reports the team methods only, so drop them"
+        )
     missing = set(cfg.montecarlo.extra_methods) - set(available_extra_methods())
     if missing:
         raise ConfigError(
@@ -241,6 +246,7 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
         "job": "montecarlo",
         "trajectories": spec.trajectories,
         "methods": list(dict.fromkeys(table["method"])),
+        "team": [name for name, _ in spec.cfg.robots] if spec.cfg.is_team else None,
         "backend": backend.name,
         "workers": backend.workers,
         "scheduler": backend.scheduler,
@@ -298,7 +304,7 @@ def run_montecarlo(
     store.check_usable(resume)
     ws = build_workspace(cfg.workspace)
     check_agent(ws, cfg)
-    region_label = int(ws.region_of(np.asarray(cfg.agent.start_m)))
+    region_label = int(ws.region_of(np.asarray(cfg.robots[0][1].start_m)))
     in_region = ws.region == region_label
     _check_separation(in_region, ws.resolution_m, cfg.montecarlo.min_separation_m)
     _check_extra_methods(cfg)
@@ -378,8 +384,9 @@ def run_montecarlo(
 
 
 def _check_complete(root: Path, table: pd.DataFrame, spec: StudySpec) -> None:
-    """Every trajectory 0 .. N-1 once per method, nothing else (a complete study is complete)."""
-    methods = table["method"].nunique()
+    """Every trajectory 0 .. N-1 once per method (and robot) and nothing else."""
+    keys = [column for column in ("agent", "method") if column in table]  # agent: teams
+    methods = len(table[keys].drop_duplicates())
     counts = table.groupby("trajectory_id").size()
     if list(counts.index) != list(range(spec.trajectories)) or (counts != methods).any():
         raise ResultsError(
