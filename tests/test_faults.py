@@ -618,7 +618,7 @@ def _signal_study_and_resume(tmp_path, sig: int, after_chunks: int, *options: st
 _MOMENTS = np.random.default_rng(20261216).integers(1, KILL_TRAJECTORIES // KILL_CHUNK, 6)
 
 
-@pytest.mark.parametrize("backend", ["loky", "dask"])
+@pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 def test_sigkill_of_the_main_process_stops_the_workers(tmp_path, backend):
     _signal_study_and_resume(tmp_path, signal.SIGKILL, int(_MOMENTS[0]), "--backend", backend)
 
