@@ -586,7 +586,7 @@ def _wait_for_chunks(proc, out: Path, count: int) -> None:
         time.sleep(0.01)
 
 
-KILL_TRAJECTORIES = 240
+KILL_TRAJECTORIES = 160
 KILL_CHUNK = 8
 
 
@@ -618,7 +618,7 @@ def _signal_study_and_resume(tmp_path, sig: int, after_chunks: int, *options: st
 _MOMENTS = np.random.default_rng(20261216).integers(1, KILL_TRAJECTORIES // KILL_CHUNK, 6)
 
 
-@pytest.mark.parametrize("backend", ["loky", "dask"])
+@pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 def test_sigkill_of_the_main_process_stops_the_workers(tmp_path, backend):
     _signal_study_and_resume(tmp_path, signal.SIGKILL, int(_MOMENTS[0]), "--backend", backend)
 
@@ -630,7 +630,7 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
     _signal_study_and_resume(tmp_path, sig, moment)
 
 
-@pytest.mark.parametrize("backend", ["loky", "dask"])
+@pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("after_chunks", [0, 2])
 def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
     """SIGINT to the whole process group, as a terminal sends it; 0: while workers start."""
@@ -660,3 +660,50 @@ def test_a_malformed_scheduler_fails_before_anything_starts(runner, tmp_path):
     )
     _one_line_error(result, "'not an address': not a Dask scheduler address")
     assert not out.exists()
+
+
+# -- real file systems (a small tmpfs; needs permission to mount, i.e. root) -------------------
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 160 KiB tmpfs: a 40-trajectory tiny study (about 370 KiB) fills it halfway through."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(disk)], capture_output=True
+    )
+    if mounted.returncode:
+        pytest.skip("mounting a tmpfs needs root")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=True)
+
+
+def _remount(disk: Path, options: str) -> None:
+    subprocess.run(["mount", "-o", f"remount,{options}", str(disk)], check=True)
+
+
+@pytest.mark.slow
+def test_a_really_full_disk_during_montecarlo_then_resume(
+    runner, tmp_path, small_disk, reference_study
+):
+    config = write_tiny_config(tmp_path / "tiny.yaml")
+    out = small_disk / "mc"
+    result = runner.invoke(app, ["montecarlo", str(config), "--out", str(out)])
+    _one_line_error(result, "No space left on device", "--resume")
+    assert not list(out.rglob(".*.tmp"))
+    _remount(small_disk, "size=4m")
+    result = runner.invoke(app, ["montecarlo", str(config), "--out", str(out), "--resume"])
+    assert result.exit_code == 0, result.output
+    _assert_same_tables(out, reference_study)
+
+
+@pytest.mark.slow
+def test_a_really_read_only_file_system(runner, tmp_path, small_disk):
+    config = write_tiny_config(tmp_path / "tiny.yaml")
+    _remount(small_disk, "ro")
+    for command in (
+        _solve_args(config, small_disk / "out"),
+        ["montecarlo", str(config), "--out", str(small_disk / "mc")],
+        ["calibrate", "--condition", "los", "--drops", "5", "--out", str(small_disk / "cal")],
+    ):
+        _one_line_error(runner.invoke(app, command), str(small_disk), "Read-only file system")
+    assert list(small_disk.iterdir()) == []

@@ -15,7 +15,14 @@ Outputs in DIR:
   reached the goal; a path that did not has NaN metrics and no samples),
 - ``config.yaml`` (the resolved scenario) and ``manifest.json`` (versions, seed, backend,
   workers, timings, counts by status, ``notes`` (one per method with paths that did not reach
-  the goal, :func:`failure_notes`), peak memory, the plan and its sessions).
+  the goal, :func:`failure_notes`), peak memory, the plan and its sessions),
+  ``chunks/`` (the plan with every chunk's SHA-256, and the chunks' trajectory rows: kept, so
+  that ``--resume`` can repair a damaged part later) and ``.hpfcan`` (the marker and seal of
+  :mod:`hpfcan.output.marker`).
+
+Resuming verifies every file first; a complete directory whose seal does not verify is
+reopened and only its damaged chunks are computed again. Foreign or stray files are refused
+by name (:meth:`~hpfcan.study.chunkstore.ChunkStore.chunk_state`).
 
 Every parquet file carries the scenario, its seed and the versions in its ``hpfcan`` metadata.
 """
@@ -58,6 +65,8 @@ from hpfcan.study.workers import owner
 
 __all__ = ["failure_notes", "MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_WORKER"]
 
+#: joblib's warning when a generator is closed early (its text starts with one of these).
+_UNUSED_TASKS_WARNING = "[0-9]+ tasks (have been successfully executed|which were still being)"
 #: Each worker should get at least this many chunks, so that the load balances.
 CHUNKS_PER_WORKER = 4
 
@@ -217,9 +226,9 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
                 return_as="generator_unordered", batch_size=1, **backend.parallel_kwargs
             )
             # closing cancels what is left on an error or a Ctrl-C, and joblib's warning
-            # about the cancelled tasks is not shown: one message, not two
+            # about the unused or cancelled tasks is not shown: one message, not two
             with warnings.catch_warnings(), closing(parallel(tasks)) as results:
-                warnings.filterwarnings("ignore", ".* tasks which were still being processed")
+                warnings.filterwarnings("ignore", _UNUSED_TASKS_WARNING)
                 for result in results:
                     store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
                     session.worker_busy_s += result.compute_s

@@ -173,6 +173,7 @@ def run_team_plot(path: str | Path, formats: Sequence[str] = ("pdf", "png")) -> 
 
 def _team_plot(result: ResultDir, formats: Sequence[str]) -> PlotOutcome:
     from hpfcan.output.figures import save_figure
+    from hpfcan.output.marker import add_to_seal
     from hpfcan.output.team_figures import team_rate_figure, team_sinr_figure
 
     stats = team_statistics(result)
@@ -225,6 +226,7 @@ def _team_plot(result: ResultDir, formats: Sequence[str]) -> PlotOutcome:
     tmp = report_path.with_name(".report.md.tmp")
     tmp.write_text("\n".join(text), encoding="utf-8")
     tmp.replace(report_path)
+    add_to_seal(result.root, [*figures, report_path])  # hpfcan wrote them: --overwrite may go
     shown = table.to_string(index=False)
     paired = pd.DataFrame([price])
     return PlotOutcome(stats, paired, figures, Path(report_path), shown, _price_lines(price))
