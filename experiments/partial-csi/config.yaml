@@ -1,7 +1,7 @@
 # The default room (configs/paper-cluttered.yaml) with partial channel knowledge: the planner
 # knows a few noisy SNR measurements instead of the map (issue 13). The study also runs the
 # room of configs/paper-winner.yaml (WINNER II A1) with the same csi section.
-name: paper-cluttered
+name: partial-csi
 seed: 2016
 workspace:
   size_m: [10.0, 10.0]
