@@ -240,10 +240,7 @@ def csi_state(ctx: PlanningContext) -> CsiState:
 def _solve_on_prediction(
     method: str, ctx: PlanningContext, start_m, goal_m
 ) -> tuple[MethodResult, PlannerResult]:
-    state = csi_state(ctx)
-    with state._lock:
-        operator = state.operator(method)
-    planned = plan_path(ctx, operator, method, start_m, goal_m)
+    planned = plan_path(ctx, csi_state(ctx).operator(method), method, start_m, goal_m)
     path = planned.trajectory
     result = method_result(
         ctx,

@@ -146,8 +146,7 @@ def solve_aware_online(
     """Drive, measure and re-plan from start to goal (see the module docstring)."""
     csi = ctx.cfg.csi
     state = csi_state(ctx)
-    with state._lock:
-        operator = state.operator("aware_predicted")
+    operator = state.operator("aware_predicted")
     site = state.site
     kind = planning_kind(ctx)
     rng = np.random.default_rng(online_seed(ctx.cfg.seed, start_m, goal_m))
