@@ -103,7 +103,7 @@ def _gain_share(stats: dict, method: str, key: str) -> float:
 
 def _run_room(room: str, cfg, pairs: int, online_pairs: int, timings: dict) -> dict:
     rows, quality = {}, {}
-    slug = room.replace(" ", "-")
+    slug = room.replace(",", "").replace(" ", "-")
     base = build_context(cfg)
     for count in COUNTS:
         static = _variant(cfg, count, STATIC, pairs)
@@ -195,12 +195,14 @@ def _headline_figure(results: dict) -> list:
 def _rmse_figure(results: dict) -> list:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
-    for (room, result), marker in zip(results.items(), ("o", "s"), strict=False):
+    styles = zip(("o", "s", "^"), ("#1f77b4", "#ff7f0e", "#2ca02c"), strict=True)
+    for (room, result), (marker, colour) in zip(results.items(), styles, strict=True):
         q = result["quality"]
         ax.plot(
             COUNTS,
             [q[c]["rmse_plan_db"] for c in COUNTS],
             f"{marker}-",
+            color=colour,
             label=f"{room}: against the full-CSI planning map",
         )
         if any(abs(q[c]["rmse_db"] - q[c]["rmse_plan_db"]) > 1e-9 for c in COUNTS):
@@ -208,6 +210,7 @@ def _rmse_figure(results: dict) -> list:
                 COUNTS,
                 [q[c]["rmse_db"] for c in COUNTS],
                 f"{marker}:",
+                color=colour,
                 label=f"{room}: against the instantaneous SNR",
             )
     ax.set_xscale("log")
