@@ -37,7 +37,7 @@ LABELS = {
     "aware": "aware, full CSI",
     "aware_predicted": "aware_predicted",
     "aware_cautious": "aware_cautious (mean - 1 std)",
-    "aware_online": "aware_online",
+    "aware_online": "aware_online (its first pairs only)",
 }
 
 
