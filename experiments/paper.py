@@ -8,14 +8,19 @@ see ``studylib.py``). This runner finds the studies, runs them in order (outputs
 writes the one-page ``experiments/REPORT.md``: each figure, the paper's claim next to the
 measured number, and a one-line verdict (reproduced / differs / refuted).
 
-Usage: ``python experiments/paper.py [--only NAME ...] [--quick]`` (``--quick`` runs the
-Monte-Carlo studies with fewer trajectories, for a smoke test; the report says so).
+Usage: ``python experiments/paper.py [--only NAME ...] [--quick] [--report]`` (``--quick`` runs
+the Monte-Carlo studies with fewer trajectories, for a smoke test; the report says so). Every
+study also saves what it found in ``experiments/<name>/out/result.json``; ``--report`` writes
+REPORT.md from those files without running anything, so studies can run in separate processes
+(``--only``) and be reported together.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
+import json
 import shutil
 import sys
 import time
@@ -25,7 +30,7 @@ from types import ModuleType
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # the studies import studylib
 
-from studylib import Options, StudyResult  # noqa: E402
+from studylib import Finding, Options, StudyResult  # noqa: E402
 
 FIGURES = HERE / "figures"
 ANSWER_MARK = "## Measured answer"
@@ -65,8 +70,8 @@ def _report(results: list[StudyResult], opts: Options, total_s: float) -> str:
     lines = [
         "# hpfcan: reproducing Afzal & Masoud, communication-aware HPF navigation",
         "",
-        f"Written by `make paper` (hpfcan {__version__}, {total_s / 60:.1f} min on this "
-        f"machine{', QUICK mode: reduced Monte-Carlo sizes' if opts.quick else ''}). "
+        f"Written by `make paper` (hpfcan {__version__}, {total_s / 60:.1f} min of study time on "
+        f"this machine{', QUICK mode: reduced Monte-Carlo sizes' if opts.quick else ''}). "
         "Each section: the figure, the paper's claim, what hpfcan measured and a verdict "
         "(reproduced / differs / refuted; 'holds' marks a check of our own). Study folders hold "
         "the scenario and the command; the numbers come from the runs of this report.",
@@ -95,6 +100,26 @@ def _report(results: list[StudyResult], opts: Options, total_s: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _result_path(name: str) -> Path:
+    return HERE / name / "out" / "result.json"
+
+
+def _save_result(result: StudyResult, opts: Options) -> None:
+    data = {**dataclasses.asdict(result), "quick": opts.quick}
+    data["figures"] = [str(f) for f in result.figures]
+    path = _result_path(result.name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def _load_result(name: str) -> tuple[StudyResult, bool]:
+    data = json.loads(_result_path(name).read_text(encoding="utf-8"))
+    quick = data.pop("quick")
+    data["findings"] = [Finding(**f) for f in data["findings"]]
+    data["figures"] = [Path(f) for f in data["figures"]]
+    return StudyResult(**data), quick
+
+
 def discover_studies() -> dict[str, ModuleType]:
     """Every ``experiments/<name>/study.py``, in the order of their ``RANK``."""
     modules = {}
@@ -111,7 +136,21 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(studies), help="run these studies")
     parser.add_argument("--quick", action="store_true", help="reduced Monte-Carlo sizes")
+    parser.add_argument(
+        "--report", action="store_true", help="write REPORT.md from the saved study results"
+    )
     args = parser.parse_args(argv)
+    if args.report:
+        missing = [name for name in studies if not _result_path(name).is_file()]
+        if missing:
+            parser.error(f"no saved result for {', '.join(missing)}: run them with --only first")
+        loaded = [_load_result(name) for name in studies]
+        results = [result for result, _ in loaded]
+        opts = Options(quick=any(quick for _, quick in loaded))
+        total = sum(result.seconds for result in results)
+        (HERE / "REPORT.md").write_text(_report(results, opts, total), encoding="utf-8")
+        print(f"[paper] wrote {HERE / 'REPORT.md'} from the saved results")
+        return 0
     opts = Options(quick=args.quick)
     names = args.only or list(studies)
     if not args.only and FIGURES.exists():
@@ -125,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         result.seconds = time.perf_counter() - t_study
         figures = _copy_figures(result)
         _update_readme(result, figures)
+        _save_result(result, opts)
         for finding in result.findings:
             print(f"    {finding.verdict:>10}: {finding.measured}", flush=True)
         results.append(result)

@@ -210,7 +210,8 @@ def _table(studies: list[dict]) -> str:
 
 def run(opts: Options) -> StudyResult:
     pair_count = QUICK_PAIRS if opts.quick else PAIRS
-    studies = [_scenario(path, pair_count) for path in sorted(SCENARIOS.glob("*.yaml"))]
+    single = [p for p in sorted(SCENARIOS.glob("*.yaml")) if not load_config(p).is_team]
+    studies = [_scenario(path, pair_count) for path in single]  # teams: experiments/multi-robot
     finest_steps = [
         s
         for study in studies
