@@ -55,3 +55,19 @@ def write_yaml(tmp_path):
         return path
 
     return write
+
+
+@pytest.fixture(autouse=True)
+def _fresh_loky_workers():
+    """Each test that starts joblib's reusable loky workers also stops them.
+
+    A later test would otherwise reuse processes that sat idle through the tests in between
+    and may have reached loky's idle timeout while being handed new work: once, on a loaded
+    machine, a study then waited for ever on a result nobody read. Tests stay independent.
+    """
+    yield
+    from joblib.externals.loky import reusable_executor
+
+    if reusable_executor._executor is not None:
+        reusable_executor._executor.shutdown(wait=True, kill_workers=True)
+        reusable_executor._executor = None
