@@ -36,6 +36,7 @@ _PUBLIC = {
     "build_context": "hpfcan.pipeline.context",
     "PairResult": "hpfcan.pipeline.pair",
     "solve_pair": "hpfcan.pipeline.pair",
+    "solve_pairs": "hpfcan.pipeline.pair",
     "run_solve": "hpfcan.study.solve",
     "run_montecarlo": "hpfcan.study.montecarlo",
     "run_plot": "hpfcan.study.report",

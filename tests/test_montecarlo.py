@@ -120,6 +120,21 @@ def test_chunk_rows_are_exactly_what_solve_pair_gives():
         )
 
 
+def test_chunk_tables_do_not_depend_on_the_block_size(monkeypatch):
+    """Pairs solved in blocks of 1, 3 or the default give the same tables, bit for bit."""
+    from hpfcan.planning import potential
+
+    cfg = tiny_config()
+    _, label, _ = _region(cfg)
+    spec = StudySpec(cfg, label, map_key(cfg, label), 40, 10)
+    default = compute_chunk(spec, 1)
+    for block_size in (1, 3):
+        monkeypatch.setattr(potential, "BLOCK_SIZE", block_size)
+        chunk = compute_chunk(spec, 1)
+        pd.testing.assert_frame_equal(chunk.trajectories, default.trajectories, check_exact=True)
+        pd.testing.assert_frame_equal(chunk.samples, default.samples, check_exact=True)
+
+
 def test_zf_never_adds_dcz_samples_on_the_same_path(tmp_path):
     """||h||^2 >= |h_0|^2 at every cell, so along one path ZF has no more DCZ samples."""
     outcome = run_montecarlo(tiny_config(), tmp_path / "mc", progress=False)
@@ -266,14 +281,15 @@ def test_a_failed_solve_is_a_row_not_a_crash(tmp_path, monkeypatch):
     from hpfcan.errors import SolverError
     from hpfcan.study import tasks as study
 
-    real = study.solve_pair
+    real = study.solve_pairs
 
-    def failing_for_odd_starts(ctx, start, goal, **options):
-        if int(start[0] * 1e6) % 2:
-            raise SolverError("the aware potential violates the maximum principle")
-        return real(ctx, start, goal, **options)
+    def failing_for_odd_starts(ctx, pairs, **options):
+        pairs = list(pairs)
+        for (start, _), result in zip(pairs, real(ctx, pairs, **options), strict=True):
+            failed = SolverError("the aware potential violates the maximum principle")
+            yield failed if int(start[0] * 1e6) % 2 else result
 
-    monkeypatch.setattr(study, "solve_pair", failing_for_odd_starts)
+    monkeypatch.setattr(study, "solve_pairs", failing_for_odd_starts)
     outcome = run_montecarlo(tiny_config(trajectories=12), tmp_path / "mc", progress=False)
     table = outcome.trajectories
     failed = table[table["status"] == study.SOLVER_ERROR]

@@ -115,6 +115,43 @@ def test_factor_survives_pickling(rng):
     assert np.allclose(clone.solve(s, g).phi, before, equal_nan=True)
 
 
+def test_block_solves_are_the_solves_alone_bit_for_bit(rng):
+    """Any block size gives each pair exactly its own solve; a bad pair fails alone."""
+    gamma, region = _random_map(rng)
+    op = build_operator(gamma, region, 0.05, "aware")
+    pairs = [_two_cells(region, rng) for _ in range(11)]
+    pairs.insert(4, (pairs[0][0], pairs[0][0]))  # same cell: a SolverError at its place
+    alone = [op.solve(s, g) for s, g in pairs if s != g]
+    for block_size in (1, 3, 5, 16, None):
+        fields = list(op.solve_pairs(pairs, block_size=block_size))
+        assert isinstance(fields[4], SolverError)
+        solved = fields[:4] + fields[5:]
+        for got, expected in zip(solved, alone, strict=True):
+            assert np.array_equal(got.phi, expected.phi, equal_nan=True)
+            assert np.array_equal(got.grad_x, expected.grad_x)
+            assert np.array_equal(got.grad_y, expected.grad_y)
+            assert got.flux == expected.flux
+
+
+def test_sparse_right_hand_sides_match_a_general_solve(rng):
+    """Many-term right-hand sides (the forward part walks the union of their tree paths)."""
+    gamma, region = _random_map(rng, shape=(30, 30))
+    op = build_operator(gamma, region, 0.1, "aware")
+    A = op.laplacian[1:, 1:].tocsc()
+    n = A.shape[0]
+    sources = []
+    for terms in (1, 2, 7, 40):
+        indices = rng.choice(n, size=terms, replace=False)
+        sources.append((indices, rng.normal(size=terms)))
+    X = op.factor.solve_sparse(sources)
+    for (indices, values), x in zip(sources, X, strict=True):
+        b = np.zeros(n)
+        b[indices] = values
+        assert np.allclose(x, spla.spsolve(A, b), rtol=0, atol=SOLVE_TOL * np.abs(x).max())
+    with pytest.raises(ValueError, match="indices"):
+        op.factor.solve_sparse([(np.array([n]), np.array([1.0]))])
+
+
 def test_bad_inputs_raise_solver_errors():
     region = np.ones((5, 5), dtype=bool)
     with pytest.raises(SolverError, match="positive"):

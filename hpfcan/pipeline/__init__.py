@@ -2,11 +2,13 @@
 
 - :mod:`.context`: :func:`build_context` (workspace, channel map, factored aware and blind
   operators), the part that depends on the map only.
-- :mod:`.pair`: :func:`solve_pair`, one start/goal pair through every stage.
+- :mod:`.pair`: :func:`solve_pairs`, start/goal pairs through every stage (potentials in
+  blocks), and :func:`solve_pair`, its block of one.
 - :mod:`.methods`: the methods a pair is scored by, their results, the extra-method registry.
 - :mod:`.metrics`: the metrics of one path's SNR samples (DCZ share, Upsilon, ...).
 
-`hpfcan solve` calls :func:`solve_pair` once; the Monte-Carlo engine calls it for every pair.
+`hpfcan solve` calls :func:`solve_pair` once; the Monte-Carlo engine calls :func:`solve_pairs`
+with the pairs of each chunk.
 Extra methods (:mod:`hpfcan.methods`) register themselves; the pipeline never imports them.
 
 May import: hpfcan.errors, hpfcan.scenario, hpfcan.radio, hpfcan.planning
@@ -25,13 +27,14 @@ from hpfcan.pipeline.methods import (
     register_extra_method,
 )
 from hpfcan.pipeline.metrics import METRIC_COLUMNS, path_metrics
-from hpfcan.pipeline.pair import PairResult, solve_pair
+from hpfcan.pipeline.pair import STAGES, PairResult, solve_pair, solve_pairs
 
 __all__ = [
     "EXTRA_METHODS",
     "METHODS",
     "METRIC_COLUMNS",
     "PLANNERS",
+    "STAGES",
     "MethodResult",
     "PairResult",
     "PlannerResult",
@@ -43,4 +46,5 @@ __all__ = [
     "path_metrics",
     "register_extra_method",
     "solve_pair",
+    "solve_pairs",
 ]

@@ -1,18 +1,21 @@
-"""One start/goal pair through every stage: :func:`solve_pair`.
+"""Start/goal pairs through every stage: :func:`solve_pairs`, and :func:`solve_pair` for one.
 
 With a :class:`~hpfcan.pipeline.context.PlanningContext` (the map-level work, done once),
-:func:`solve_pair` solves both potentials, samples rho on S, traces the streamlines and scores
-every method (:mod:`hpfcan.pipeline.methods`). `hpfcan solve` calls it once; the Monte-Carlo
-engine calls the same function for every pair.
+:func:`solve_pairs` solves both potentials of a block of pairs (one pass over each factor per
+block), then for each pair samples rho on S, traces the streamlines and scores every method
+(:mod:`hpfcan.pipeline.methods`). :func:`solve_pair` is its block of one: `hpfcan solve`
+calls it; the Monte-Carlo engine calls :func:`solve_pairs` with the pairs of a chunk.
 """
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hpfcan.errors import WorkspaceError
+from hpfcan.errors import SolverError, WorkspaceError
 from hpfcan.pipeline.context import PlanningContext
 from hpfcan.pipeline.methods import (
     EXTRA_METHODS,
@@ -22,9 +25,15 @@ from hpfcan.pipeline.methods import (
     PlannerResult,
     method_result,
 )
+from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.trajectory import sample_start_circle, trace_from_best_start
 
-__all__ = ["PairResult", "solve_pair"]
+__all__ = ["PairResult", "STAGES", "solve_pair", "solve_pairs"]
+
+#: Stages timed by :func:`solve_pairs` (its `stage_s`): both potentials (the block solves and
+#: each field), rho on S and the streamlines, the methods' SNR samples and metrics, the extra
+#: methods.
+STAGES = ("solve", "trace", "metrics", "extra_methods")
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,11 +53,71 @@ def solve_pair(
 ) -> PairResult:
     """Plan both paths between `start_m` and `goal_m` and evaluate every method.
 
+    The block of one of :func:`solve_pairs`; raises the pair's
+    :class:`~hpfcan.errors.SolverError` if its potential cannot be solved.
+    """
+    (result,) = solve_pairs(ctx, [(start_m, goal_m)], with_candidates, extra_methods)
+    if isinstance(result, SolverError):
+        raise result
+    return result
+
+
+def solve_pairs(
+    ctx: PlanningContext,
+    pairs,
+    with_candidates: bool = False,
+    extra_methods=(),
+    block_size: int | None = None,
+    stage_s: dict[str, float] | None = None,
+) -> Iterator[PairResult | SolverError]:
+    """Plan and evaluate every (start_m, goal_m) of `pairs`, in order, potentials in blocks.
+
+    Each planner's operator solves the potentials of `block_size` pairs per pass over its
+    factor (:meth:`~hpfcan.planning.potential.PotentialOperator.solve_pairs`, default block
+    :func:`~hpfcan.planning.potential.block_size_for`); every pair then goes through the
+    per-pair stages (rho on S, streamlines, methods). Results are the same whatever the
+    block. A pair whose potential or an extra method raises a
+    :class:`~hpfcan.errors.SolverError` yields that error instead of a result.
+
     With `with_candidates`, also trace the path from every point of S (for figures and the
     rho-versus-Upsilon study); the chosen path is always the rho maximum (eq. 8).
     `extra_methods` adds registered extra methods (:mod:`hpfcan.methods`: ``aware_robot``,
-    ``geodesic``).
+    ``geodesic``). `stage_s`, if given, accumulates the seconds spent in each stage
+    (:data:`STAGES`).
     """
+    unknown = sorted(set(extra_methods) - set(EXTRA_METHODS))
+    if unknown:
+        raise ValueError(
+            f"unknown extra methods {unknown}; registered: {sorted(EXTRA_METHODS)} "
+            "(import hpfcan.methods to register the built-in ones)"
+        )
+    clock = _StageClock(stage_s)
+    points = [_checked_pair(ctx, start_m, goal_m) for start_m, goal_m in pairs]
+    cells = [(start_cell, goal_cell) for _, _, start_cell, goal_cell in points]
+    fields = [ctx.operators[planner].solve_pairs(cells, block_size) for planner in PLANNERS]
+    for start, goal, _, _ in points:
+        with clock("solve"):
+            potentials = [next(planner_fields) for planner_fields in fields]
+        errors = [p for p in potentials if isinstance(p, SolverError)]
+        if errors:
+            yield errors[0]
+            continue
+        try:
+            yield _evaluate_pair(
+                ctx,
+                start,
+                goal,
+                dict(zip(PLANNERS, potentials, strict=True)),
+                with_candidates,
+                extra_methods,
+                clock,
+            )
+        except SolverError as err:
+            yield err
+
+
+def _checked_pair(ctx: PlanningContext, start_m, goal_m):
+    """(start, goal, start cell, goal cell) of a pair, both points checked to be in the region."""
     ws = ctx.workspace
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
@@ -59,50 +128,80 @@ def solve_pair(
             )
     start_cell = tuple(int(i) for i in ws.cell_of(start))
     goal_cell = tuple(int(i) for i in ws.cell_of(goal))
+    return start, goal, start_cell, goal_cell
+
+
+def _evaluate_pair(
+    ctx: PlanningContext,
+    start: np.ndarray,
+    goal: np.ndarray,
+    potentials: dict[str, PotentialField],
+    with_candidates: bool,
+    extra_methods,
+    clock: _StageClock,
+) -> PairResult:
+    """Every stage after the potentials: rho on S, streamlines, methods, extra methods."""
     planner_cfg = ctx.cfg.planner
     planners: dict[str, PlannerResult] = {}
-    for planner in PLANNERS:
-        potential = ctx.operators[planner].solve(start_cell, goal_cell)
-        circle = sample_start_circle(
-            potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
-        )
-        trace = {
-            "field": potential,
-            "start_m": start,
-            "goal_m": goal,
-            "circle": circle,
-            "step_m": ctx.step_m,
-            "goal_tolerance_m": ctx.goal_tolerance_m,
-            "max_length_m": ctx.max_length_m,
-        }
-        chosen = trace_from_best_start(**trace)
-        candidates = (
-            [trace_from_best_start(**trace, index=k) for k in range(len(circle.rho))]
-            if with_candidates
-            else []
-        )
-        planners[planner] = PlannerResult(planner, potential, circle, chosen, candidates)
+    with clock("trace"):
+        for planner, potential in potentials.items():
+            circle = sample_start_circle(
+                potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
+            )
+            trace = {
+                "field": potential,
+                "start_m": start,
+                "goal_m": goal,
+                "circle": circle,
+                "step_m": ctx.step_m,
+                "goal_tolerance_m": ctx.goal_tolerance_m,
+                "max_length_m": ctx.max_length_m,
+            }
+            chosen = trace_from_best_start(**trace)
+            candidates = (
+                [trace_from_best_start(**trace, index=k) for k in range(len(circle.rho))]
+                if with_candidates
+                else []
+            )
+            planners[planner] = PlannerResult(planner, potential, circle, chosen, candidates)
     methods = {}
-    for method in ctx.methods():
-        planner, snr_kind = METHODS[method]
-        path = planners[planner].trajectory
-        methods[method] = method_result(
-            ctx,
-            method,
-            planner,
-            snr_kind,
-            path.status,
-            path.xy_m,
-            path.rho_start,
-            path.start_angle_deg,
-        )
-    unknown = sorted(set(extra_methods) - set(EXTRA_METHODS))
-    if unknown:
-        raise ValueError(
-            f"unknown extra methods {unknown}; registered: {sorted(EXTRA_METHODS)} "
-            "(import hpfcan.methods to register the built-in ones)"
-        )
+    with clock("metrics"):
+        for method in ctx.methods():
+            planner, snr_kind = METHODS[method]
+            path = planners[planner].trajectory
+            methods[method] = method_result(
+                ctx,
+                method,
+                planner,
+                snr_kind,
+                path.status,
+                path.xy_m,
+                path.rho_start,
+                path.start_angle_deg,
+            )
     extras: dict[str, object] = {}
-    for name in (name for name in EXTRA_METHODS if name in extra_methods):
-        methods[name], extras[name] = EXTRA_METHODS[name].solve(ctx, planners, start, goal)
+    with clock("extra_methods"):
+        for name in (name for name in EXTRA_METHODS if name in extra_methods):
+            methods[name], extras[name] = EXTRA_METHODS[name].solve(ctx, planners, start, goal)
     return PairResult(tuple(start), tuple(goal), planners, methods, extras)
+
+
+class _StageClock:
+    """Adds the wall seconds of each ``with clock(stage):`` block to ``seconds[stage]``."""
+
+    def __init__(self, seconds: dict[str, float] | None):
+        self._seconds = seconds
+        self._stage = ""
+        self._t0 = 0.0
+
+    def __call__(self, stage: str) -> _StageClock:
+        self._stage = stage
+        return self
+
+    def __enter__(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def __exit__(self, *exc) -> None:
+        if self._seconds is not None:
+            elapsed = time.perf_counter() - self._t0
+            self._seconds[self._stage] = self._seconds.get(self._stage, 0.0) + elapsed

@@ -17,6 +17,19 @@ extracts it at g; x is discrete-harmonic at every other node, so
 and the argmax of rho on S converge under refinement, while the overall scale of grad phi
 drifts like 1/ln(1/h), which affects the reported rho but no path.
 
+Many pairs, one pass (:meth:`PotentialOperator.solve_pairs`): the forward substitution of
+``e_s - e_g`` only touches the elimination-tree paths of s and g (about a tenth of L on the
+default map), but the backward pass reads all of L. Pairs are therefore solved in blocks of
+:data:`BLOCK_SIZE`: forward parts one by one, then one backward pass for the whole block with
+the block's values of each unknown side by side in memory, so L is read once per block.
+Each right-hand side gets the same floating-point operations in the same order as alone, so
+the result is bit for bit independent of the block.
+
+Ordering: SuperLU's multiple minimum degree on ``A + A^T``. On the default map METIS nested
+dissection (pymetis) gives a factor only 1.4 % smaller (742,393 vs 753,072 entries of L),
+8 % at 0.025 m and 15 % at 0.0125 m, but costs more to compute than it saves there; a plain
+geometric nested dissection of the grid is 50 % larger. Minimum degree is kept.
+
 Conductivity: communication-aware ``gamma = 10^(max(snr_db, gamma_floor_db)/10)`` (linear
 SNR, floored so that it stays positive); communication-blind ``gamma = 1``. Only ln gamma
 matters, so gamma is scaled by its maximum before assembly for conditioning.
@@ -25,6 +38,7 @@ matters, so gamma is scaled by its maximum before assembly for conditioning.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -41,12 +55,28 @@ __all__ = [
     "build_operator",
     "LDLFactor",
     "aware_conductivity",
+    "block_size_for",
+    "BLOCK_SIZE",
+    "BLOCK_BYTES",
     "MAXIMUM_PRINCIPLE_TOL",
 ]
 
 #: Allowed excursion of phi outside [0, 1]: a few hundred ulps of the O(1) values, far below
 #: any violation a wrong stencil or sign would produce (those are O(1e-2) or larger).
 MAXIMUM_PRINCIPLE_TOL = 1e-9
+#: Right-hand sides per backward pass (measured on the default 200 x 200 map: the time per
+#: right-hand side falls from 1.2 ms alone to 0.3 ms at 16 and is flat beyond; see
+#: ``tests/benchmarks/test_bench_montecarlo.py``).
+BLOCK_SIZE = 16
+#: Largest block of node potentials kept at once [bytes]: on fine grids the block shrinks so
+#: that ``block x unknowns x 8 B`` stays below this.
+BLOCK_BYTES = 32 * 2**20
+
+
+def block_size_for(unknowns: int) -> int:
+    """Right-hand sides per block: :data:`BLOCK_SIZE`, fewer when the block would exceed
+    :data:`BLOCK_BYTES`."""
+    return max(1, min(BLOCK_SIZE, BLOCK_BYTES // (8 * max(unknowns, 1))))
 
 
 def aware_conductivity(snr_db: np.ndarray, gamma_floor_db: float) -> np.ndarray:
@@ -113,46 +143,74 @@ def _potential_on_grid(in_region, weight_x, weight_y, values, grounded, x_goal, 
 
 
 @njit(cache=True)
-def _solve_dipole(Lp, Li, Lx, d, perm_r, perm_c, parent, a, b):
-    """x = A^-1 (e_a - e_b) from ``P A P^T = L D L^T`` (a or b = -1: that term is absent).
+def _forward_columns(parent, marked, buffer, seeds):
+    """Columns of ``L^-1 b`` that can be non-zero for b non-zero on `seeds`, increasing.
 
-    Forward: ``L^-1 e_a`` is non-zero only on the ancestors of a in the elimination tree
-    (``parent``), so only those columns are visited. Then the diagonal, then a full
-    backward pass with L^T (column dot products).
+    That set is the union of the elimination-tree paths from each seed to its root
+    (``parent``); each path is walked until it meets a node already collected. `marked`
+    (n,) is all False on entry and on return; `buffer` (n,) is scratch space.
+    """
+    count = 0
+    for seed in seeds:
+        node = seed
+        while node != -1 and not marked[node]:
+            marked[node] = True
+            buffer[count] = node
+            count += 1
+            node = parent[node]
+    columns = np.sort(buffer[:count])
+    for node in columns:
+        marked[node] = False
+    return columns
+
+
+@njit(cache=True)
+def _solve_block(Lp, Li, Lx, d, perm_r, perm_c, parent, src_ptr, src_idx, src_val):
+    """X (m, n) with ``A X[j] = b_j`` from ``P A P^T = L D L^T``, m sparse right-hand sides.
+
+    Right-hand side j is ``b_j = sum_k src_val[k] e_{src_idx[k]}`` over
+    ``k = src_ptr[j] .. src_ptr[j + 1] - 1``. Forward substitution ``L z = P b`` runs per
+    right-hand side over the columns of :func:`_forward_columns` only (``L^-1 b`` is zero
+    elsewhere); the diagonal and the backward pass ``L^T y = D^-1 z`` run over all m at
+    once (row i of Y holds unknown i of the m right-hand sides, contiguous), so one backward
+    pass reads the factor once for the whole block. Every right-hand side sees exactly the
+    operations, in the same order, of a block of one: the result does not depend on the
+    block.
     """
     n = d.size
-    y = np.zeros(n)
-    i = perm_r[a] if a >= 0 else -1
-    j = perm_r[b] if b >= 0 else -1
-    if i >= 0:
-        y[i] = 1.0
-    if j >= 0:
-        y[j] -= 1.0
-    while i != -1 or j != -1:  # the union of both ancestor paths, in increasing order
-        if j == -1 or (i != -1 and i < j):
-            col = i
-            i = parent[i]
-        elif i == -1 or j < i:
-            col = j
-            j = parent[j]
-        else:
-            col = i
-            i = parent[i]
-            j = parent[j]
-        y_col = y[col]
-        for k in range(Lp[col] + 1, Lp[col + 1]):
-            y[Li[k]] -= Lx[k] * y_col
-    for col in range(n):
-        y[col] /= d[col]
+    m = src_ptr.size - 1
+    Y = np.zeros((n, m))
+    marked = np.zeros(n, dtype=np.bool_)
+    buffer = np.empty(n, dtype=np.int64)
+    for j in range(m):
+        seeds = np.empty(src_ptr[j + 1] - src_ptr[j], dtype=np.int64)
+        for k in range(src_ptr[j], src_ptr[j + 1]):
+            row = perm_r[src_idx[k]]
+            Y[row, j] += src_val[k]
+            seeds[k - src_ptr[j]] = row
+        for col in _forward_columns(parent, marked, buffer, seeds):
+            y_col = Y[col, j]
+            for k in range(Lp[col] + 1, Lp[col + 1]):
+                Y[Li[k], j] -= Lx[k] * y_col
+    total = np.empty(m)
     for col in range(n - 1, -1, -1):
-        total = y[col]
+        y_col = Y[col]
+        d_col = d[col]
+        for j in range(m):
+            total[j] = y_col[j] / d_col
         for k in range(Lp[col] + 1, Lp[col + 1]):
-            total -= Lx[k] * y[Li[k]]
-        y[col] = total
-    x = np.empty(n)
+            y_row = Y[Li[k]]
+            weight = Lx[k]
+            for j in range(m):
+                total[j] -= weight * y_row[j]
+        for j in range(m):
+            y_col[j] = total[j]
+    X = np.empty((m, n))
     for k in range(n):
-        x[k] = y[perm_c[k]]
-    return x
+        y_row = Y[perm_c[k]]
+        for j in range(m):
+            X[j, k] = y_row[j]
+    return X
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,11 +266,51 @@ class LDLFactor:
             int(lu.L.nnz + lu.U.nnz),
         )
 
+    @property
+    def unknowns(self) -> int:
+        """Order n of the factored matrix."""
+        return self.d.size
+
+    def solve_sparse(self, sources: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """``A^-1 b_j`` (m, n) for m sparse right-hand sides, all in one block.
+
+        `sources` holds ``(indices, values)`` per right-hand side: ``b_j`` is the sum of
+        ``values[k] e_{indices[k]}``. The factor is read once for the block
+        (:func:`_solve_block`); row j is bit for bit the solve of ``b_j`` alone.
+        """
+        counts = [len(indices) for indices, _ in sources]
+        src_ptr = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)]).astype(np.int64)
+        empty_i, empty_v = np.empty(0, dtype=np.int64), np.empty(0)
+        src_idx = np.concatenate([np.asarray(i, dtype=np.int64) for i, _ in sources] or [empty_i])
+        src_val = np.concatenate([np.asarray(v, dtype=float) for _, v in sources] or [empty_v])
+        if src_idx.size and (src_idx.min() < 0 or src_idx.max() >= self.unknowns):
+            raise ValueError(f"right-hand side indices must lie in 0..{self.unknowns - 1}")
+        return _solve_block(
+            self.Lp,
+            self.Li,
+            self.Lx,
+            self.d,
+            self.perm_r,
+            self.perm_c,
+            self.parent,
+            src_ptr,
+            src_idx,
+            src_val,
+        )
+
+    def solve_dipoles(self, dipoles: list[tuple[int, int]]) -> np.ndarray:
+        """``A^-1 (e_a - e_b)`` (m, n) for m pairs (a, b); an index of -1 leaves its term out."""
+        sources = []
+        for a, b in dipoles:
+            terms = [(node, value) for node, value in ((a, 1.0), (b, -1.0)) if node >= 0]
+            sources.append(
+                (np.array([t[0] for t in terms], dtype=np.int64), np.array([t[1] for t in terms]))
+            )
+        return self.solve_sparse(sources)
+
     def solve_dipole(self, a: int, b: int) -> np.ndarray:
         """``A^-1 (e_a - e_b)`` (n,); an index of -1 leaves its term out."""
-        return _solve_dipole(
-            self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, self.parent, a, b
-        )
+        return self.solve_dipoles([(a, b)])[0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,13 +390,53 @@ class PotentialOperator:
 
     def solve(self, start_cell: tuple[int, int], goal_cell: tuple[int, int]) -> PotentialField:
         """phi with phi(start) = 1, phi(goal) = 0 for cells (iy, ix) of the region."""
+        (result,) = self.solve_pairs([(start_cell, goal_cell)], block_size=1)
+        if isinstance(result, SolverError):
+            raise result
+        return result
+
+    def solve_pairs(
+        self, cell_pairs: Iterable[tuple[tuple[int, int], tuple[int, int]]], block_size=None
+    ) -> Iterator[PotentialField | SolverError]:
+        """The field of every (start cell, goal cell) pair, in order, solved in blocks.
+
+        Each block of `block_size` pairs (default :func:`block_size_for`) shares one
+        backward pass over the factor (:meth:`LDLFactor.solve_dipoles`); a block is solved
+        when its first field is asked for, so only one block of node potentials is held.
+        A pair that cannot be solved yields its :class:`~hpfcan.errors.SolverError` instead
+        of a field. Every field is bit for bit the one :meth:`solve` gives alone.
+        """
+        block = block_size or block_size_for(self.nodes)
+        cell_pairs = list(cell_pairs)
+        for first in range(0, len(cell_pairs), block):
+            pairs = cell_pairs[first : first + block]
+            nodes = [self._pair_nodes(start, goal) for start, goal in pairs]
+            dipoles = [(n[0] - 1, n[1] - 1) for n in nodes if not isinstance(n, SolverError)]
+            potentials = iter(self.factor.solve_dipoles(dipoles) if dipoles else ())
+            for (start, goal), pair_nodes in zip(pairs, nodes, strict=True):
+                if isinstance(pair_nodes, SolverError):
+                    yield pair_nodes
+                    continue
+                try:
+                    yield self._normalised_field(start, goal, *pair_nodes, next(potentials))
+                except SolverError as err:
+                    yield err
+
+    def _pair_nodes(self, start_cell, goal_cell) -> tuple[int, int] | SolverError:
+        """Nodes (s, g) of a pair, or why the pair cannot be solved."""
         s, g = int(self.node_of[start_cell]), int(self.node_of[goal_cell])
         if s < 0 or g < 0:
-            raise SolverError(f"start {start_cell} or goal {goal_cell} is not in the region")
+            return SolverError(f"start {start_cell} or goal {goal_cell} is not in the region")
         if s == g:
-            raise SolverError("start and goal fall in the same grid cell; refine the grid")
-        # node 0 is grounded (x_0 = 0) and not an unknown: x[k - 1] is the potential of node k
-        x = self.factor.solve_dipole(s - 1, g - 1)
+            return SolverError("start and goal fall in the same grid cell; refine the grid")
+        return s, g
+
+    def _normalised_field(self, start_cell, goal_cell, s: int, g: int, x: np.ndarray):
+        """The field ``phi = (x - x_g) / (x_s - x_g)`` of the grounded solution `x` (nodes - 1,).
+
+        Node 0 is grounded (x_0 = 0) and not an unknown: ``x[k - 1]`` is the potential of
+        node k.
+        """
         x_s = x[s - 1] if s > 0 else 0.0
         x_g = x[g - 1] if g > 0 else 0.0
         span = x_s - x_g

@@ -12,9 +12,11 @@ the cell; both are drawn afresh until they lie in different cells at least
 ``{(s, g) in F x F : |s - g| >= d}`` (F the free area of the region).
 
 Chunks. Chunk k holds the ids ``k c .. k c + c - 1`` (c the chunk size); a task computes one
-chunk with :func:`compute_chunk`. Every pair is answered by
-:func:`hpfcan.pipeline.pair.solve_pair`, the code path of `hpfcan solve`, for every method the
-map supports (blind, blind_zf, aware, aware_zf). The map-level work (workspace, channel, both
+chunk with :func:`compute_chunk`. The pairs of a chunk are answered by
+:func:`hpfcan.pipeline.pair.solve_pairs` (potentials in blocks that share the passes over each
+factor; the same stages as `hpfcan solve`, whose :func:`~hpfcan.pipeline.pair.solve_pair` is
+its block of one, and the same numbers whatever the block), for every method the map
+supports (blind, blind_zf, aware, aware_zf). The map-level work (workspace, channel, both
 factored operators) is done once per worker process, on its first chunk, and kept in a small
 per-process cache keyed by a hash of the scenario (:func:`map_key`); a task carries only the
 scenario and the chunk index, never a matrix or a factor. (The cache holds results of a
@@ -48,7 +50,7 @@ from hpfcan._version import __version__
 from hpfcan.errors import ConfigError, SolverError
 from hpfcan.methods import EXTRA_METHODS
 from hpfcan.output.tables import SUMMARY_COLUMNS, sample_columns, summary_rows
-from hpfcan.pipeline import METHODS, PlanningContext, build_context, solve_pair
+from hpfcan.pipeline import METHODS, STAGES, PlanningContext, build_context, solve_pairs
 from hpfcan.scenario.config import ScenarioConfig
 
 __all__ = [
@@ -220,6 +222,9 @@ class ChunkResult:
     context_s: float
     pid: int
     max_rss_mb: float
+    #: wall seconds per stage of :data:`~hpfcan.pipeline.pair.STAGES`, plus ``tables``
+    #: (the rows and data frames of the chunk)
+    stage_s: dict[str, float]
 
 
 def _typed(frame: pd.DataFrame, columns: tuple[str, ...]) -> pd.DataFrame:
@@ -296,6 +301,9 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
     mc = spec.cfg.montecarlo
     rows: list[dict[str, Any]] = []
     samples: list[dict[str, Any]] = []
+    stage_s = dict.fromkeys((*STAGES, "tables"), 0.0)
+    pair_columns = []
+    points = []
     for trajectory_id in spec.chunk_ids(chunk):
         start, goal = draw_pair(
             state.free_cells,
@@ -305,16 +313,21 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
             trajectory_id,
             mc.min_separation_m,
         )
-        pair_columns = dict(zip(_PAIR_COLUMNS, (trajectory_id, *start, *goal), strict=True))
-        try:
-            pair = solve_pair(ctx, start, goal, extra_methods=tuple(mc.extra_methods))
-        except SolverError as err:
-            rows += _failed_rows(ctx, pair_columns, err, mc.extra_methods)
-            continue
-        rows += summary_rows(pair, {**pair_columns, "error": ""})
-        samples.append(sample_columns(pair, {"trajectory_id": trajectory_id}))
+        points.append((start, goal))
+        pair_columns.append(dict(zip(_PAIR_COLUMNS, (trajectory_id, *start, *goal), strict=True)))
+    results = solve_pairs(ctx, points, extra_methods=tuple(mc.extra_methods), stage_s=stage_s)
+    for columns, pair in zip(pair_columns, results, strict=True):
+        t_rows = time.perf_counter()
+        if isinstance(pair, SolverError):
+            rows += _failed_rows(ctx, columns, pair, mc.extra_methods)
+        else:
+            rows += summary_rows(pair, {**columns, "error": ""})
+            samples.append(sample_columns(pair, {"trajectory_id": columns["trajectory_id"]}))
+        stage_s["tables"] += time.perf_counter() - t_rows
+    t_tables = time.perf_counter()
     table = _typed(pd.DataFrame(rows), TRAJECTORY_COLUMNS)
     sample_table = _typed(_concat_columns(samples), SAMPLE_TABLE_COLUMNS)
+    stage_s["tables"] += time.perf_counter() - t_tables
     return ChunkResult(
         chunk,
         table,
@@ -324,4 +337,5 @@ def compute_chunk(spec: StudySpec, chunk: int) -> ChunkResult:
         context_s,
         os.getpid(),
         max_rss_mb(),
+        stage_s,
     )
