@@ -18,12 +18,12 @@ and the argmax of rho on S converge under refinement, while the overall scale of
 drifts like 1/ln(1/h), which affects the reported rho but no path.
 
 Many pairs, one pass (:meth:`PotentialOperator.solve_pairs`): the forward substitution of
-``e_s - e_g`` only touches the elimination-tree paths of s and g (about a tenth of L on the
-default map), but the backward pass reads all of L. Pairs are therefore solved in blocks of
-:data:`BLOCK_SIZE`: forward parts one by one, then one backward pass for the whole block with
-the block's values of each unknown side by side in memory, so L is read once per block.
-Each right-hand side gets the same floating-point operations in the same order as alone, so
-the result is bit for bit independent of the block.
+``e_s - e_g`` only touches the columns of L on the elimination-tree paths of s and g (about
+a tenth of L on the default map), but the backward pass reads all of L. Pairs are therefore
+solved in blocks of :data:`BLOCK_SIZE` with the block's values of each unknown side by side
+in memory: the forward pass visits the union of the block's tree paths (which share their
+upper part), the backward pass reads L once for the whole block. Each right-hand side gets
+bit for bit the values it gets alone (:func:`_solve_block`), whatever the block.
 
 Ordering: SuperLU's multiple minimum degree on ``A + A^T``. On the default map METIS nested
 dissection (pymetis) gives a factor only 1.4 % smaller (742,393 vs 753,072 entries of L),
@@ -169,29 +169,33 @@ def _solve_block(Lp, Li, Lx, d, perm_r, perm_c, parent, src_ptr, src_idx, src_va
     """X (m, n) with ``A X[j] = b_j`` from ``P A P^T = L D L^T``, m sparse right-hand sides.
 
     Right-hand side j is ``b_j = sum_k src_val[k] e_{src_idx[k]}`` over
-    ``k = src_ptr[j] .. src_ptr[j + 1] - 1``. Forward substitution ``L z = P b`` runs per
-    right-hand side over the columns of :func:`_forward_columns` only (``L^-1 b`` is zero
-    elsewhere); the diagonal and the backward pass ``L^T y = D^-1 z`` run over all m at
-    once (row i of Y holds unknown i of the m right-hand sides, contiguous), so one backward
-    pass reads the factor once for the whole block. Every right-hand side sees exactly the
-    operations, in the same order, of a block of one: the result does not depend on the
-    block.
+    ``k = src_ptr[j] .. src_ptr[j + 1] - 1``. Row i of Y holds unknown i of all m
+    right-hand sides side by side, so every pass reads each column of L once per block.
+    Forward substitution ``L z = P b`` visits only the columns where some ``L^-1 b_j`` can
+    be non-zero (:func:`_forward_columns` of all their entries); in such a column a
+    right-hand side whose own tree paths miss it holds an exact +0, so its update subtracts
+    an exact zero and changes no bit. The diagonal and the backward pass
+    ``L^T y = D^-1 z`` then run over all unknowns. Each right-hand side thus gets exactly the
+    values of a block of one: the result does not depend on the block.
     """
     n = d.size
     m = src_ptr.size - 1
     Y = np.zeros((n, m))
-    marked = np.zeros(n, dtype=np.bool_)
-    buffer = np.empty(n, dtype=np.int64)
+    seeds = np.empty(src_idx.size, dtype=np.int64)
     for j in range(m):
-        seeds = np.empty(src_ptr[j + 1] - src_ptr[j], dtype=np.int64)
         for k in range(src_ptr[j], src_ptr[j + 1]):
             row = perm_r[src_idx[k]]
             Y[row, j] += src_val[k]
-            seeds[k - src_ptr[j]] = row
-        for col in _forward_columns(parent, marked, buffer, seeds):
-            y_col = Y[col, j]
-            for k in range(Lp[col] + 1, Lp[col + 1]):
-                Y[Li[k], j] -= Lx[k] * y_col
+            seeds[k] = row
+    marked = np.zeros(n, dtype=np.bool_)
+    buffer = np.empty(n, dtype=np.int64)
+    for col in _forward_columns(parent, marked, buffer, seeds):
+        y_col = Y[col]
+        for k in range(Lp[col] + 1, Lp[col + 1]):
+            y_row = Y[Li[k]]
+            weight = Lx[k]
+            for j in range(m):
+                y_row[j] -= weight * y_col[j]
     total = np.empty(m)
     for col in range(n - 1, -1, -1):
         y_col = Y[col]
