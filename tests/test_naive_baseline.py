@@ -13,11 +13,23 @@ from tests.montecarlo_scenarios import tiny_config
 PHI_ATOL = 1e-10
 
 
-def test_naive_baseline_matches_the_factored_solve():
+def test_naive_baseline_matches_the_factored_solve(monkeypatch):
+    from tests.benchmarks import naive_baseline
+
+    calls = []
+    spsolve = naive_baseline.spla.spsolve
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return spsolve(*args, **kwargs)
+
+    monkeypatch.setattr(naive_baseline.spla, "spsolve", counted)
     ctx = build_context(tiny_config())
     naive = naive_context(ctx)
-    for start, goal in [((0.3, 1.0), (2.7, 1.0)), ((2.5, 1.8), (0.5, 0.2))]:
+    pairs = [((0.3, 1.0), (2.7, 1.0)), ((2.5, 1.8), (0.5, 0.2))]
+    for count, (start, goal) in enumerate(pairs, start=1):
         fast, slow = solve_pair(ctx, start, goal), solve_pair(naive, start, goal)
+        assert len(calls) == 2 * count, "the baseline must re-solve both planners per pair"
         for planner in ("blind", "aware"):
             phi_fast = fast.planners[planner].field.phi
             phi_slow = slow.planners[planner].field.phi

@@ -404,14 +404,17 @@ class PotentialOperator:
     ) -> Iterator[PotentialField | SolverError]:
         """The field of every (start cell, goal cell) pair, in order, solved in blocks.
 
-        Each block of `block_size` pairs (default :func:`block_size_for`) shares one
-        backward pass over the factor (:meth:`LDLFactor.solve_dipoles`); a block is solved
-        when its first field is asked for, so only one block of node potentials is held.
+        The pairs are cut into equal blocks of at most `block_size` (default
+        :func:`block_size_for`); each block shares one pass over the factor
+        (:meth:`LDLFactor.solve_dipoles`). A block is solved when its first field is asked
+        for, so only one block of node potentials is held.
         A pair that cannot be solved yields its :class:`~hpfcan.errors.SolverError` instead
         of a field. Every field is bit for bit the one :meth:`solve` gives alone.
         """
-        block = block_size or block_size_for(self.nodes)
         cell_pairs = list(cell_pairs)
+        largest = block_size or block_size_for(self.nodes)
+        blocks = max(1, -(-len(cell_pairs) // largest))
+        block = max(1, -(-len(cell_pairs) // blocks))  # equal blocks: no short last one
         for first in range(0, len(cell_pairs), block):
             pairs = cell_pairs[first : first + block]
             nodes = [self._pair_nodes(start, goal) for start, goal in pairs]

@@ -25,7 +25,7 @@ import os
 import sys
 import time
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -183,6 +183,10 @@ class _Session:
     worker_cpu_s: float = 0.0
     worker_context_s: float = 0.0
     worker_rss_mb: dict[int, float] | None = None
+    #: workers' seconds per stage (:attr:`~hpfcan.study.tasks.ChunkResult.stage_s`), summed
+    worker_stage_s: dict[str, float] = field(default_factory=dict)
+    #: seconds this process spent writing chunk files
+    write_s: float = 0.0
 
 
 def _compute_missing(store, plan, spec, backend, progress: bool | None) -> _Session:
@@ -201,7 +205,11 @@ def _compute_missing(store, plan, spec, backend, progress: bool | None) -> _Sess
                 return_as="generator_unordered", batch_size=1, **backend.parallel_kwargs
             )
             for result in parallel(tasks):
+                t_write = time.perf_counter()
                 store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
+                session.write_s += time.perf_counter() - t_write
+                for stage, seconds in result.stage_s.items():
+                    session.worker_stage_s[stage] = session.worker_stage_s.get(stage, 0.0) + seconds
                 session.worker_busy_s += result.compute_s
                 session.worker_cpu_s += result.cpu_s
                 session.worker_context_s += result.context_s
@@ -243,6 +251,8 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
             "worker_cpu_ms_per_trajectory": 1e3 * session.worker_cpu_s / per_trajectory
             if per_trajectory
             else None,
+            "worker_stage_s": session.worker_stage_s,
+            "chunk_write_s": session.write_s,
         },
         "status_counts": by_method,
         "counts_by_status": overall,

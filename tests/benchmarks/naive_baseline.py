@@ -5,15 +5,15 @@ on the assembled finite-volume Laplacian L (drop the two rows and columns; the k
 move to the right-hand side, ``A phi_free = -L[free, start]``) and calls
 ``scipy.sparse.linalg.spsolve`` (SuperLU with its default COLAMD ordering: order, factor and
 solve again for every pair). That is what a straightforward implementation does; the engine
-instead factors L once per map and answers each pair with two triangular solves
-(:mod:`hpfcan.planning.potential`). Assembly of L itself is not repeated here, which only
-flatters the
-baseline. Everything after the potential (start circle, streamline, SNR sampling, metrics)
-is the same :func:`hpfcan.pipeline.pair.solve_pair` code.
+instead factors L once per map and answers the pairs with triangular solves shared by
+blocks of pairs (:mod:`hpfcan.planning.potential`). Assembly of L itself is not repeated
+here, which only flatters the baseline. Everything after the potential (start circle,
+streamline, SNR sampling, metrics) is the same :func:`hpfcan.pipeline.pair.solve_pairs` code.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import fields, replace
 
 import numpy as np
@@ -26,10 +26,14 @@ __all__ = ["NaiveDirichletOperator", "naive_context"]
 
 
 class NaiveDirichletOperator(PotentialOperator):
-    """A :class:`PotentialOperator` whose `solve` re-solves the Dirichlet problem from scratch."""
+    """A :class:`PotentialOperator` that re-solves the Dirichlet problem from scratch per pair."""
 
-    def solve(self, start_cell, goal_cell) -> PotentialField:
-        """phi with phi(start) = 1, phi(goal) = 0 by one `spsolve` of the reduced system."""
+    def solve_pairs(self, cell_pairs, block_size=None) -> Iterator[PotentialField]:
+        """phi with phi(start) = 1, phi(goal) = 0 by one `spsolve` per pair (no blocks)."""
+        for start_cell, goal_cell in cell_pairs:
+            yield self._dirichlet_solve(start_cell, goal_cell)
+
+    def _dirichlet_solve(self, start_cell, goal_cell) -> PotentialField:
         s, g = int(self.node_of[start_cell]), int(self.node_of[goal_cell])
         free = np.ones(self.nodes, dtype=bool)
         free[[s, g]] = False
