@@ -5,16 +5,19 @@ and ``bench/out/montecarlo.md`` (also printed):
 
 1. ``hpfcan montecarlo`` on the default scenario, 4000 trajectories, 2 workers, as a
    subprocess: wall time end to end (interpreter start, imports, worker start-up, factoring,
-   every pair, every file written; best of :data:`MAIN_ROUNDS`) and peak memory of the
-   process tree (sampled RSS).
-2. The naive baseline (:mod:`.naive_baseline`): a fresh ``spsolve`` of the Dirichlet problem
-   for every pair, everything else the same ``solve_pair``. A sample of the study's first
+   every pair, every file written; best of :data:`MAIN_ROUNDS`), peak memory of the process
+   tree (sampled RSS), and the workers' time per pair split by stage (from the manifest).
+2. The same with 1 worker: the scaling from 1 to 2 workers.
+3. The naive baseline (:mod:`.naive_baseline`): a fresh ``spsolve`` of the Dirichlet problem
+   for every pair, everything else the same ``solve_pairs``. A sample of the study's first
    pairs is timed on one core and extrapolated to 4000 pairs on 2 workers assuming perfect
    parallel scaling (generous to the baseline). The engine's own per-pair time on the same
    pairs, same core, is measured next to it.
-3. Time per trajectory against the grid (0.1, 0.05, 0.025, 0.0125 m): map set-up (channel,
-   assembly, two factors) and per-pair time on one core.
-4. Wall time per trajectory against N (250, 1000 and the 4000 of step 1), 2 workers.
+4. The block size: time per right-hand side of one factor against the block size.
+5. Time per trajectory against the grid (0.1, 0.05, 0.025, 0.0125 m): map set-up (channel,
+   assembly, two factors) and per-pair time on one core, split by stage.
+6. Wall time against N (16, 250, 1000 and the 4000 of step 1), 2 workers; a least-squares
+   line through them gives the fixed start-up cost and the marginal cost per trajectory.
 
 The machine is shared, so every wall time comes with the CPU time the workers reported.
 """
@@ -30,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.pipeline import STAGES, build_context, solve_pairs
 from hpfcan.scenario.config import WorkspaceConfig, load_config
 from hpfcan.study.tasks import draw_pair
 
@@ -43,7 +46,10 @@ WORKERS = 2
 NAIVE_PAIRS = 24
 #: Pairs timed per grid; fewer on fine grids, where one pair takes longer.
 GRID_PAIRS = {0.1: 200, 0.05: 100, 0.025: 30, 0.0125: 10}
-N_SCALING = (250, 1000)
+N_SCALING = (16, 250, 1000)
+#: Block sizes timed for one factor, and the right-hand sides timed for each.
+BLOCK_SIZES = (1, 2, 4, 8, 16, 32, 64)
+BLOCK_RHS = 128
 #: Rounds of the main 4000-trajectory run; the best is reported (the machine is shared).
 MAIN_ROUNDS = 2
 #: Memory sampling period of the process tree [s].
@@ -78,7 +84,7 @@ def _run_measured(args: list[str]) -> dict:
     }
 
 
-def _montecarlo_cli(out: Path, trajectories: int) -> dict:
+def _montecarlo_cli(out: Path, trajectories: int, workers: int = WORKERS) -> dict:
     run = _run_measured(
         [
             sys.executable,
@@ -90,19 +96,25 @@ def _montecarlo_cli(out: Path, trajectories: int) -> dict:
             "--trajectories",
             str(trajectories),
             "--workers",
-            str(WORKERS),
+            str(workers),
         ]
     )
     manifest = json.loads((out / "manifest.json").read_text())
     timings = manifest["timings_s"]
+    stages = timings["worker_stage_s"]
+    pair_s = timings["worker_busy_s"] - timings["worker_context_s"]
+    split = {stage: 1e3 * seconds / trajectories for stage, seconds in stages.items()}
+    split["other"] = 1e3 * (pair_s - sum(stages.values())) / trajectories
     return {
         "trajectories": trajectories,
-        "workers": WORKERS,
+        "workers": workers,
         "wall_s": run["wall_s"],
         "ms_per_trajectory_wall": 1e3 * run["wall_s"] / trajectories,
         "worker_cpu_ms_per_trajectory": timings["worker_cpu_ms_per_trajectory"],
         "worker_context_s": timings["worker_context_s"],
         "inside_run_s": timings["total_s"],
+        "worker_ms_per_trajectory_by_stage": split,
+        "chunk_write_ms_per_trajectory": 1e3 * timings["chunk_write_s"] / trajectories,
         "peak_rss_tree_mb": run["peak_rss_tree_mb"],
         "peak_rss_process_mb": run["peak_rss_process_mb"],
         "methods": manifest["methods"],
@@ -119,12 +131,16 @@ def _study_pairs(ctx, cfg, count: int):
     ]
 
 
-def _time_pairs(ctx, pairs) -> tuple[float, float]:
-    """Mean wall and CPU seconds per solve_pair over `pairs` (one core)."""
+def _time_pairs(ctx, pairs) -> tuple[float, float, dict[str, float]]:
+    """Mean wall and CPU seconds per pair of the engine's `solve_pairs` over `pairs` (one
+    core), and the wall seconds per pair of each stage."""
+    stage_s = dict.fromkeys(STAGES, 0.0)
     t0, c0 = time.perf_counter(), time.process_time()
-    for start, goal in pairs:
-        solve_pair(ctx, start, goal)
-    return (time.perf_counter() - t0) / len(pairs), (time.process_time() - c0) / len(pairs)
+    for _ in solve_pairs(ctx, pairs, stage_s=stage_s):
+        pass
+    n = len(pairs)
+    split = {stage: seconds / n for stage, seconds in stage_s.items()}
+    return (time.perf_counter() - t0) / n, (time.process_time() - c0) / n, split
 
 
 def test_bench_montecarlo_default_4000(benchmark, tmp_path):
@@ -140,6 +156,14 @@ def test_bench_montecarlo_default_4000(benchmark, tmp_path):
     RESULTS["montecarlo"] = result
 
 
+def test_bench_montecarlo_one_worker(benchmark, tmp_path):
+    result = benchmark.pedantic(
+        _montecarlo_cli, args=(tmp_path / "mc1", TRAJECTORIES, 1), rounds=1, iterations=1
+    )
+    benchmark.extra_info.update({k: v for k, v in result.items() if k != "counts_by_status"})
+    RESULTS["one_worker"] = result
+
+
 def test_bench_naive_spsolve_baseline(benchmark):
     cfg = load_config()
     ctx = build_context(cfg)
@@ -147,8 +171,8 @@ def test_bench_naive_spsolve_baseline(benchmark):
         op.factor  # noqa: B018 - factored before timing the engine's per-pair path
     pairs = _study_pairs(ctx, cfg, NAIVE_PAIRS)
     naive = naive_context(ctx)
-    wall, cpu = benchmark.pedantic(_time_pairs, args=(naive, pairs), rounds=1, iterations=1)
-    fast_wall, fast_cpu = _time_pairs(ctx, pairs * 4)
+    wall, cpu, _ = benchmark.pedantic(_time_pairs, args=(naive, pairs), rounds=1, iterations=1)
+    fast_wall, fast_cpu, _ = _time_pairs(ctx, pairs * 4)
     result = {
         "sample_pairs": NAIVE_PAIRS,
         "naive_s_per_pair": wall,
@@ -160,6 +184,43 @@ def test_bench_naive_spsolve_baseline(benchmark):
     }
     benchmark.extra_info.update(result)
     RESULTS["naive"] = result
+
+
+def test_bench_block_size(benchmark):
+    """Time per right-hand side of the aware factor against the block size (default map)."""
+    cfg = load_config()
+    ctx = build_context(cfg)
+    op = ctx.operators["aware"]
+    ws = ctx.workspace
+    cells = [
+        tuple(tuple(int(i) for i in ws.cell_of(point)) for point in pair)
+        for pair in _study_pairs(ctx, cfg, BLOCK_RHS)
+    ]
+    dipoles = [(op.node_of[s] - 1, op.node_of[g] - 1) for s, g in cells]
+    op.factor.solve_dipoles(dipoles[:2])  # compiled and loaded before timing
+
+    def sweep():
+        rows = []
+        for block in BLOCK_SIZES:
+            t0, c0 = time.perf_counter(), time.process_time()
+            for first in range(0, len(dipoles), block):
+                op.factor.solve_dipoles(dipoles[first : first + block])
+            rows.append(
+                {
+                    "block_size": block,
+                    "ms_per_rhs": 1e3 * (time.perf_counter() - t0) / len(dipoles),
+                    "cpu_ms_per_rhs": 1e3 * (time.process_time() - c0) / len(dipoles),
+                }
+            )
+        return rows
+
+    rows = benchmark.pedantic(sweep, rounds=1, iterations=1)
+    benchmark.extra_info["blocks"] = rows
+    RESULTS["block_size"] = {
+        "unknowns": op.nodes,
+        "factor_l_entries": int(op.factor.Lx.size),
+        "rows": rows,
+    }
 
 
 @pytest.mark.parametrize("resolution_m", sorted(GRID_PAIRS, reverse=True))
@@ -179,7 +240,7 @@ def test_bench_time_per_trajectory_vs_grid(benchmark, resolution_m):
 
     ctx, setup_s = setup_map()
     pairs = _study_pairs(ctx, cfg, GRID_PAIRS[resolution_m])
-    wall, cpu = benchmark.pedantic(_time_pairs, args=(ctx, pairs), rounds=1, iterations=1)
+    wall, cpu, split = benchmark.pedantic(_time_pairs, args=(ctx, pairs), rounds=1, iterations=1)
     ny, nx = ctx.workspace.shape
     result = {
         "resolution_m": resolution_m,
@@ -190,6 +251,7 @@ def test_bench_time_per_trajectory_vs_grid(benchmark, resolution_m):
         "pairs": len(pairs),
         "ms_per_trajectory": 1e3 * wall,
         "cpu_ms_per_trajectory": 1e3 * cpu,
+        "ms_per_trajectory_by_stage": {stage: 1e3 * t for stage, t in split.items()},
     }
     benchmark.extra_info.update(result)
     RESULTS.setdefault("grid", []).append(result)
@@ -204,10 +266,23 @@ def test_bench_wall_vs_trajectories(benchmark, tmp_path, trajectories):
     RESULTS.setdefault("n_scaling", []).append(result)
 
 
+def _split_cells(split: dict[str, float]) -> str:
+    return " | ".join(f"{split.get(stage, 0.0):.2f}" for stage in (*STAGES, "tables", "other"))
+
+
+def _fixed_cost(rows: list[dict]) -> tuple[float, float]:
+    """Least-squares line ``wall = fixed + N x marginal`` through the runs: (fixed s, ms)."""
+    n = np.array([row["trajectories"] for row in rows], dtype=float)
+    wall = np.array([row["wall_s"] for row in rows])
+    marginal, fixed = np.polyfit(n, wall, 1)
+    return float(fixed), 1e3 * float(marginal)
+
+
 def _markdown(results: dict) -> str:
     mc, naive = results["montecarlo"], results["naive"]
     ratio = naive["naive_extrapolated_4000_on_2_workers_s"] / mc["wall_s"]
     rounds = ", ".join(f"{t:.1f}" for t in mc["rounds_wall_s"])
+    stage_header = " | ".join((*STAGES, "tables", "other"))
     lines = [
         "# Monte-Carlo benchmark (default scenario, 200 x 200 cells at 0.05 m)",
         "",
@@ -227,18 +302,65 @@ def _markdown(results: dict) -> str:
         f"pairs: {1e3 * naive['naive_s_per_pair']:.0f} ms vs "
         f"{1e3 * naive['engine_s_per_pair_same_pairs']:.2f} ms ({naive['per_pair_ratio']:.0f}x)",
         "",
+        "## Per-pair cost by stage (workers' wall ms per trajectory, inside the study)",
+        "",
+        "solve: both potentials (block solves and fields); trace: rho on S and both streamlines;"
+        " metrics: resampling, SNR samples and metrics of every method; tables: the chunk's"
+        " rows and frames; other: pair draws and the rest of the chunk; write: the main"
+        " process writing the chunk files (overlapped with the workers).",
+        "",
+        f"| workers | wall [s] | {stage_header} | write | workers' CPU ms per trajectory |",
+        "|---|---|" + "---|" * (len(STAGES) + 3) + "---|",
+    ]
+    for run in (results.get("one_worker"), mc):
+        if run is None:
+            continue
+        lines.append(
+            f"| {run['workers']} | {run['wall_s']:.2f} | "
+            f"{_split_cells(run['worker_ms_per_trajectory_by_stage'])} | "
+            f"{run['chunk_write_ms_per_trajectory']:.2f} | "
+            f"{run['worker_cpu_ms_per_trajectory']:.2f} |"
+        )
+    if "one_worker" in results:
+        one = results["one_worker"]
+        lines += [
+            "",
+            f"Scaling 1 -> {mc['workers']} workers: {one['wall_s']:.1f} s -> {mc['wall_s']:.1f} s "
+            f"(speed-up {one['wall_s'] / mc['wall_s']:.2f}x; workers' context set-up "
+            f"{one['worker_context_s']:.2f} s vs {mc['worker_context_s']:.2f} s summed).",
+        ]
+    if "block_size" in results:
+        block = results["block_size"]
+        lines += [
+            "",
+            f"## Block size (aware factor, {block['unknowns']:,} unknowns, "
+            f"{block['factor_l_entries']:,} entries in L, {BLOCK_RHS} dipoles)",
+            "",
+            "| block size | ms per right-hand side | CPU ms per right-hand side |",
+            "|---|---|---|",
+        ]
+        for row in block["rows"]:
+            lines.append(
+                f"| {row['block_size']} | {row['ms_per_rhs']:.3f} | {row['cpu_ms_per_rhs']:.3f} |"
+            )
+    lines += [
+        "",
         "## Time per trajectory against the grid (one core)",
         "",
         "| resolution [m] | cells | unknowns | factor nnz | map set-up [s] | pairs "
-        "| ms per trajectory | CPU ms per trajectory |",
-        "|---|---|---|---|---|---|---|---|",
+        f"| ms per trajectory | CPU ms per trajectory | {' | '.join(STAGES)} |",
+        "|---|---|---|---|---|---|---|---|" + "---|" * len(STAGES),
     ]
     for row in results.get("grid", []):
+        split = row["ms_per_trajectory_by_stage"]
         lines.append(
             f"| {row['resolution_m']:g} | {row['cells']:,} | {row['unknowns']:,} | "
             f"{row['factor_nnz']:,} | {row['map_setup_s']:.2f} | {row['pairs']} | "
-            f"{row['ms_per_trajectory']:.2f} | {row['cpu_ms_per_trajectory']:.2f} |"
+            f"{row['ms_per_trajectory']:.2f} | {row['cpu_ms_per_trajectory']:.2f} | "
+            + " | ".join(f"{split[stage]:.2f}" for stage in STAGES)
+            + " |"
         )
+    n_rows = sorted([*results.get("n_scaling", []), mc], key=lambda r: r["trajectories"])
     lines += [
         "",
         f"## Wall time against N ({WORKERS} workers, end to end)",
@@ -246,11 +368,18 @@ def _markdown(results: dict) -> str:
         "| trajectories | wall [s] | ms per trajectory | workers' CPU ms per trajectory |",
         "|---|---|---|---|",
     ]
-    for row in sorted([*results.get("n_scaling", []), mc], key=lambda r: r["trajectories"]):
+    for row in n_rows:
         lines.append(
             f"| {row['trajectories']} | {row['wall_s']:.2f} | {row['ms_per_trajectory_wall']:.2f}"
             f" | {row['worker_cpu_ms_per_trajectory']:.2f} |"
         )
+    if len(n_rows) >= 2:
+        fixed, marginal = _fixed_cost(n_rows)
+        lines += [
+            "",
+            f"Line through these runs: **fixed start-up {fixed:.2f} s** (interpreter, imports, "
+            f"worker start, map set-up, final merge) + **{marginal:.2f} ms per trajectory**.",
+        ]
     return "\n".join(lines) + "\n"
 
 
