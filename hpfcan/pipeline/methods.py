@@ -42,6 +42,7 @@ __all__ = [
     "evaluate_path",
     "method_result",
     "register_extra_method",
+    "resample_path",
 ]
 
 #: method -> (planner whose path is followed, SNR kind evaluated along it)
@@ -82,11 +83,20 @@ class MethodResult:
     start_angle_deg: float
 
 
+def resample_path(ctx: PlanningContext, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A path resampled every `sample_spacing_m`: (s (K,) [m], xy (K, 2) [m])."""
+    return resample_by_arc_length(xy_m, ctx.cfg.planner.sample_spacing_m)
+
+
 def evaluate_path(
-    ctx: PlanningContext, xy_m: np.ndarray, snr_kind: str
+    ctx: PlanningContext, xy_m: np.ndarray, snr_kind: str, resampled=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
-    """Resample a path at `sample_spacing_m`; return (s, xy, snr_db, metrics)."""
-    s_m, xy = resample_by_arc_length(xy_m, ctx.cfg.planner.sample_spacing_m)
+    """Resample a path at `sample_spacing_m`; return (s, xy, snr_db, metrics).
+
+    `resampled`, if given, is :func:`resample_path` of `xy_m` already computed (the methods
+    that share a planner's path share its samples).
+    """
+    s_m, xy = resample_path(ctx, xy_m) if resampled is None else resampled
     snr_db = ctx.channel.sample_snr_db(xy, snr_kind)
     return s_m, xy, snr_db, path_metrics(s_m, snr_db, ctx.cfg.planner.dcz_threshold_db)
 
@@ -100,9 +110,13 @@ def method_result(
     xy_m: np.ndarray,
     rho_start: float,
     start_angle_deg: float,
+    resampled=None,
 ) -> MethodResult:
-    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`."""
-    s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+    """Evaluate one method's path (samples, DCZ flags, metrics) into a :class:`MethodResult`.
+
+    `resampled` as in :func:`evaluate_path`.
+    """
+    s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind, resampled)
     return MethodResult(
         method=method,
         planner=planner,

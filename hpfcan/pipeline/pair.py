@@ -24,6 +24,7 @@ from hpfcan.pipeline.methods import (
     MethodResult,
     PlannerResult,
     method_result,
+    resample_path,
 )
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.trajectory import sample_start_circle, trace_from_best_start
@@ -166,6 +167,7 @@ def _evaluate_pair(
             planners[planner] = PlannerResult(planner, potential, circle, chosen, candidates)
     methods = {}
     with clock("metrics"):
+        samples = {name: resample_path(ctx, r.trajectory.xy_m) for name, r in planners.items()}
         for method in ctx.methods():
             planner, snr_kind = METHODS[method]
             path = planners[planner].trajectory
@@ -178,6 +180,7 @@ def _evaluate_pair(
                 path.xy_m,
                 path.rho_start,
                 path.start_angle_deg,
+                resampled=samples[planner],
             )
     extras: dict[str, object] = {}
     with clock("extra_methods"):
