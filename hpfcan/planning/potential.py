@@ -25,10 +25,14 @@ in memory: the forward pass visits the union of the block's tree paths (which sh
 upper part), the backward pass reads L once for the whole block. Each right-hand side gets
 bit for bit the values it gets alone (:func:`_solve_block`), whatever the block.
 
-Ordering: SuperLU's multiple minimum degree on ``A + A^T``. On the default map METIS nested
-dissection (pymetis) gives a factor only 1.4 % smaller (742,393 vs 753,072 entries of L),
-8 % at 0.025 m and 15 % at 0.0125 m, but costs more to compute than it saves there; a plain
-geometric nested dissection of the grid is 50 % larger. Minimum degree is kept.
+Ordering: SuperLU's multiple minimum degree on ``A + A^T`` (measured against the
+alternatives on the default scenario's aware operator, entries of L): METIS nested
+dissection (the pymetis package, then SuperLU in natural order) 742,393 vs 753,072 at
+0.05 m (-1.4 %), 3.52 M vs 3.83 M at 0.025 m (-8 %), 16.4 M vs 19.2 M at 0.0125 m (-15 %);
+a geometric nested dissection of the grid (median line separators) +54 %, COLAMD +84 %.
+On the default grid computing the METIS ordering (0.15 s per operator) costs more than the
+1.4 % saves over a whole 4000-pair study, so minimum degree is kept and no dependency added;
+on grids of 0.0125 m nested dissection would pay for itself after a few hundred pairs.
 
 Conductivity: communication-aware ``gamma = 10^(max(snr_db, gamma_floor_db)/10)`` (linear
 SNR, floored so that it stays positive); communication-blind ``gamma = 1``. Only ln gamma
@@ -223,9 +227,9 @@ class LDLFactor:
 
     SuperLU factors A in symmetric mode without pivoting (the matrix is SPD), so its row and
     column permutations coincide and its U equals D L^T; only the unit lower factor L (CSC,
-    diagonal first in each column), the diagonal D and the elimination tree are kept. A solve
-    with ``e_a - e_b`` then skips the zero part of the forward substitution
-    (:func:`_solve_dipole`): about half the work of a general solve.
+    diagonal first in each column), the diagonal D and the elimination tree are kept. Solves
+    of sparse right-hand sides (``e_a - e_b`` for a pair) skip the zero part of the forward
+    substitution and share the backward pass per block (:func:`_solve_block`).
     """
 
     Lp: np.ndarray
