@@ -50,6 +50,7 @@ __all__ = [
     "evaluate_path",
     "method_result",
     "register_extra_method",
+    "resample_path",
     "scenario_extra_methods",
 ]
 
@@ -104,11 +105,20 @@ class MethodResult:
     branches: int = 1
 
 
+def resample_path(ctx: PlanningContext, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A path resampled every `sample_spacing_m`: (s (K,) [m], xy (K, 2) [m])."""
+    return resample_by_arc_length(xy_m, ctx.cfg.planner.sample_spacing_m)
+
+
 def evaluate_path(
-    ctx: PlanningContext, xy_m: np.ndarray, snr_kind: str
+    ctx: PlanningContext, xy_m: np.ndarray, snr_kind: str, resampled=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
-    """Resample a path at `sample_spacing_m`; return (s, xy, snr_db, metrics)."""
-    s_m, xy = resample_by_arc_length(xy_m, ctx.cfg.planner.sample_spacing_m)
+    """Resample a path at `sample_spacing_m`; return (s, xy, snr_db, metrics).
+
+    `resampled`, if given, is :func:`resample_path` of `xy_m` already computed (the methods
+    that share a planner's path share its samples).
+    """
+    s_m, xy = resample_path(ctx, xy_m) if resampled is None else resampled
     snr_db = ctx.channel.sample_snr_db(xy, snr_kind)
     return s_m, xy, snr_db, path_metrics(s_m, snr_db, ctx.cfg.planner.dcz_threshold_db)
 
@@ -123,15 +133,16 @@ def method_result(
     rho_start: float,
     start_angle_deg: float,
     branches: int = 1,
+    resampled=None,
 ) -> MethodResult:
     """Evaluate one method's path (samples, DCZ flags, metrics, clearance of the polyline
     `xy_m`) into a :class:`MethodResult`.
 
     A path whose `status` is not :data:`REACHED` gets NaN metrics (clearance too) and no
-    samples.
+    samples. `resampled` as in :func:`evaluate_path`.
     """
     if status == REACHED:
-        s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind)
+        s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind, resampled)
         clearance = ctx.workspace.clearance_m(xy_m)
     else:
         s_m, xy, snr_db = np.empty(0), np.empty((0, 2)), np.empty(0)

@@ -26,6 +26,14 @@ __all__ = ["GridSnappedOperator", "grid_snapped_context", "grid_snapped_start_ci
 class GridSnappedOperator(PotentialOperator):
     """Unit current from the start cell to the goal cell (one dipole solve, no check)."""
 
+    def solve_pairs(self, point_pairs, block_size=None):
+        """One :meth:`solve` per pair (no blocks), a SolverError in place of a failed pair."""
+        for start_m, goal_m in point_pairs:
+            try:
+                yield self.solve(start_m, goal_m)
+            except SolverError as err:
+                yield err
+
     def solve(self, start_m, goal_m) -> PotentialField:
         start_cell, goal_cell = self.cell_of(start_m), self.cell_of(goal_m)
         s, g = int(self.node_of[start_cell]), int(self.node_of[goal_cell])
