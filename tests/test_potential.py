@@ -124,6 +124,84 @@ def test_factor_survives_pickling(rng):
     assert np.allclose(clone.solve(s, g).phi, before, equal_nan=True)
 
 
+def test_block_solves_are_the_solves_alone_bit_for_bit(rng):
+    """Any block size gives each pair exactly its own solve; a bad pair fails alone."""
+    gamma, region = _random_map(rng)
+    h = 0.05
+    op = build_operator(gamma, region, h, "aware")
+    # points anywhere in their cells: sources and sinks spread over up to four cells each
+    pairs = []
+    for _ in range(11):
+        s, g = _two_cells(region, rng)
+        offset = rng.uniform(-0.45, 0.45, size=(2, 2)) * h
+        pairs.append((np.add(_centre(s, h), offset[0]), np.add(_centre(g, h), offset[1])))
+    pairs.insert(4, (pairs[0][0], pairs[0][0]))  # same cell: a SolverError at its place
+    outside = _centre(tuple(np.argwhere(~region)[0]), h)
+    pairs.insert(7, (pairs[1][0], outside))  # goal outside the region: a SolverError too
+    bad = (4, 7)
+    alone = [op.solve(s, g) for k, (s, g) in enumerate(pairs) if k not in bad]
+    assert any(len(f.source.cells) > 1 for f in alone)
+    for block_size in (1, 3, 5, 16, None):
+        fields = list(op.solve_pairs(pairs, block_size=block_size))
+        assert all(isinstance(fields[k], SolverError) for k in bad)
+        solved = [f for k, f in enumerate(fields) if k not in bad]
+        for got, expected in zip(solved, alone, strict=True):
+            assert np.array_equal(got.phi, expected.phi, equal_nan=True)
+            assert np.array_equal(got.grad_x, expected.grad_x)
+            assert np.array_equal(got.grad_y, expected.grad_y)
+            assert got.flux == expected.flux
+            assert got.error_estimate == expected.error_estimate
+            assert got.refinements == expected.refinements
+            assert got.source.strength == expected.source.strength
+            assert got.sink.strength == expected.sink.strength
+
+
+def test_block_solves_refine_each_field_as_alone(rng, monkeypatch):
+    """A map that needs refinement: every field of a block is checked and refined by itself."""
+    from hpfcan.planning import potential
+
+    gamma = 10 ** rng.choice([-3.0, 3.0], size=(20, 20))  # +-30 dB cell to cell
+    region = np.ones(gamma.shape, dtype=bool)
+    op = build_operator(gamma, region, 0.1, "aware")
+    monkeypatch.setattr(potential, "ACCURACY_TOL", 1e-13)  # forces refinement steps
+    pairs = [tuple(_centre(c, 0.1) for c in _two_cells(region, rng)) for _ in range(6)]
+    alone = []
+    for s, g in pairs:
+        try:
+            alone.append(op.solve(s, g))
+        except SolverError as err:
+            alone.append(err)
+    assert any(not isinstance(f, SolverError) and f.refinements > 0 for f in alone)
+    for block_size in (1, 4, None):
+        for got, expected in zip(op.solve_pairs(pairs, block_size), alone, strict=True):
+            if isinstance(expected, SolverError):
+                assert isinstance(got, SolverError) and str(got) == str(expected)
+                continue
+            assert got.refinements == expected.refinements
+            assert got.error_estimate == expected.error_estimate
+            assert np.array_equal(got.phi, expected.phi, equal_nan=True)
+
+
+def test_sparse_right_hand_sides_match_a_general_solve(rng):
+    """Many-term right-hand sides (the forward part walks the union of their tree paths)."""
+    gamma, region = _random_map(rng, shape=(30, 30))
+    op = build_operator(gamma, region, 0.1, "aware")
+    A = op.grounded_laplacian
+    n = A.shape[0]
+    sources = []
+    for terms in (1, 2, 7, 8, 40):
+        indices = rng.choice(n, size=terms, replace=False)
+        sources.append((indices, rng.normal(size=terms)))
+    X = op.factor.solve_block(sources)
+    for (indices, values), x in zip(sources, X, strict=True):
+        b = np.zeros(n)
+        b[indices] = values
+        assert np.allclose(x, spla.spsolve(A, b), rtol=0, atol=SOLVE_TOL * np.abs(x).max())
+        assert np.array_equal(x, op.factor.solve_sparse(indices, values))
+    with pytest.raises(ValueError, match="indices"):
+        op.factor.solve_block([(np.array([n]), np.array([1.0]))])
+
+
 def test_bad_inputs_raise_solver_errors():
     region = np.ones((5, 5), dtype=bool)
     with pytest.raises(SolverError, match="positive"):

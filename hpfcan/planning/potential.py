@@ -21,6 +21,16 @@ side makes the forward substitution visit only its elimination-tree paths. Near 
 is dominated by its singular part ``-strength ln(r) / (2 pi)``; rho on the start circle is
 evaluated with that part exact (:mod:`hpfcan.planning.start_circle`).
 
+Many pairs, one pass (:meth:`PotentialOperator.solve_pairs`): the forward substitution of a
+pair's right-hand side (its source and sink, each spread over up to four cells) only touches
+the columns of L on the elimination-tree paths of its non-zeros (about a tenth of L on the
+default map), but the backward pass reads all of L. Pairs are therefore solved in blocks of
+:data:`BLOCK_SIZE` with the block's values of each unknown side by side in memory: the
+forward pass visits the union of the block's tree paths (which share their upper part), the
+backward pass reads L once for the whole block. Each right-hand side gets bit for bit the
+values it gets alone (:func:`_solve_block`), whatever the block; the accuracy check below
+(and any refinement) then runs on each field by itself, exactly as for a pair solved alone.
+
 Accuracy (a posteriori, every solve): the residual ``r = b / span - L phi`` is computed face by
 face. The grounded matrix A is an M-matrix, so ``A^-1 >= 0`` entrywise and
 ``|error| <= max_c(|r_c| / d_c) A^-1 d`` (d its diagonal): with ``error_gain = max(A^-1 d)``
@@ -36,6 +46,15 @@ contraction. A solve whose estimate stays above the tolerance after :data:`MAX_R
 steps raises :class:`SolverError`. The maximum-principle guard allows the estimated error
 plus the round-off of ``x - min_sink x``, so a valid solve is never rejected at round-off.
 
+Ordering: SuperLU's multiple minimum degree on ``A + A^T`` (measured against the
+alternatives on the default scenario's aware operator, entries of L): METIS nested
+dissection (the pymetis package, then SuperLU in natural order) 742,393 vs 753,072 at
+0.05 m (-1.4 %), 3.52 M vs 3.83 M at 0.025 m (-8 %), 16.4 M vs 19.2 M at 0.0125 m (-15 %);
+a geometric nested dissection of the grid (median line separators) +54 %, COLAMD +84 %.
+On the default grid computing the METIS ordering (0.15 s per operator) costs more than the
+1.4 % saves over a whole 4000-pair study, so minimum degree is kept and no dependency added;
+on grids of 0.0125 m nested dissection would pay for itself after a few hundred pairs.
+
 Conductivity: communication-aware ``gamma = 10^(max(snr_db, gamma_floor_db)/10)`` (linear
 SNR, floored so that it stays positive); communication-blind ``gamma = 1``. Only ln gamma
 matters, so gamma is scaled by its maximum before assembly for conditioning.
@@ -44,6 +63,7 @@ matters, so gamma is scaled by its maximum before assembly for conditioning.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -62,12 +82,28 @@ __all__ = [
     "aware_conductivity",
     "ACCURACY_TOL",
     "PointSource",
+    "block_size_for",
+    "BLOCK_SIZE",
+    "BLOCK_BYTES",
 ]
 
 #: Largest accepted estimated error of phi (a-posteriori check of every solve).
 ACCURACY_TOL = 1e-6
 #: Steps of iterative refinement on the factor before a solve counts as inaccurate.
 MAX_REFINEMENTS = 4
+#: Right-hand sides per backward pass (measured on the default 200 x 200 map: the time per
+#: right-hand side falls from 1.2 ms alone to 0.3 ms at 16 and is flat beyond; see
+#: ``tests/benchmarks/test_bench_montecarlo.py``).
+BLOCK_SIZE = 16
+#: Largest block of node potentials kept at once [bytes]: on fine grids the block shrinks so
+#: that ``block x unknowns x 8 B`` stays below this.
+BLOCK_BYTES = 32 * 2**20
+
+
+def block_size_for(unknowns: int) -> int:
+    """Right-hand sides per block: :data:`BLOCK_SIZE`, fewer when the block would exceed
+    :data:`BLOCK_BYTES`."""
+    return max(1, min(BLOCK_SIZE, BLOCK_BYTES // (8 * max(unknowns, 1))))
 
 
 def aware_conductivity(
@@ -146,32 +182,89 @@ def _potential_on_grid(in_region, weight_x, weight_y, values, x_goal, span, h):
 
 
 @njit(cache=True)
-def _ancestor_union(parent, nodes):
-    """Sorted union of the elimination-tree paths from `nodes` to the root."""
-    seen = np.zeros(parent.size, dtype=np.bool_)
+def _forward_columns(parent, marked, buffer, seeds):
+    """Columns of ``L^-1 b`` that can be non-zero for b non-zero on `seeds`, increasing.
+
+    That set is the union of the elimination-tree paths from each seed to its root
+    (``parent``); each path is walked until it meets a node already collected. `marked`
+    (n,) is all False on entry and on return; `buffer` (n,) is scratch space.
+    """
     count = 0
-    for start in nodes:
-        k = start
-        while k != -1 and not seen[k]:
-            seen[k] = True
+    for seed in seeds:
+        node = seed
+        while node != -1 and not marked[node]:
+            marked[node] = True
+            buffer[count] = node
             count += 1
-            k = parent[k]
-    out = np.empty(count, dtype=np.int64)
-    j = 0
-    for k in range(parent.size):
-        if seen[k]:
-            out[j] = k
-            j += 1
-    return out
+            node = parent[node]
+    columns = np.sort(buffer[:count])
+    for node in columns:
+        marked[node] = False
+    return columns
+
+
+@njit(cache=True)
+def _solve_block(Lp, Li, Lx, d, perm_r, perm_c, parent, src_ptr, src_idx, src_val):
+    """X (m, n) with ``A X[j] = b_j`` from ``P A P^T = L D L^T``, m sparse right-hand sides.
+
+    Right-hand side j is ``b_j = sum_k src_val[k] e_{src_idx[k]}`` over
+    ``k = src_ptr[j] .. src_ptr[j + 1] - 1`` (repeated indices add up, in order: the
+    ``numpy.add.at`` of a single solve). Row i of Y holds unknown i of all m right-hand
+    sides side by side, so every pass reads each column of L once per block. Forward
+    substitution ``L z = P b`` visits only the columns where some ``L^-1 b_j`` can be
+    non-zero (:func:`_forward_columns` of all their entries); in such a column a right-hand
+    side whose own tree paths miss it holds an exact zero, so its update subtracts an exact
+    zero and changes no value. The diagonal and the backward pass ``L^T y = D^-1 z`` then
+    run over all unknowns. Each right-hand side thus gets exactly the values of a block of
+    one: the result does not depend on the block.
+    """
+    n = d.size
+    m = src_ptr.size - 1
+    Y = np.zeros((n, m))
+    seeds = np.empty(src_idx.size, dtype=np.int64)
+    for j in range(m):
+        for k in range(src_ptr[j], src_ptr[j + 1]):
+            row = perm_r[src_idx[k]]
+            Y[row, j] += src_val[k]
+            seeds[k] = row
+    marked = np.zeros(n, dtype=np.bool_)
+    buffer = np.empty(n, dtype=np.int64)
+    for col in _forward_columns(parent, marked, buffer, seeds):
+        y_col = Y[col]
+        for k in range(Lp[col] + 1, Lp[col + 1]):
+            y_row = Y[Li[k]]
+            weight = Lx[k]
+            for j in range(m):
+                y_row[j] -= weight * y_col[j]
+    total = np.empty(m)
+    for col in range(n - 1, -1, -1):
+        y_col = Y[col]
+        d_col = d[col]
+        for j in range(m):
+            total[j] = y_col[j] / d_col
+        for k in range(Lp[col] + 1, Lp[col + 1]):
+            y_row = Y[Li[k]]
+            weight = Lx[k]
+            for j in range(m):
+                total[j] -= weight * y_row[j]
+        for j in range(m):
+            y_col[j] = total[j]
+    X = np.empty((m, n))
+    for k in range(n):
+        y_row = Y[perm_c[k]]
+        for j in range(m):
+            X[j, k] = y_row[j]
+    return X
 
 
 @njit(cache=True)
 def _ldl_solve(Lp, Li, Lx, d, perm_r, perm_c, b, columns):
-    """x = A^-1 b from ``P A P^T = L D L^T``, the forward pass over `columns` only.
+    """x = A^-1 b from ``P A P^T = L D L^T`` for a dense b, the forward pass over `columns`.
 
-    ``L^-1 P b`` is non-zero only on the ancestors (elimination tree) of the non-zeros of
-    ``P b``; `columns` lists them in increasing order (all columns for a dense b). Then the
-    diagonal, then a full backward pass with L^T (column dot products).
+    `columns` lists the columns of the forward pass in increasing order (all of them for a
+    dense b; the refinement steps and :attr:`PotentialOperator.error_gain`). Then the
+    diagonal, then a full backward pass with L^T (column dot products). Sparse right-hand
+    sides go through :func:`_solve_block`.
     """
     n = d.size
     y = np.zeros(n)
@@ -197,13 +290,13 @@ def _ldl_solve(Lp, Li, Lx, d, perm_r, perm_c, b, columns):
 
 @dataclass(frozen=True, eq=False)
 class LDLFactor:
-    """``P A P^T = L D L^T`` of a symmetric positive definite matrix, for dipole right-hand sides.
+    """``P A P^T = L D L^T`` of a symmetric positive definite matrix, for sparse right-hand sides.
 
     SuperLU factors A in symmetric mode without pivoting (the matrix is SPD), so its row and
     column permutations coincide and its U equals D L^T; only the unit lower factor L (CSC,
-    diagonal first in each column), the diagonal D and the elimination tree are kept. A solve
-    with ``e_a - e_b`` then skips the zero part of the forward substitution
-    (:func:`_solve_dipole`): about half the work of a general solve.
+    diagonal first in each column), the diagonal D and the elimination tree are kept. Solves
+    of sparse right-hand sides (a pair's point source and sink) skip the zero part of the
+    forward substitution and share the backward pass per block (:func:`_solve_block`).
     """
 
     Lp: np.ndarray
@@ -248,12 +341,41 @@ class LDLFactor:
             int(lu.L.nnz + lu.U.nnz),
         )
 
+    @property
+    def unknowns(self) -> int:
+        """Order n of the factored matrix."""
+        return self.d.size
+
     def solve_sparse(self, nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """``A^-1 b`` (n,) for b non-zero only at `nodes` (with `values`)."""
-        b = np.zeros(self.d.size)
-        np.add.at(b, nodes, values)
-        columns = _ancestor_union(self.parent, self.perm_r[np.asarray(nodes, dtype=np.int64)])
-        return self._solve(b, columns)
+        """``A^-1 b`` (n,) for b non-zero only at `nodes` (with `values`): a block of one."""
+        return self.solve_block([(nodes, values)])[0]
+
+    def solve_block(self, sources: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """``A^-1 b_j`` (m, n) for m sparse right-hand sides, all in one block.
+
+        `sources` holds ``(indices, values)`` per right-hand side: ``b_j`` is the sum of
+        ``values[k] e_{indices[k]}``. The factor is read once for the block
+        (:func:`_solve_block`); row j is bit for bit the solve of ``b_j`` alone.
+        """
+        counts = [len(indices) for indices, _ in sources]
+        src_ptr = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)]).astype(np.int64)
+        empty_i, empty_v = np.empty(0, dtype=np.int64), np.empty(0)
+        src_idx = np.concatenate([np.asarray(i, dtype=np.int64) for i, _ in sources] or [empty_i])
+        src_val = np.concatenate([np.asarray(v, dtype=float) for _, v in sources] or [empty_v])
+        if src_idx.size and (src_idx.min() < 0 or src_idx.max() >= self.unknowns):
+            raise ValueError(f"right-hand side indices must lie in 0..{self.unknowns - 1}")
+        return _solve_block(
+            self.Lp,
+            self.Li,
+            self.Lx,
+            self.d,
+            self.perm_r,
+            self.perm_c,
+            self.parent,
+            src_ptr,
+            src_idx,
+            src_val,
+        )
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """``A^-1 b`` (n,) for a dense right-hand side."""
@@ -315,6 +437,28 @@ class PointSource:
     weights: np.ndarray
     current: float
     strength: float
+
+
+@dataclass(frozen=True, eq=False)
+class _PairRHS:
+    """One pair's right-hand side: its point source and sink, on the grid and as nodes.
+
+    `rhs` (nodes,) is the full b; `reduced_source` is ``(indices, values)`` of b on the
+    grounded system's unknowns (the ground left out).
+    """
+
+    start_m: object
+    goal_m: object
+    start_cell: tuple[int, int]
+    goal_cell: tuple[int, int]
+    src_cells: np.ndarray
+    src_w: np.ndarray
+    snk_cells: np.ndarray
+    snk_w: np.ndarray
+    src_nodes: np.ndarray
+    snk_nodes: np.ndarray
+    rhs: np.ndarray
+    reduced_source: tuple[np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True, eq=False)
@@ -475,8 +619,54 @@ class PotentialOperator:
         maximum principle (a source or sink on a cell centre is the Dirichlet condition
         phi = 1 or 0 at that cell). Then the a-posteriori check (module docstring):
         refined on the factor while the estimated error is above :data:`ACCURACY_TOL`, a
-        :class:`SolverError` if it stays above.
+        :class:`SolverError` if it stays above. This is :meth:`solve_pairs` with a block of
+        one.
         """
+        (result,) = self.solve_pairs([(start_m, goal_m)], block_size=1)
+        if isinstance(result, SolverError):
+            raise result
+        return result
+
+    def solve_pairs(
+        self, point_pairs: Iterable[tuple[object, object]], block_size: int | None = None
+    ) -> Iterator[PotentialField | SolverError]:
+        """The field of every (start point, goal point) pair [m], in order, solved in blocks.
+
+        The pairs are cut into equal blocks of at most `block_size` (default
+        :func:`block_size_for`); the block's right-hand sides (each pair's source and sink
+        spread over their cells) share one pass over the factor
+        (:meth:`LDLFactor.solve_block`). Each field then gets the a-posteriori check, any
+        refinement and the maximum-principle guard of :meth:`solve` by itself. A block is
+        solved when its first field is asked for, so only one block of node potentials is
+        held. A pair that cannot be solved (or fails its check) yields its
+        :class:`~hpfcan.errors.SolverError` instead of a field. Every field is bit for bit
+        the one :meth:`solve` gives alone.
+        """
+        point_pairs = list(point_pairs)
+        largest = block_size or block_size_for(self.nodes)
+        blocks = max(1, -(-len(point_pairs) // largest))
+        block = max(1, -(-len(point_pairs) // blocks))  # equal blocks: no short last one
+        for first in range(0, len(point_pairs), block):
+            prepared = []
+            for start_m, goal_m in point_pairs[first : first + block]:
+                try:
+                    prepared.append(self._pair_rhs(start_m, goal_m))
+                except SolverError as err:
+                    prepared.append(err)
+            sources = [p.reduced_source for p in prepared if not isinstance(p, SolverError)]
+            potentials = iter(self._solve_reduced_block(sources) if sources else ())
+            for pair in prepared:
+                if isinstance(pair, SolverError):
+                    yield pair
+                    continue
+                x = np.insert(next(potentials), self.ground, 0.0)
+                try:
+                    yield self._checked_field(pair, x)
+                except SolverError as err:
+                    yield err
+
+    def _pair_rhs(self, start_m, goal_m) -> _PairRHS:
+        """The right-hand side of one pair (its point source and sink), or a SolverError."""
         start_cell, goal_cell = self.cell_of(start_m), self.cell_of(goal_m)
         for name, cell in (("start", start_cell), ("goal", goal_cell)):
             if not self.in_region[cell]:
@@ -493,8 +683,26 @@ class PotentialOperator:
         np.add.at(rhs, nodes, values)
         unknown = nodes != self.ground  # x_ground = 0; reduced index k - (k > ground)
         reduced = nodes[unknown] - (nodes[unknown] > self.ground)
-        x = np.insert(self._solve_reduced(reduced, values[unknown]), self.ground, 0.0)
-        x, span, grid, error, refinements = self._checked(x, rhs, src_nodes, snk_nodes)
+        return _PairRHS(
+            start_m,
+            goal_m,
+            start_cell,
+            goal_cell,
+            src_cells,
+            src_w,
+            snk_cells,
+            snk_w,
+            src_nodes,
+            snk_nodes,
+            rhs,
+            (reduced, values[unknown]),
+        )
+
+    def _checked_field(self, pair: _PairRHS, x: np.ndarray) -> PotentialField:
+        """The checked (and if need be refined) field of one pair from its solution `x`."""
+        x, span, grid, error, refinements = self._checked(
+            x, pair.rhs, pair.src_nodes, pair.snk_nodes
+        )
         phi, grad_x, grad_y, low, high = grid
         # round-off allowance of the maximum principle: the error estimate, plus the
         # cancellation in x - bottom for potentials far from the grounded node's
@@ -504,12 +712,12 @@ class PotentialOperator:
                 f"the {self.label} potential violates the maximum principle "
                 f"(min {low:.3e}, max {high:.3e}); raise planner.gamma_floor_db"
             )
-        source = self._source(start_m, src_cells, src_w, 1.0, span)
-        sink = self._source(goal_m, snk_cells, snk_w, -1.0, span)
+        source = self._source(pair.start_m, pair.src_cells, pair.src_w, 1.0, span)
+        sink = self._source(pair.goal_m, pair.snk_cells, pair.snk_w, -1.0, span)
         return PotentialField(
             self,
-            start_cell,
-            goal_cell,
+            pair.start_cell,
+            pair.goal_cell,
             phi,
             grad_x,
             grad_y,
@@ -573,9 +781,10 @@ class PotentialOperator:
             )
         return x, span, grid, error, refinements
 
-    def _solve_reduced(self, nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """``A^-1 b`` of the grounded system for a sparse b (the benchmark's baseline swaps it)."""
-        return self.factor.solve_sparse(nodes, values)
+    def _solve_reduced_block(self, sources: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """``A^-1 b_j`` (m, nodes - 1) of the grounded system for sparse right-hand sides
+        ``(nodes, values)``, one block (the benchmark's naive baseline swaps it)."""
+        return self.factor.solve_block(sources)
 
     def _source(self, point_m, cells, weights, current, span) -> PointSource:
         k = 1.0 / np.sum(weights / self.conductance[cells[:, 0], cells[:, 1]])

@@ -37,7 +37,7 @@ import time
 import warnings
 from collections import Counter
 from contextlib import closing
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -209,6 +209,10 @@ class _Session:
     worker_cpu_s: float = 0.0
     worker_context_s: float = 0.0
     worker_rss_mb: dict[int, float] | None = None
+    #: workers' seconds per stage (:attr:`~hpfcan.study.tasks.ChunkResult.stage_s`), summed
+    worker_stage_s: dict[str, float] = field(default_factory=dict)
+    #: seconds this process spent writing chunk files
+    write_s: float = 0.0
 
 
 def _compute_missing(store, plan, spec, backend, done, progress: bool | None) -> _Session:
@@ -230,7 +234,12 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
             with warnings.catch_warnings(), closing(parallel(tasks)) as results:
                 warnings.filterwarnings("ignore", _UNUSED_TASKS_WARNING)
                 for result in results:
+                    t_write = time.perf_counter()
                     store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
+                    session.write_s += time.perf_counter() - t_write
+                    stages = session.worker_stage_s
+                    for stage, seconds in result.stage_s.items():
+                        stages[stage] = stages.get(stage, 0.0) + seconds
                     session.worker_busy_s += result.compute_s
                     session.worker_cpu_s += result.cpu_s
                     session.worker_context_s += result.context_s
@@ -288,6 +297,8 @@ def _manifest(plan, spec, backend, ws, in_region, table, session, timings) -> di
             "worker_cpu_ms_per_trajectory": 1e3 * session.worker_cpu_s / per_trajectory
             if per_trajectory
             else None,
+            "worker_stage_s": session.worker_stage_s,
+            "chunk_write_s": session.write_s,
         },
         "status_counts": by_method,
         "counts_by_status": overall,

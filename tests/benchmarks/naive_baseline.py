@@ -4,10 +4,11 @@ For every start/goal pair it solves the same grounded system ``A x = b`` as the 
 start and goal point currents, :meth:`PotentialOperator.solve`) with
 ``scipy.sparse.linalg.spsolve`` (SuperLU with its default COLAMD ordering: order, factor and
 solve again for every pair). That is what a straightforward implementation does; the engine
-instead factors L once per map and answers each pair with one sparse triangular solve
-(:mod:`hpfcan.planning.potential`). Assembly of L itself is not repeated here, which only
-flatters the baseline. Everything else (normalisation, the accuracy check, start circle,
-streamline, SNR sampling, metrics) is the same :func:`hpfcan.pipeline.pair.solve_pair` code.
+instead factors L once per map and answers the pairs with sparse triangular solves shared
+by blocks of pairs (:mod:`hpfcan.planning.potential`). Assembly of L itself is not repeated
+here, which only flatters the baseline. Everything else (normalisation, the accuracy check,
+start circle, streamline, SNR sampling, metrics) is the same
+:func:`hpfcan.pipeline.pair.solve_pairs` code.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ class NaiveDirichletOperator(PotentialOperator):
         b = np.zeros(self.nodes - 1)
         np.add.at(b, nodes, values)
         return spla.spsolve(self.grounded_laplacian, b)
+
+    def _solve_reduced_block(self, sources) -> np.ndarray:
+        """One `spsolve` per right-hand side of the block (no shared passes)."""
+        return np.array([self._solve_reduced(nodes, values) for nodes, values in sources])
 
 
 def naive_context(ctx: PlanningContext) -> PlanningContext:
