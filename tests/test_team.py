@@ -276,3 +276,18 @@ def test_mrt_and_zf_share_the_dcz_boundary_for_two_robots_at_0_db(team_room):
     mrt = team_sinr_db(cfg, ctx.channel, xy, "mrt")
     np.testing.assert_array_equal(zf <= 0, mrt <= 0)
     assert np.abs(zf - mrt).max() > 3  # ... although the SINR themselves differ
+
+
+def test_montecarlo_command_on_a_team_prints_the_shares(tmp_path):
+    import yaml
+
+    path = tmp_path / "team.yaml"
+    path.write_text(yaml.safe_dump(_tiny_team(trajectories=4, chunk_size=2).to_dict()))
+    result = CliRunner().invoke(
+        app, ["montecarlo", str(path), "--out", str(tmp_path / "mc"), "--workers", "1"]
+    )
+    assert result.exit_code == 0, result.output
+    table = pd.read_parquet(tmp_path / "mc" / "trajectories.parquet")
+    assert (table.loc[table["status"] == "reached", "n_samples"] > 0).all()
+    for method in ("aware_zf", "coupled_zf"):
+        assert method in result.output

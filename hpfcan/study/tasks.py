@@ -391,7 +391,7 @@ def _team_rows(ctx: PlanningContext, state: _MapState, trajectory_id: int):
     except SolverError as err:
         rows = [
             {"trajectory_id": trajectory_id, "agent": name, "method": method}
-            | {"status": SOLVER_ERROR, **where[name], "error": str(err)}
+            | {"status": SOLVER_ERROR, **where[name], "n_samples": 0, "error": str(err)}
             for method in TEAM_METHODS
             for name, _ in robots
         ]

@@ -34,7 +34,14 @@ TEAM_METHODS = tuple(f"{planner}_{kind}" for planner in TEAM_PLANNERS for kind i
 #: Columns of a team's ``samples.parquet``: ``snr_db`` is the SINR.
 SAMPLE_COLUMNS = ("agent", "method", "t_s", "s_m", "x_m", "y_m", "snr_db")
 #: Columns of ``agents.parquet``: one row per robot and method.
-AGENT_COLUMNS = ("agent", "method", "status", "arrival_s", *(c for c, _ in AGENT_METRICS))
+AGENT_COLUMNS = (
+    "agent",
+    "method",
+    "status",
+    "arrival_s",
+    *(c for c, _ in AGENT_METRICS),
+    "n_samples",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,9 +66,11 @@ class TeamResult:
                 if status != "reached":
                     metrics = dict.fromkeys(metrics, float("nan"))
                 arrival = float(run.arrival_s[k]) if status == "reached" else float("nan")
+                samples = int(run.travelling(k).sum()) if status == "reached" else 0
                 rows.append(
                     {"agent": name, "method": method, "status": status, "arrival_s": arrival}
                     | metrics
+                    | {"n_samples": samples}
                 )
         return rows
 
