@@ -265,11 +265,14 @@ def test_default_scenario_4000_trajectories(tmp_path):
     assert share["aware_zf"] <= share["aware"] and share["blind_zf"] <= share["blind"]
 
 
-#: issue 10, 1000 Fig. 5 pairs: blind / aware / aware_zf DCZ shares with one wall counted twice
-#: (the rule before) and with A1's rule (the NLOS fit holds the first wall), as measured there.
+#: 1000 Fig. 5 pairs: blind / aware / aware_zf DCZ shares with one wall counted twice (the rule
+#: before) and with A1's rule (the NLOS fit holds the first wall). Issue 10 measured 0.470 /
+#: 0.236 / 0.198 and 0.227 / 0.114 / 0.033 with the grid-snapped start circle; these are the
+#: shares with the start direction of issue 9 (point sources, exact near field), which moves the
+#: blind paths of many pairs.
 FIG5_SHARES = {
-    "every_wall": {"blind": 0.470, "aware": 0.236, "aware_zf": 0.198},
-    "a1": {"blind": 0.227, "aware": 0.114, "aware_zf": 0.033},
+    "every_wall": {"blind": 0.469, "aware": 0.241, "aware_zf": 0.1988},
+    "a1": {"blind": 0.195, "aware": 0.1074, "aware_zf": 0.0321},
 }
 
 
