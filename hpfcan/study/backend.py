@@ -8,8 +8,10 @@
   dask is the optional extra ``pip install 'hpfcan[dask]'``, imported only here.
 
 A scheduler address that is not ``[SCHEME://]HOST[:PORT]`` is refused before anything
-starts. Workers are started with SIGINT blocked (:func:`hpfcan.study.workers.sigint_blocked`),
-so a Ctrl-C reaches only the main process.
+starts. Local Dask workers are started with SIGINT blocked
+(:func:`hpfcan.study.workers.sigint_blocked`); loky workers ignore SIGINT from their first chunk
+on (:func:`hpfcan.study.workers.guard_worker`). Loky workers are not pre-started with SIGINT
+blocked: on a fresh clone that pre-start left the first two-worker study waiting for ever.
 
 Nothing here changes any number: every chunk is a pure function of the scenario and its
 index (:func:`hpfcan.study.montecarlo.compute_chunk`).
@@ -77,8 +79,6 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
     """Set up the backend of `mc` for the duration of the block (and tear it down after)."""
     if mc.backend == "loky":
         kwargs = {"n_jobs": mc.workers, "backend": "loky"}
-        if mc.workers > 1:
-            _start_loky_workers(kwargs)
         yield BackendInfo("loky", mc.workers, None, kwargs)
         return
     check_backend(mc)
@@ -126,16 +126,3 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
         workers = sum(client.nthreads().values())  # task slots: processes x threads
         stack.enter_context(parallel_config(backend="dask", client=client))
         yield BackendInfo("dask", workers, mc.scheduler, {"n_jobs": -1})
-
-
-def _start_loky_workers(kwargs: dict[str, Any]) -> None:
-    """Start joblib's reusable loky workers now, with SIGINT blocked (see the module docstring).
-
-    The run's own ``Parallel`` with the same arguments reuses these processes.
-    """
-    import os
-
-    from joblib import Parallel, delayed
-
-    with sigint_blocked():
-        Parallel(**kwargs)(delayed(os.getpid)() for _ in range(kwargs["n_jobs"]))
