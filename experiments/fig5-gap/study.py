@@ -21,12 +21,6 @@ import shutil
 
 import numpy as np
 import pandas as pd
-from hpfcan.output.figures import pyplot, save_figure
-from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.planning.trajectory import gradient_at
-from hpfcan.scenario.config import ScenarioConfig, load_config, parse_config
-from hpfcan.study.montecarlo import run_montecarlo
-
 from studylib import (
     HERE,
     PAPER_DCZ_SHARE,
@@ -38,6 +32,12 @@ from studylib import (
     pct,
     random_pairs,
 )
+
+from hpfcan.output.figures import pyplot, save_figure
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.trajectory import gradient_at
+from hpfcan.scenario.config import ScenarioConfig, load_config, parse_config
+from hpfcan.study.montecarlo import run_montecarlo
 
 RANK = 35
 NAME = "fig5-gap"

@@ -8,11 +8,9 @@ from __future__ import annotations
 import shutil
 
 import pandas as pd
-from hpfcan.scenario.config import load_config, parse_config
-
 from studylib import (
-    PAPER_DCZ_SHARE,
     HERE,
+    PAPER_DCZ_SHARE,
     Finding,
     Options,
     StudyResult,
@@ -22,6 +20,8 @@ from studylib import (
     pct,
     verdict,
 )
+
+from hpfcan.scenario.config import load_config, parse_config
 
 RANK = 30
 

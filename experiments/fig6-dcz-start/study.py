@@ -8,8 +8,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hpfcan.planning.analysis import dcz_exit
-
 from studylib import (
     Finding,
     Options,
@@ -18,6 +16,8 @@ from studylib import (
     solve,
     verdict,
 )
+
+from hpfcan.planning.analysis import dcz_exit
 
 RANK = 40
 

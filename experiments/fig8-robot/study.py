@@ -6,8 +6,6 @@ What the study runs and the claims it tests; its question is in README.md.
 from __future__ import annotations
 
 import numpy as np
-from hpfcan.planning.analysis import hausdorff_m
-
 from studylib import (
     Finding,
     Options,
@@ -16,6 +14,8 @@ from studylib import (
     solve,
     verdict,
 )
+
+from hpfcan.planning.analysis import hausdorff_m
 
 RANK = 50
 

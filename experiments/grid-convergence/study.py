@@ -20,12 +20,6 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-
-from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.planning.analysis import hausdorff_m
-from hpfcan.planning.trajectory import trace_from_best_start
-from hpfcan.scenario.config import load_config, parse_config
-
 from studylib import (
     HERE,
     PAPER_DCZ_SHARE,
@@ -38,6 +32,11 @@ from studylib import (
     pct,
     random_pairs,
 )
+
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.analysis import hausdorff_m
+from hpfcan.planning.trajectory import trace_from_best_start
+from hpfcan.scenario.config import load_config, parse_config
 
 RANK = 70
 NAME = "grid-convergence"

@@ -18,13 +18,13 @@ import time
 
 import numpy as np
 import pandas as pd
+from studylib import HERE, Finding, Options, StudyResult, config, montecarlo, out
+
 from hpfcan.methods.csi import csi_state, prediction_quality
 from hpfcan.output.figures import COLORS, pyplot, save_figure
 from hpfcan.pipeline import build_context
 from hpfcan.scenario.config import load_config, parse_config
 from hpfcan.study.report import BOOTSTRAP_RESAMPLES, BOOTSTRAP_STREAM
-
-from studylib import HERE, Finding, Options, StudyResult, config, montecarlo, out
 
 RANK = 95
 NAME = "partial-csi"

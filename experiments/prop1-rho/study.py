@@ -6,9 +6,6 @@ What the study runs and the claims it tests; its question is in README.md.
 from __future__ import annotations
 
 import numpy as np
-from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.planning.analysis import rho_variation, upsilon_phi_integral
-
 from studylib import (
     Finding,
     Options,
@@ -16,6 +13,9 @@ from studylib import (
     config,
     random_pairs,
 )
+
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.analysis import rho_variation, upsilon_phi_integral
 
 RANK = 60
 
