@@ -1,6 +1,6 @@
 """Output directories filled atomically, replacing only what hpfcan wrote.
 
-Everything is written into a hidden staging folder ``.NAME.partial-PID-XXXX`` beside the
+Everything is written into a hidden staging folder ``.NAME.partial-PID-<random suffix>`` beside the
 target and moved into place only when complete and sealed (:mod:`hpfcan.output.marker`), so
 an interrupted run never leaves a folder that looks finished. An existing target is replaced
 only when hpfcan wrote it and nothing else is in it
@@ -90,7 +90,7 @@ def _pid_alive(pid: int) -> bool:
 
 
 def _owner_pid(path: Path, tag: str) -> int | None:
-    """PID in a name ``.NAME.TAG-PID[-XXXX]``, or None."""
+    """PID in a name ``.NAME.TAG-PID[-<random suffix>]``, or None."""
     head = path.name.rsplit(f".{tag}-", 1)[-1].split("-", 1)[0]
     return int(head) if head.isdigit() else None
 

@@ -58,7 +58,7 @@ import numpy as np
 
 from hpfcan.planning.lattice_green import potential_kernel
 from hpfcan.planning.potential import PointSource, PotentialField
-from hpfcan.planning.trajectory import _path_free, gradient_at, interpolate_face_gradients
+from hpfcan.planning.trajectory import _rays_free, gradient_at, interpolate_face_gradients
 from hpfcan.scenario.grid import cell_index
 
 __all__ = ["StartCircle", "sample_start_circle", "near_field_gradient", "MAX_OFFSET_CELLS"]
@@ -176,9 +176,7 @@ def sample_start_circle(
     h = op.resolution_m
     # a point of S counts only if the straight segment from the start to it stays in the region
     blocked = ~op.in_region
-    free = np.array(
-        [_path_free(blocked, h, start[0], start[1], x, y) for x, y in points], dtype=bool
-    )
+    free = _rays_free(blocked, h, float(start[0]), float(start[1]), points)
     grad = near_field_gradient(field, points)
     rho = np.where(free, conductivity_at(field, points) * np.hypot(grad[:, 0], grad[:, 1]), np.nan)
     return StartCircle(angles, points, rho)
