@@ -36,7 +36,12 @@ def _versions() -> dict[str, str]:
 
 
 def provenance(cfg: ScenarioConfig) -> dict[str, Any]:
-    """Scenario, seed, config hash and library versions: stored with every output."""
+    """Scenario, seed, config hash and library versions: stored with every output.
+
+    ``config`` is the effective scenario (bases and overrides merged, defaults filled in);
+    ``overrides`` the command line's ``KEY=VALUE`` list verbatim and ``extends`` the base files
+    it was merged from.
+    """
     config = cfg.to_dict()
     text = json.dumps(config, sort_keys=True)
     return {
@@ -44,6 +49,9 @@ def provenance(cfg: ScenarioConfig) -> dict[str, Any]:
         "seed": cfg.seed,
         "config_sha256": hashlib.sha256(text.encode()).hexdigest(),
         "config": config,
+        "source": cfg.source,
+        "extends": list(cfg.bases),
+        "overrides": list(cfg.overrides),
         "versions": _versions(),
         "platform": platform.platform(),
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -36,6 +37,14 @@ from pydantic import (
 )
 
 from hpfcan.errors import ConfigError
+from hpfcan.scenario.compose import (
+    EXTENDS_KEY,
+    Layers,
+    apply_override,
+    merge,
+    parse_overrides,
+    resolve_extends,
+)
 from hpfcan.scenario.files import check_input_file, read_input_text
 
 __all__ = [
@@ -662,18 +671,33 @@ class ScenarioConfig(_Section):
     robot: RobotConfig = RobotConfig()
     geodesic: GeodesicConfig = GeodesicConfig()
     _source: str = PrivateAttr("<scenario>")
+    _overrides: tuple[str, ...] = PrivateAttr(())
+    _bases: tuple[str, ...] = PrivateAttr(())
 
     @property
     def source(self) -> str:
         """Where the scenario came from (its file path), for error messages."""
         return self._source
 
-    def with_source(self, source: str) -> ScenarioConfig:
-        """This scenario, remembering `source` as its origin."""
+    @property
+    def overrides(self) -> tuple[str, ...]:
+        """The command-line ``KEY=VALUE`` overrides laid over the file, verbatim."""
+        return self._overrides
+
+    @property
+    def bases(self) -> tuple[str, ...]:
+        """The files the scenario extends (``extends``, recursively), in merge order."""
+        return self._bases
+
+    def with_source(
+        self, source: str, overrides: tuple[str, ...] = (), bases: tuple[str, ...] = ()
+    ) -> ScenarioConfig:
+        """This scenario, remembering `source` as its origin, its overrides and its bases."""
         copy = self.model_copy()
         copy._source = source
+        copy._overrides = tuple(overrides)
+        copy._bases = tuple(bases)
         return copy
-
 
     @field_validator("name")
     @classmethod
@@ -940,7 +964,21 @@ def _as_yaml(value: Any) -> str:
     return yaml.safe_dump(value, default_flow_style=True).removesuffix("\n...\n").strip()
 
 
-def _format_validation_error(source: str, err: ValidationError) -> str:
+def _origin_note(layers: Layers | None, path: Sequence[Any], source: str) -> str:
+    """`` (from the command line (k=v))`` or `` (from base.yaml)`` when not set by `source`."""
+    origin = layers.origin_of(path) if layers is not None else None
+    return "" if origin is None or origin == source else f" (from {origin})"
+
+
+def _line_key(line: str) -> tuple[str, ...]:
+    """The dotted key a cross-field message starts with (``planner.step_m: ...``)."""
+    head = line.split(":", 1)[0]
+    return tuple(re.sub(r"\[\d+\]", "", head).split("."))
+
+
+def _format_validation_error(
+    source: str, err: ValidationError, layers: Layers | None = None
+) -> str:
     lines = [f"{source}: the scenario is not valid:"]
     for item in err.errors():
         loc = ".".join(
@@ -948,6 +986,7 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
         ).replace(".[", "[")
         # drop the discriminator tag pydantic inserts for tagged unions (e.g. "rectangle")
         loc = re.sub(r"\[(\d+)\]\.(rectangle|circle|polygon)", r"[\1]", loc)
+        path = [p for p in item["loc"] if p not in ("rectangle", "circle", "polygon")]
         message = item["msg"].removeprefix("Value error, ")
         if item["type"] == "extra_forbidden":
             message = "unknown field (check the spelling; see the documented scenario format)"
@@ -963,31 +1002,19 @@ def _format_validation_error(source: str, err: ValidationError) -> str:
             message += f", got {_as_yaml(item['input'])}"  # e.g. "seed: ... integer, got true"
         for i, line in enumerate(message.splitlines()):
             if not loc and line.split(".", 1)[0] in ScenarioConfig.model_fields:
-                lines.append(f"  {line}")
+                lines.append(f"  {line}{_origin_note(layers, _line_key(line), source)}")
             elif i == 0:
-                lines.append(f"  {loc or '(top level)'}: {line}")
+                note = _origin_note(layers, path, source)
+                lines.append(f"  {loc or '(top level)'}: {line}{note}")
             else:
                 lines.append(f"  {line}")
     return "\n".join(lines)
 
 
-def load_config_text(
-    text: str, source: str = "<string>", seed: int | None = None, base_dir: Path | None = None
-):
-    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed.
-
-    A relative ``channel.path`` is resolved against `base_dir` (the scenario file's folder
-    when called by :func:`load_config`) and must exist; without `base_dir` it is left as is.
-    """
-    if not text.strip():
-        raise ConfigError(f"{source}: the file is empty; see configs/paper-cluttered.yaml")
-    if len(text) > MAX_CONFIG_BYTES:
-        raise ConfigError(
-            f"{source}: {len(text):,} characters, more than the {MAX_CONFIG_BYTES:,} a scenario "
-            "may have; is it the right file?"
-        )
+def _load_yaml(text: str, source: str) -> Any:
+    """Scenario YAML `text` as data (:class:`_Loader`); every problem a ConfigError."""
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -997,23 +1024,101 @@ def load_config_text(
         raise ConfigError(f"{source}: YAML syntax error at {where}{problem}") from None
     except yaml.YAMLError as err:
         raise ConfigError(f"{source}: YAML error: {err}") from None
+
+
+def _scenario_mapping(text: str, source: str) -> dict[str, Any]:
+    """The mapping of one scenario file's `text` (its ``extends`` not yet resolved)."""
+    if not text.strip():
+        raise ConfigError(f"{source}: the file is empty; see configs/paper-cluttered.yaml")
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            f"{source}: {len(text):,} characters, more than the {MAX_CONFIG_BYTES:,} a scenario "
+            "may have; is it the right file?"
+        )
+    data = _load_yaml(text, source)
     if data is None:
         raise ConfigError(f"{source}: the file holds no settings; see configs/paper-cluttered.yaml")
-    return parse_config(data, source=source, seed=seed, base_dir=base_dir)
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{source}: the scenario must be a mapping of sections, got {type(data).__name__}"
+        )
+    return data
+
+
+def _read_scenario_file(path: Path) -> dict[str, Any]:
+    return _scenario_mapping(read_input_text(path, MAX_CONFIG_BYTES), str(path))
+
+
+def _override_value(text: str) -> Any:
+    """A command-line value read as a YAML scalar, list or mapping (scenario rules)."""
+    return _load_yaml(text, "value")
+
+
+def _compose(
+    data: dict[str, Any], source: str, base_dir: Path | None, overrides: Sequence[str]
+) -> Layers:
+    """`data` (of the file `source`) over its bases, with `overrides` on top."""
+    if EXTENDS_KEY in data:
+        if base_dir is None:
+            raise ConfigError(
+                f"{source}: extends needs the scenario's folder (load it from a file)"
+            )
+        path = Path(base_dir) / Path(source).name
+        layers = resolve_extends(path, _read_scenario_file, data=data, label=source)
+    else:
+        layers = Layers()
+        merge(layers, data, source)
+        layers.files.append(source)
+    for override in parse_overrides(overrides, _override_value):
+        apply_override(layers, override)
+    return layers
+
+
+def load_config_text(
+    text: str,
+    source: str = "<string>",
+    seed: int | None = None,
+    base_dir: Path | None = None,
+    overrides: Sequence[str] = (),
+):
+    """Parse and validate scenario YAML `text`; `seed` (if given) overrides the file's seed.
+
+    ``extends`` and a relative ``channel.path`` are resolved against `base_dir` (the scenario
+    file's folder when called by :func:`load_config`); `overrides` are ``KEY=VALUE`` strings
+    laid over the result (:mod:`hpfcan.scenario.compose`).
+    """
+    layers = _compose(_scenario_mapping(text, source), source, base_dir, overrides)
+    return parse_config(
+        layers.data,
+        source=source,
+        seed=seed,
+        base_dir=base_dir,
+        layers=layers,
+        overrides=overrides,
+    )
 
 
 def parse_config(
-    data: Any, source: str = "<dict>", seed: int | None = None, base_dir: Path | None = None
+    data: Any,
+    source: str = "<dict>",
+    seed: int | None = None,
+    base_dir: Path | None = None,
+    layers: Layers | None = None,
+    overrides: Sequence[str] = (),
 ) -> ScenarioConfig:
     """Validate already-parsed scenario data (a mapping); errors as for :func:`load_config`.
 
     The returned config remembers `source` (:attr:`ScenarioConfig.source`), so that later
-    errors about its contents (e.g. a start inside an obstacle) can name the file.
+    errors about its contents (e.g. a start inside an obstacle) can name the file. `layers`
+    (from :mod:`hpfcan.scenario.compose`) tells which file or override set each key, for the
+    error messages and the folder a relative path is resolved against.
     """
     if not isinstance(data, dict):
         raise ConfigError(
             f"{source}: the scenario must be a mapping of sections, got {type(data).__name__}"
         )
+    if EXTENDS_KEY in data and layers is None:
+        raise ConfigError(f"{source}: extends is resolved by load_config (it needs the file)")
     if seed is not None:
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
             raise ConfigError(f"--seed: must be an integer from 0 to {MAX_SEED}, got {seed}")
@@ -1021,25 +1126,46 @@ def parse_config(
     try:
         cfg = ScenarioConfig.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_format_validation_error(source, err)) from None
-    if base_dir is not None and cfg.channel.path is not None:
-        cfg = cfg.model_copy(update={"channel": cfg.channel.with_base_dir(base_dir)})
+        raise ConfigError(_format_validation_error(source, err, layers)) from None
+    path_dir = _folder_of(("channel", "path"), layers, base_dir)
+    if path_dir is not None and cfg.channel.path is not None:
+        cfg = cfg.model_copy(update={"channel": cfg.channel.with_base_dir(path_dir)})
         if not Path(cfg.channel.path).exists():
             raise ConfigError(
                 f"{source}: channel.path: {cfg.channel.path}: no such file (a relative path is "
-                f"resolved against the scenario's folder {base_dir})"
+                f"resolved against the folder of the file that sets it, {path_dir})"
             )
     if cfg.channel.path is not None and Path(cfg.channel.path).exists():
         check_input_file(cfg.channel.path, MAX_MAP_BYTES, f"{source}: channel.path")
-    return cfg.with_source(source)
+    files = tuple(layers.files[:-1]) if layers is not None else ()
+    return cfg.with_source(source, overrides=tuple(overrides), bases=files)
 
 
-def load_config(path: str | Path | None = None, seed: int | None = None) -> ScenarioConfig:
+def _folder_of(path: tuple[str, ...], layers: Layers | None, base_dir: Path | None) -> Path | None:
+    """The folder a relative path at key `path` is resolved against: that of the file that set
+    it (a base file's own folder), the working folder for a command-line value, else `base_dir`.
+    """
+    origin = layers.origin_of(path) if layers is not None else None
+    if origin is None or base_dir is None:
+        return base_dir
+    if origin in layers.files[:-1]:
+        return Path(origin).parent
+    if origin != layers.files[-1]:
+        return Path.cwd()  # a command-line override
+    return base_dir
+
+
+def load_config(
+    path: str | Path | None = None, seed: int | None = None, overrides: Sequence[str] = ()
+) -> ScenarioConfig:
     """Read and validate a scenario file (the shipped default when `path` is None).
 
-    Only a regular file of at most :data:`MAX_CONFIG_BYTES` is read (see
-    :mod:`hpfcan.scenario.files`).
+    Its ``extends`` bases are merged under it and `overrides` (``KEY=VALUE``) over it, see
+    :mod:`hpfcan.scenario.compose`. Only regular files of at most :data:`MAX_CONFIG_BYTES`
+    are read (see :mod:`hpfcan.scenario.files`).
     """
     path = default_config_path() if path is None else Path(path)
     text = read_input_text(path, MAX_CONFIG_BYTES)
-    return load_config_text(text, source=str(path), seed=seed, base_dir=path.parent)
+    return load_config_text(
+        text, source=str(path), seed=seed, base_dir=path.parent, overrides=overrides
+    )
