@@ -1,34 +1,11 @@
 # Two robots served together by the 4-antenna BS of the default room (configs/paper-cluttered.yaml):
 # one crosses the top of the room, one climbs the right half. Multi-user ZF and MRT along the joint
 # trajectories; the coupled planner re-plans each robot on its own ZF SINR given the other's plan.
+extends: paper-cluttered.yaml
 name: two-robots
-seed: 2016
-workspace:
-  size_m: [10.0, 10.0]
-  resolution_m: 0.05
-  obstacles:
-    - {shape: rectangle, min_m: [1.0, 2.0], max_m: [4.0, 2.6], loss_db: 12}
-    - {shape: rectangle, min_m: [4.4, 4.6], max_m: [5.6, 5.4], loss_db: 12}
-    - {shape: rectangle, min_m: [1.5, 5.6], max_m: [3.0, 6.2], loss_db: 12}
-    - {shape: rectangle, min_m: [2.2, 7.6], max_m: [2.6, 10.0], loss_db: 12}
-    - {shape: circle, center_m: [7.0, 7.0], radius_m: 0.5, loss_db: 5}
-    - {shape: polygon, vertices_m: [[6, 4], [8, 4], [7, 5.5]], loss_db: 12}
-base_station:
-  position_m: [5.0, 0.0]
-  antennas: 4
-  spacing_wavelengths: 0.5
 radio:
-  frequency_hz: 2.5e9
-  tx_power_dbm: 0
-  noise_power_dbm: -70
   power_allocation: equal
-channel:
-  model: log_distance
-planner:
-  dcz_threshold_db: 0.0
-  start_radius_m: 0.1
-  start_directions: 72
-  sample_spacing_m: 0.05
+agent: null                      # replaced by the list of robots below
 agents:
   - {name: top, start_m: [1.0, 9.0], goal_m: [9.0, 9.0]}
   - {name: right, start_m: [8.5, 1.0], goal_m: [5.0, 8.0]}
@@ -36,5 +13,3 @@ team:
   max_iterations: 4
 montecarlo:
   trajectories: 1000
-  workers: 2
-  min_separation_m: 1.0

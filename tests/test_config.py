@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -17,17 +18,34 @@ def test_every_shipped_config_validates(path):
     assert cfg.name == path.stem
 
 
-STUDY_CONFIGS = sorted((CONFIGS.parent / "experiments").glob("*/config.yaml"))
+STUDY_CONFIGS = sorted((CONFIGS.parent / "experiments").glob("*/config*.yaml"))
 
 
-@pytest.mark.parametrize("path", STUDY_CONFIGS, ids=lambda p: p.parent.name)
-def test_study_configs_validate_and_copies_stay_copies(path):
-    """Studies of the default room use it verbatim, so they cannot drift from it."""
+@pytest.mark.parametrize(
+    "path", STUDY_CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}"
+)
+def test_study_configs_validate_and_build_on_the_default_room(path):
+    """Studies of the default room extend it instead of copying it, so they cannot drift."""
     cfg = load_config(path)
+    assert "shape:" not in path.read_text()  # the room comes from configs/, never a copy
+    assert str(CONFIGS / "paper-cluttered.yaml") in [str(Path(b).resolve()) for b in cfg.bases]
+    default = load_config(CONFIGS / "paper-cluttered.yaml").to_dict()
     if cfg.name == "paper-cluttered":
-        assert path.read_text() == (CONFIGS / "paper-cluttered.yaml").read_text()
-    else:
+        assert cfg.to_dict() == default
+    elif path.name == "config.yaml":
         assert cfg.name == path.parent.name
+
+
+def test_shipped_configs_extend_the_default_instead_of_copying_it():
+    """Only files with a room of their own list obstacles; the rest extend a file that does."""
+    own_room = {"paper-cluttered.yaml", "office-rooms.yaml", "smoke.yaml"}
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        cfg = load_config(path)
+        assert ("shape:" in path.read_text()) == (path.name in own_room), path.name
+        assert bool(cfg.bases) == (path.name not in own_room), path.name
+        if cfg.bases:
+            room = load_config(CONFIGS / "paper-cluttered.yaml").workspace.obstacles
+            assert cfg.workspace.obstacles == room
 
 
 def test_default_is_paper_cluttered():

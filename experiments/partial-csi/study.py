@@ -44,10 +44,7 @@ LABELS = {
 def _rooms(quick: bool) -> dict[str, tuple]:
     """Room -> (scenario, static pairs, online pairs)."""
     default = config(NAME)
-    winner = load_config(HERE.parent / "configs" / "paper-winner.yaml").to_dict()
-    winner["csi"] = default.csi.model_dump(mode="json")
-    winner["montecarlo"] = default.montecarlo.model_dump(mode="json")
-    winner = parse_config(winner, source="paper-winner + experiments/partial-csi csi section")
+    winner = load_config(HERE / NAME / "config-winner.yaml")
     blind_site = default.model_copy(
         update={"csi": default.csi.model_copy(update={"trend": "distance"})}
     )
