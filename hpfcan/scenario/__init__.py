@@ -1,6 +1,7 @@
 """What the user describes: the scenario file, the room it makes and the grid over it.
 
 - :mod:`.config`: the YAML scenario schema (pydantic) and :func:`~.config.load_config`.
+- :mod:`.compose`: a scenario from layers: `extends` bases and KEY=VALUE overrides.
 - :mod:`.files`: input files: only regular files of a sane size are read.
 - :mod:`.geometry`: obstacle shapes: containment and ray crossings.
 - :mod:`.grid`: cell indexing and bilinear interpolation on the cell-centred grid.
