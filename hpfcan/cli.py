@@ -6,7 +6,6 @@ into one ``interrupted: ...`` line and exit code 130.
 
 from __future__ import annotations
 
-import math
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
@@ -19,6 +18,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_show_locals=False,
     no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     help=(
         "hpfcan: communication-aware navigation with harmonic potential fields.\n\n"
         "Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo"
@@ -29,9 +29,66 @@ ConfigArg = Annotated[
     Path | None,
     typer.Argument(help="Scenario YAML file (default: the shipped configs/paper-cluttered.yaml)."),
 ]
+OverridesArg = Annotated[
+    list[str] | None,
+    typer.Argument(
+        metavar="[KEY=VALUE]...",
+        help="Overrides laid over the scenario, e.g. planner.gamma_floor_db=-20 "
+        "montecarlo.extra_methods=[geodesic] (dotted keys, YAML values; null removes a key).",
+        show_default=False,
+    ),
+]
 SeedOpt = Annotated[
     int | None, typer.Option("--seed", help="Override the scenario's seed (non-negative).")
 ]
+
+
+def _flag(name: str, help: str):
+    """A boolean option shown and accepted as ``--name/--no-name``."""
+    return typer.Option(f"--{name}/--no-{name}", help=help, metavar="")
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from hpfcan._version import __version__
+
+        typer.echo(f"hpfcan {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_show_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """hpfcan: communication-aware navigation with harmonic potential fields."""
+
+
+def _load(config: Path | None, overrides: list[str] | None, seed: int | None = None):
+    """The scenario of a command: `config` (default: the shipped one, announced) with its
+    `overrides`; a first argument ``KEY=VALUE`` that is no file is an override of the default.
+    """
+    from hpfcan.scenario.config import default_config_path, load_config
+
+    overrides = list(overrides or [])
+    if config is not None and "=" in config.name and not config.exists():
+        overrides.insert(0, str(config))
+        config = None
+    if config is None:
+        typer.echo(f"running the shipped default scenario {default_config_path().name}")
+    return load_config(config, seed=seed, overrides=overrides)
+
+
+def _first_run_note() -> None:
+    """Say once per machine (numba cache) that the first run compiles the path tracer."""
+    from hpfcan.planning.trajectory import jit_cache_is_warm
+
+    if not jit_cache_is_warm():
+        typer.echo("note: first run: numba compiles the path tracer once (tens of seconds)")
 
 
 def _figure_formats(value: str) -> tuple[str, ...]:
@@ -90,25 +147,39 @@ def _interrupted(what: str) -> None:
     raise typer.Exit(code=130)
 
 
+#: Console columns of the per-method summary of `hpfcan solve`: (column, name, unit, format).
+#: The full table (mean CSE, rho on S, ...) is in summary.parquet; these fit 80 columns.
+SUMMARY_CONSOLE = (
+    ("method", "method", "", "{}"),
+    ("status", "status", "", "{}"),
+    ("length_m", "length", "[m]", "{:.2f}"),
+    ("mean_snr_db", "mean SNR", "[dB]", "{:.2f}"),
+    ("min_snr_db", "min SNR", "[dB]", "{:.2f}"),
+    ("dcz_percent", "DCZ", "[%]", "{:.1f}"),
+    ("upsilon", "Upsilon", "[m/(b/s/Hz)]", "{:.4g}"),
+    ("clearance_m", "clear.", "[m]", "{:.3f}"),
+)
+
+
 def _format_summary(summary) -> str:
-    columns = {
-        "method": "method",
-        "status": "status",
-        "length_m": "length [m]",
-        "mean_snr_db": "mean SNR [dB]",
-        "min_snr_db": "min SNR [dB]",
-        "dcz_fraction": "DCZ share",
-        "mean_cse_bps_hz": "mean CSE [b/s/Hz]",
-        "upsilon": "Upsilon [m/(b/s/Hz)]",
-        "clearance_m": "clearance [m]",
-        "rho_start": "rho on S",
-    }
-    table = summary[list(columns)].rename(columns=columns)
-    return table.to_string(index=False, float_format=lambda v: f"{v:.4g}")
+    from hpfcan.output.console import text_table
+
+    frame = summary.assign(dcz_percent=100 * summary["dcz_fraction"])
+    rows = frame[[key for key, *_ in SUMMARY_CONSOLE]].to_dict("records")
+    return text_table(rows, SUMMARY_CONSOLE)
 
 
 def _note_line(note: str) -> str:
     return note if note.startswith("warning:") else f"note: {note}"
+
+
+def _echo_wrapped(text: str, indent: str = "  ") -> None:
+    """A line of prose wrapped to the terminal width (at most 100 columns), indented after."""
+    import shutil
+    import textwrap
+
+    width = max(40, min(shutil.get_terminal_size((100, 24)).columns, 100))
+    typer.echo(textwrap.fill(text, width=width, subsequent_indent=indent, break_on_hyphens=False))
 
 
 def _floor_line(ctx) -> str:
@@ -122,16 +193,18 @@ def _floor_line(ctx) -> str:
 @app.command()
 def solve(
     config: ConfigArg = None,
+    overrides: OverridesArg = None,
     out: Annotated[
         Path | None, typer.Option("--out", help="Output directory (default: results/NAME-solve).")
     ] = None,
     seed: SeedOpt = None,
     overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
+        bool, _flag("overwrite", "Replace a non-empty output directory hpfcan wrote.")
     ] = False,
     figures: FiguresOpt = "png",
     no_figures: Annotated[
-        bool, typer.Option("--no-figures", help="Skip the figures (same as --figures none).")
+        bool,
+        typer.Option("--no-figures", help="Skip the figures (same as --figures none).", metavar=""),
     ] = False,
     trajectory: Annotated[
         int | None,
@@ -146,17 +219,18 @@ def solve(
 ) -> None:
     """Plan blind and communication-aware paths for one scenario and write results.
 
-    Example: hpfcan solve configs/paper-cluttered.yaml --out results/demo --overwrite
+    Example: hpfcan solve configs/paper-cluttered.yaml planner.gamma_floor_db=-20 --out
+    results/demo --overwrite
     """
     import warnings
 
-    from hpfcan.scenario.config import load_config
     from hpfcan.study.solve import run_solve
     from hpfcan.study.team_solve import run_team_solve
 
     formats = () if no_figures else figures
     try:
-        cfg = load_config(config, seed=seed)
+        cfg = _load(config, overrides, seed)
+        _first_run_note()
         _plan_resources(cfg, "solve", geodesic=_geodesic_installed())
         out_dir = out or Path("results") / (
             f"{cfg.name}-solve" if trajectory is None else f"{cfg.name}-pair-{trajectory}"
@@ -192,12 +266,13 @@ def solve(
         )
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
-    typer.echo(ctx.channel.summary())
-    typer.echo(_floor_line(ctx))
+    _echo_wrapped(ctx.channel.summary())
+    _echo_wrapped(_floor_line(ctx))
     typer.echo(_format_summary(outcome.summary))
-    typer.echo(outcome.pair.extras["aware_robot"].summary())
+    typer.echo("(every column, mean CSE and rho on S too: summary.parquet)")
+    _echo_wrapped(outcome.pair.extras["aware_robot"].summary())
     for note in outcome.notes:
-        typer.echo(_note_line(note))
+        _echo_wrapped(_note_line(note))
     total = sum(outcome.timings_s.values())
     typer.echo(f"wrote {outcome.out_dir}/ in {total:.2f} s")
 
@@ -206,24 +281,24 @@ def _echo_team(outcome) -> None:
     """The console summary of a multi-robot solve: one line per robot and method."""
     ctx = outcome.context
     typer.echo(ctx.workspace.summary())
-    typer.echo(ctx.channel.summary())
-    table = outcome.agents.copy()
-    table["dcz_fraction"] = 100 * table["dcz_fraction"]
-    columns = {
-        "agent": "robot",
-        "method": "method",
-        "status": "status",
-        "length_m": "length [m]",
-        "arrival_s": "arrival [s]",
-        "mean_sinr_db": "mean SINR [dB]",
-        "dcz_fraction": "DCZ [%]",
-        "mean_rate_bps_hz": "rate [b/s/Hz]",
-    }
-    shown = table[list(columns)].rename(columns=columns)
-    typer.echo(shown.to_string(index=False, float_format="%.2f"))
+    _echo_wrapped(ctx.channel.summary())
+    from hpfcan.output.console import text_table
+
+    table = outcome.agents.assign(dcz_percent=100 * outcome.agents["dcz_fraction"])
+    columns = (
+        ("agent", "robot", "", "{}"),
+        ("method", "method", "", "{}"),
+        ("status", "status", "", "{}"),
+        ("length_m", "length", "[m]", "{:.2f}"),
+        ("arrival_s", "arrival", "[s]", "{:.2f}"),
+        ("mean_sinr_db", "mean SINR", "[dB]", "{:.2f}"),
+        ("dcz_percent", "DCZ", "[%]", "{:.1f}"),
+        ("mean_rate_bps_hz", "rate", "[b/s/Hz]", "{:.2f}"),
+    )
+    typer.echo(text_table(table[[c[0] for c in columns]].to_dict("records"), columns))
     coupled = outcome.result.coupled
     rounds = ", ".join(f"{j:.1f}" for j in coupled.objective_by_round)
-    typer.echo(
+    _echo_wrapped(
         f"coupled planner: joint objective J by round {rounds} (round 0 = independent aware); "
         + ("converged" if coupled.converged else "stopped at the round limit")
     )
@@ -231,7 +306,9 @@ def _echo_team(outcome) -> None:
 
 
 @app.command()
-def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
+def validate(
+    config: ConfigArg = None, overrides: OverridesArg = None, seed: SeedOpt = None
+) -> None:
     """Check a scenario file (fields, geometry, reachability, memory, input files) without
     running it.
 
@@ -239,15 +316,14 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
     columns, coverage, duplicate or missing points, NaN, inf, zero channels), and the share of
     free cells at the conductivity floor is reported.
 
-    Example: hpfcan validate configs/paper-cluttered.yaml
+    Example: hpfcan validate configs/paper-cluttered.yaml workspace.resolution_m=0.1
     """
     import warnings
 
-    from hpfcan.scenario.config import load_config
     from hpfcan.scenario.workspace import build_workspace, check_agent
 
     try:
-        cfg = load_config(config, seed=seed)
+        cfg = _load(config, overrides, seed)
         plan = _plan_resources(cfg, "solve", geodesic=_geodesic_installed())
         ws = build_workspace(cfg.workspace, cfg.inflation_m)
         check_agent(ws, cfg)
@@ -260,12 +336,14 @@ def validate(config: ConfigArg = None, seed: SeedOpt = None) -> None:
                 ctx = build_context(cfg)
     except (HpfcanError, OSError) as err:
         _fail(err)
-    typer.echo(f"{config or 'default scenario'}: valid scenario '{cfg.name}' (seed {cfg.seed})")
+    typer.echo(f"{cfg.source}: valid scenario '{cfg.name}' (seed {cfg.seed})")
+    if cfg.overrides:
+        typer.echo(f"with overrides: {' '.join(cfg.overrides)}")
     typer.echo(ws.summary())
     typer.echo(f"hpfcan solve {plan.summary()}")
     if ctx is not None:
-        typer.echo(ctx.channel.summary())
-        typer.echo(_floor_line(ctx))
+        _echo_wrapped(ctx.channel.summary())
+        _echo_wrapped(_floor_line(ctx))
         for note in ctx.notes():
             typer.echo(_note_line(note))
         for warning in caught:
@@ -280,13 +358,14 @@ def _montecarlo_overrides(cfg, **values):
     from hpfcan.scenario.config import MonteCarloConfig
 
     given = {key: value for key, value in values.items() if value is not None}
+    flags = {"extra_methods": "extra-methods"}
     if "scheduler" in given and "backend" not in given:
         given["backend"] = "dask"  # --scheduler alone means the Dask backend
     try:
         section = MonteCarloConfig.model_validate({**cfg.montecarlo.model_dump(), **given})
     except ValidationError as err:
         problems = "; ".join(
-            f"--{'.'.join(str(p) for p in e['loc']) or 'option'}: "
+            f"--{flags.get(str(e['loc'][0]), str(e['loc'][0])) if e['loc'] else 'option'}: "
             f"{e['msg'].removeprefix('Value error, ')}"
             for e in err.errors()
         )
@@ -294,32 +373,112 @@ def _montecarlo_overrides(cfg, **values):
     return cfg.model_copy(update={"montecarlo": section})
 
 
+def _methods_list(value: str | None) -> list[str] | None:
+    if value is None:
+        return None
+    return [name.strip() for name in value.split(",") if name.strip()]
+
+
+TrajectoriesOpt = Annotated[
+    int | None, typer.Option("--trajectories", min=1, help="Number of start/goal pairs.")
+]
+WorkersOpt = Annotated[
+    int | None, typer.Option("--workers", min=1, help="Parallel worker processes.")
+]
+BackendOpt = Annotated[
+    str | None, typer.Option("--backend", help="loky (local processes) or dask.")
+]
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies --backend dask).",
+    ),
+]
+ExtraMethodsOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--extra-methods",
+        metavar="NAME,...",
+        help="Extra methods per pair: geodesic, aware_robot or both, comma-separated; "
+        "none for none (default: the scenario's montecarlo.extra_methods).",
+    ),
+]
+ResumeOpt = Annotated[bool, _flag("resume", "Continue the interrupted run stored in --out.")]
+
+
+def _study_config(config, overrides, seed, trajectories, workers, backend, scheduler, extra):
+    """The scenario of a Monte-Carlo command with its study options laid over it."""
+    cfg = _load(config, overrides, seed)
+    methods = _methods_list(extra)
+    if methods == ["none"]:
+        methods = []
+    cfg = _montecarlo_overrides(
+        cfg,
+        trajectories=trajectories,
+        workers=workers,
+        backend=backend,
+        scheduler=scheduler,
+        extra_methods=methods,
+    )
+    return _plan_resources(
+        cfg, "montecarlo", geodesic="geodesic" in cfg.montecarlo.extra_methods
+    ).cfg
+
+
+def _study_table(table) -> str:
+    """Trajectories by status and the pooled DCZ share [%] per method, at most 80 columns."""
+    from hpfcan.output.console import text_table
+    from hpfcan.study.report import pooled_from_trajectories
+
+    counts = table.pivot_table(
+        index="method",
+        columns="status",
+        values="trajectory_id",
+        aggfunc="count",
+        fill_value=0,
+        sort=False,
+    )
+    pooled = pooled_from_trajectories(table).reindex(counts.index)
+    statuses = [str(status) for status in counts.columns]
+    rows = [
+        {
+            "method": method,
+            **{s: int(counts.loc[method, s]) for s in statuses},
+            "dcz": pooled[method],
+        }
+        for method in counts.index
+    ]
+    columns = [
+        ("method", "method", "", "{}"),
+        *((s, s, "paths", "{}") for s in statuses),
+        ("dcz", "DCZ share", "[%]", "{:.1f}"),  # of the reached paths' samples; NaN: none
+    ]
+    return text_table([{**row, "dcz": 100 * row["dcz"]} for row in rows], columns)
+
+
 @app.command()
 def montecarlo(
     config: ConfigArg = None,
+    overrides: OverridesArg = None,
     out: Annotated[
         Path | None,
         typer.Option("--out", help="Output directory (default: results/NAME-montecarlo)."),
     ] = None,
-    trajectories: Annotated[
-        int | None, typer.Option("--trajectories", min=1, help="Number of start/goal pairs.")
-    ] = None,
-    workers: Annotated[
-        int | None, typer.Option("--workers", min=1, help="Parallel worker processes.")
-    ] = None,
-    backend: Annotated[
-        str | None, typer.Option("--backend", help="loky (local processes) or dask.")
-    ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            "--scheduler",
-            metavar="ADDRESS",
-            help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (implies --backend dask).",
+    trajectories: TrajectoriesOpt = None,
+    workers: WorkersOpt = None,
+    backend: BackendOpt = None,
+    scheduler: SchedulerOpt = None,
+    extra_methods: ExtraMethodsOpt = None,
+    resume: ResumeOpt = False,
+    overwrite: Annotated[
+        bool,
+        _flag(
+            "overwrite",
+            "Replace a finished run in --out that hpfcan wrote (checked by its marker); it is "
+            "removed when the new study starts, after every input was checked.",
         ),
-    ] = None,
-    resume: Annotated[
-        bool, typer.Option("--resume", help="Continue the interrupted run stored in --out.")
     ] = False,
     seed: SeedOpt = None,
 ) -> None:
@@ -327,21 +486,21 @@ def montecarlo(
 
     Defaults come from the scenario's `montecarlo:` section.
     Example: hpfcan montecarlo configs/paper-cluttered.yaml --out results/mc --workers 2
+    --extra-methods geodesic,aware_robot
     """
-    from hpfcan.scenario.config import load_config
     from hpfcan.study.montecarlo import run_montecarlo
-    from hpfcan.study.report import pooled_from_trajectories
 
     try:
-        cfg = load_config(config, seed=seed)
-        cfg = _montecarlo_overrides(
-            cfg, trajectories=trajectories, workers=workers, backend=backend, scheduler=scheduler
+        if resume and overwrite:
+            raise ConfigError(
+                "--resume continues the run in --out, --overwrite replaces it: give one"
+            )
+        cfg = _study_config(
+            config, overrides, seed, trajectories, workers, backend, scheduler, extra_methods
         )
-        cfg = _plan_resources(
-            cfg, "montecarlo", geodesic="geodesic" in cfg.montecarlo.extra_methods
-        ).cfg
+        _first_run_note()
         out_dir = out or Path("results") / f"{cfg.name}-montecarlo"
-        outcome = run_montecarlo(cfg, out_dir, resume=resume)
+        outcome = run_montecarlo(cfg, out_dir, resume=resume, overwrite=overwrite)
     except HpfcanError as err:
         _fail(err)
     except OSError as err:
@@ -353,29 +512,95 @@ def montecarlo(
         )
     manifest = outcome.manifest
     timings = manifest["timings_s"]
-    table = outcome.trajectories
-    typer.echo(
+    _echo_wrapped(
         f"{manifest['trajectories']} trajectories x {len(manifest['methods'])} methods "
         f"({', '.join(manifest['methods'])}) on {manifest['backend']}, "
         f"{manifest['workers']} worker(s): computed {manifest['computed_trajectories']}, "
         f"reused {manifest['reused_trajectories']}, {timings['total_s']:.1f} s"
     )
-    counts = table.pivot_table(
-        index="method",
-        columns="status",
-        values="trajectory_id",
-        aggfunc="count",
-        fill_value=0,
-        sort=False,
-    )
-    pooled = pooled_from_trajectories(table).reindex(counts.index)
-    counts["DCZ share (reached)"] = pooled.map(
-        lambda v: "n/a" if math.isnan(v) else f"{100 * v:.1f} %"  # NaN: no reached path
-    )
-    typer.echo(counts.to_string())
+    typer.echo(_study_table(outcome.trajectories))
     for note in manifest.get("notes", []):
         typer.echo(f"note: {note}")
     typer.echo(f"wrote {outcome.out_dir}/; figures and report: hpfcan plot {outcome.out_dir}")
+
+
+@app.command()
+def sweep(
+    config: ConfigArg = None,
+    overrides: OverridesArg = None,
+    param: Annotated[
+        list[str],
+        typer.Option(
+            "--param",
+            metavar="KEY=V1,V2,...",
+            help="The key to sweep and its values (YAML each; commas inside [] kept).",
+        ),
+    ] = ...,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output directory (default: results/NAME-sweep-KEY)."),
+    ] = None,
+    trajectories: TrajectoriesOpt = None,
+    workers: WorkersOpt = None,
+    backend: BackendOpt = None,
+    scheduler: SchedulerOpt = None,
+    extra_methods: ExtraMethodsOpt = None,
+    resume: ResumeOpt = False,
+    figures: FiguresOpt = "png,pdf",
+    seed: SeedOpt = None,
+) -> None:
+    """One Monte-Carlo study per value of a scenario key, one combined table and figure.
+
+    Every value runs with the scenario's seed, so the start/goal pairs are the same for every
+    value (when the key leaves the room as it is) and the differences are paired.
+    Example: hpfcan sweep configs/smoke.yaml --param radio.noise_power_dbm=-80,-70,-60
+    --out results/noise --trajectories 20
+    """
+    from hpfcan.study.sweep import SweepPoint, format_sweep_table, parse_param, run_sweep
+
+    try:
+        if len(param) > 1:
+            raise ConfigError(
+                "--param: give one key per sweep (a grid of several keys is not supported); "
+                "for a second key run one sweep per value, with KEY=VALUE after CONFIG"
+            )
+        key, values = parse_param(param[0])
+        points = [
+            SweepPoint(
+                value,
+                _study_config(
+                    config,
+                    [*(overrides or []), f"{key}={value}"],
+                    seed,
+                    trajectories,
+                    workers,
+                    backend,
+                    scheduler,
+                    extra_methods,
+                ),
+            )
+            for value in values
+        ]
+        _first_run_note()
+        out_dir = out or Path("results") / f"{points[0].cfg.name}-sweep-{key}"
+        outcome = run_sweep(key, points, out_dir, resume=resume, formats=figures)
+    except HpfcanError as err:
+        _fail(err)
+    except OSError as err:
+        _fail(err, "; the finished studies are kept: continue with the same command and --resume")
+    except KeyboardInterrupt:
+        _interrupted(
+            f"the finished chunks are saved in {out or 'the output directory'}; continue with "
+            "the same command and --resume"
+        )
+    for value, study in zip(values, outcome.studies, strict=True):
+        typer.echo(
+            f"{key}={value}: {study.manifest['trajectories']} trajectories, "
+            f"{study.computed_chunks} chunk(s) computed, {study.reused_chunks} reused"
+        )
+    typer.echo(format_sweep_table(outcome.table))
+    for path in outcome.files:
+        typer.echo(f"wrote {path}")
 
 
 @app.command()
@@ -404,7 +629,7 @@ def plot(
     if outcome.paired_lines:
         typer.echo("the price of ignoring the others:" if team else "pair by pair:")
     for line in outcome.paired_lines:
-        typer.echo(f"  {line.removeprefix('- ')}")
+        _echo_wrapped(f"  {line.removeprefix('- ')}", indent="    ")
     for path in [*outcome.figures, outcome.report_path]:
         typer.echo(f"wrote {path}")
 

@@ -291,7 +291,7 @@ def test_workers_are_capped_by_cores_and_memory_with_a_note():
 def test_cli_never_starts_a_thousand_workers(runner, tmp_path, monkeypatch):
     seen = {}
 
-    def fake_run(cfg, out_dir, resume=False, progress=None):
+    def fake_run(cfg, out_dir, resume=False, progress=None, overwrite=False):
         seen["workers"] = cfg.montecarlo.workers
         raise ConfigError("stop here")
 

@@ -5,6 +5,7 @@
 - :mod:`.staging`: output folders filled atomically, replacing only what hpfcan wrote.
 - :mod:`.marker`: the ``.hpfcan`` marker, the seal (SHA-256 of every file) and the folder lock.
 - :mod:`.atomic`: files replaced atomically (JSON).
+- :mod:`.console`: tables for the terminal (80 columns, units under the names).
 - :mod:`.figures`: every matplotlib figure (matplotlib is imported only here).
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,

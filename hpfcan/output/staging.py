@@ -35,7 +35,7 @@ from hpfcan.output.marker import (
     seal,
 )
 
-__all__ = ["staged_output", "resolve_out_dir", "clean_stale"]
+__all__ = ["staged_output", "resolve_out_dir", "clean_stale", "remove_replaceable"]
 
 #: Longest target name whose staging name still fits a 255-byte file name.
 _STAGING_NAME_ROOM = 32
@@ -154,6 +154,27 @@ def staged_output(out_dir: str | Path, kind: str, overwrite: bool = False) -> It
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def remove_replaceable(out_dir: Path, purpose: str) -> None:
+    """Delete the hpfcan output `out_dir` after the checks of ``--overwrite``.
+
+    Refused (ResultsError, nothing deleted) unless :func:`check_replaceable` passes and no
+    other process holds its lock; the folder is first renamed to a hidden ``.old-PID`` sibling
+    (restored by :func:`clean_stale` should this process die before it is gone).
+    """
+    check_replaceable(out_dir)
+    holder = lock_holder(out_dir)
+    if holder:
+        raise ResultsError(
+            f"{out_dir}: another {holder} is writing into it; wait for it to finish or choose "
+            "another --out"
+        )
+    with directory_lock(out_dir, purpose, remove=True):
+        check_replaceable(out_dir)
+        retired = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+        os.replace(out_dir, retired)
+    shutil.rmtree(retired, ignore_errors=True)
 
 
 def _move_into_place(staging: Path, out_dir: Path, kind: str) -> None:

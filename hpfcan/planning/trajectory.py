@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -54,6 +55,7 @@ __all__ = [
     "gradient_at",
     "segment_is_free",
     "STATUS",
+    "jit_cache_is_warm",
 ]
 
 STATUS = ("reached", "stagnated", "max_steps", "blocked", "start_blocked")
@@ -386,3 +388,17 @@ def resample_by_arc_length(xy_m: np.ndarray, spacing_m: float) -> tuple[np.ndarr
     if total - s[-1] > 1e-9:
         s = np.append(s, total)
     return s, point_at_arc_length(xy_m, s)
+
+
+def jit_cache_is_warm() -> bool:
+    """True when numba's on-disk cache already holds the compiled tracer (``_trace``).
+
+    The first call of a ``cache=True`` function compiles it (tens of seconds) and writes an
+    index file beside the module (or under ``NUMBA_CACHE_DIR``); later processes load it. A
+    numba without that cache layout counts as warm, so no note is printed then.
+    """
+    try:
+        index = Path(_trace._cache._cache_file._index_path)
+    except AttributeError:
+        return True
+    return index.is_file()

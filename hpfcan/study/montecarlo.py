@@ -47,7 +47,7 @@ import pandas as pd
 from hpfcan.errors import ConfigError, ResultsError
 from hpfcan.methods import available_extra_methods
 from hpfcan.output.provenance import provenance
-from hpfcan.output.staging import clean_stale, resolve_out_dir
+from hpfcan.output.staging import clean_stale, remove_replaceable, resolve_out_dir
 from hpfcan.pipeline import REACHED
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.workspace import build_workspace, check_agent
@@ -318,20 +318,27 @@ def run_montecarlo(
     out_dir: str | Path,
     resume: bool = False,
     progress: bool | None = None,
+    overwrite: bool = False,
 ) -> MonteCarloOutcome:
     """Run (or, with `resume`, finish) the study of `cfg` into `out_dir`.
 
     A non-empty `out_dir` is refused unless `resume` is set; then only the chunks that are
-    not on disk are computed, and a finished run is returned as it is. `progress` shows a
-    progress bar (None: only on a terminal outside CI).
+    not on disk are computed, and a finished run is returned as it is. With `overwrite` a
+    finished hpfcan output in `out_dir` (its marker, manifest and nothing foreign, no lock
+    held: :func:`~hpfcan.output.marker.check_replaceable`) is removed once every input has been
+    checked, and the study starts afresh. `progress` shows a progress bar (None: only on a
+    terminal outside CI).
     """
+    if resume and overwrite:
+        raise ConfigError("resume and overwrite exclude each other")
     from hpfcan.study.backend import check_backend, parallel_backend
 
     t_start = time.perf_counter()
     out_dir = resolve_out_dir(out_dir)
     clean_stale(out_dir)
     store = ChunkStore(out_dir)
-    store.check_usable(resume)
+    if not overwrite:
+        store.check_usable(resume)  # before any work; with overwrite once the old run is gone
     ws = build_workspace(cfg.workspace, cfg.inflation_m)
     check_agent(ws, cfg)
     region_label = int(ws.region_of(np.asarray(cfg.robots[0][1].start_m)))
@@ -340,6 +347,9 @@ def run_montecarlo(
     _check_extra_methods(cfg)
     check_backend(cfg.montecarlo)
     inputs = input_digests(cfg)
+    if overwrite and not store.is_empty():
+        remove_replaceable(out_dir, "montecarlo --overwrite")
+    store.check_usable(resume)
     fingerprint = {
         "study_sha256": study_fingerprint(cfg, inputs),
         "study": study_config(cfg),

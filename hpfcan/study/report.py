@@ -316,9 +316,32 @@ def _display(stats: pd.DataFrame) -> pd.DataFrame:
     return shown[list(STAT_COLUMNS)].rename(columns=STAT_COLUMNS)
 
 
+#: Console columns of :func:`format_table` (report.md has every column of STAT_COLUMNS).
+CONSOLE_COLUMNS = (
+    ("method", "method", "", "{}"),
+    ("reached_of", "reached", "", "{}"),
+    ("mean_snr_db", "mean SNR", "[dB]", "{:.2f}"),
+    ("p10_snr_db", "10th pct", "SNR [dB]", "{:.2f}"),
+    ("dcz_percent", "DCZ", "[%]", "{:.1f}"),
+    ("dcz_interval", "95 % interval", "[%]", "{}"),
+    ("mean_length_m", "mean length", "[m]", "{:.2f}"),
+)
+
+
 def format_table(stats: pd.DataFrame) -> str:
-    """The per-method table as aligned text for the terminal."""
-    return _display(stats).to_string(index=False)
+    """The per-method table as aligned text for an 80-column terminal (DCZ share in %)."""
+    from hpfcan.output.console import text_table
+
+    rows = [
+        {
+            **row,
+            "reached_of": f"{row['reached']}/{row['trajectories']}",
+            "dcz_percent": 100 * row["dcz_share"],
+            "dcz_interval": _interval(row["dcz_low"], row["dcz_high"]).removesuffix(" %"),
+        }
+        for row in stats.to_dict("records")
+    ]
+    return text_table(rows, CONSOLE_COLUMNS)
 
 
 def _markdown_table(frame: pd.DataFrame) -> str:

@@ -138,6 +138,24 @@ def _table(stats: pd.DataFrame) -> pd.DataFrame:
     )
 
 
+def _console_table(table: pd.DataFrame) -> str:
+    """:func:`_table` for an 80-column terminal: units under the names."""
+    from hpfcan.output.console import text_table
+
+    names = {
+        "method": ("method", ""),
+        "reached": ("reached", ""),
+        "mean SINR [dB]": ("mean SINR", "[dB]"),
+        "10th pct SINR [dB]": ("10th pct", "SINR [dB]"),
+        "DCZ share": ("DCZ", ""),
+        "DCZ 95 %": ("DCZ 95 %", "interval"),
+        "sum rate [b/s/Hz]": ("sum rate", "[b/s/Hz]"),
+        "worst robot [b/s/Hz]": ("worst robot", "[b/s/Hz]"),
+    }
+    columns = [(key, *names[key], "{}") for key in table.columns]
+    return text_table(table.to_dict("records"), columns)
+
+
 def _price_lines(price: dict[str, float]) -> list[str]:
     return [
         f"- coupled vs aware (ZF), {price['paired_draws']:.0f} paired draws: sum rate "
@@ -227,6 +245,6 @@ def _team_plot(result: ResultDir, formats: Sequence[str]) -> PlotOutcome:
     tmp.write_text("\n".join(text), encoding="utf-8")
     tmp.replace(report_path)
     add_to_seal(result.root, [*figures, report_path])  # hpfcan wrote them: --overwrite may go
-    shown = table.to_string(index=False)
+    shown = _console_table(table)
     paired = pd.DataFrame([price])
     return PlotOutcome(stats, paired, figures, Path(report_path), shown, _price_lines(price))
