@@ -1028,3 +1028,76 @@ def paired_figure(tables: dict[tuple[str, str], object], title: str):
     )
     fig.suptitle(title)
     return fig
+
+
+#: Unit of a scenario key by its suffix (the scenario's naming convention).
+_KEY_UNITS = {"_dbm": "dBm", "_db": "dB", "_hz": "Hz", "_m": "m", "_s": "s", "_m_s": "m/s"}
+
+
+def key_label(key: str) -> str:
+    """An axis label for scenario key `key`: ``radio.noise_power_dbm [dBm]``."""
+    for suffix in sorted(_KEY_UNITS, key=len, reverse=True):
+        if key.endswith(suffix):
+            return f"{key} [{_KEY_UNITS[suffix]}]"
+    return key
+
+
+def sweep_figure(key: str, table):
+    """DCZ share [%] (95 % bootstrap interval as error bars) and mean SNR [dB] against the
+    swept value, one line per method (`table`: :data:`hpfcan.study.sweep.SWEEP_COLUMNS`).
+
+    Numeric values are placed on a linear axis, other values (names, lists) at equal steps.
+    """
+    plt = pyplot()
+    fig = plt.figure(figsize=(FULL_WIDTH_IN, 3.9), layout="constrained")
+    ax_dcz, ax_snr = fig.subplots(1, 2, sharex=True)
+    values = list(dict.fromkeys(table["value"]))
+    numeric = bool(np.all(np.isfinite(table["value_numeric"].to_numpy(dtype=float))))
+    position = (
+        dict(zip(table["value"], table["value_numeric"], strict=True))
+        if numeric
+        else {value: float(k) for k, value in enumerate(values)}
+    )
+    for method, rows in table.groupby("method", sort=False):
+        style = method_style(method)
+        x = np.array([position[v] for v in rows["value"]])
+        order = np.argsort(x, kind="stable")
+        share = rows["dcz_share_pct"].to_numpy(dtype=float)[order]
+        low = rows["dcz_low_pct"].to_numpy(dtype=float)[order]
+        high = rows["dcz_high_pct"].to_numpy(dtype=float)[order]
+        errors = np.vstack([share - low, high - share])
+        errors = np.where(np.isfinite(errors), errors, 0.0)
+        label = LABELS.get(method, method)
+        ax_dcz.errorbar(
+            x[order],
+            share,
+            yerr=errors,
+            capsize=3,
+            marker="o",
+            markersize=4,
+            label=label,
+            **style.kwargs(linewidth=1.6),
+        )
+        ax_snr.plot(
+            x[order],
+            rows["mean_snr_db"].to_numpy(dtype=float)[order],
+            marker="o",
+            markersize=4,
+            **style.kwargs(linewidth=1.6),
+        )
+    for ax in (ax_dcz, ax_snr):
+        ax.set_xlabel(key_label(key))
+        ax.grid(alpha=0.3)
+        if not numeric:
+            ax.set_xticks(range(len(values)), values)
+    ax_dcz.set_ylabel("DCZ share of the samples [%]")
+    top = np.nanmax(table["dcz_high_pct"].to_numpy(dtype=float), initial=0.0)
+    ax_dcz.set_ylim(0, max(5.0, 1.15 * top))  # an all-zero share still shows a readable axis
+    ax_dcz.set_title("DCZ share (bars: 95 % bootstrap interval)")
+    ax_snr.set_ylabel("mean SNR along the paths [dB]")
+    ax_snr.set_title("mean SNR")
+    handles, labels = ax_dcz.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
+    trajectories = int(table["trajectories"].max()) if len(table) else 0
+    fig.suptitle(f"Sweep of {key}: {trajectories} trajectories per value, one seed for all")
+    return fig

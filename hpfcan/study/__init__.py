@@ -10,6 +10,7 @@
 - :mod:`.calibrate`: `hpfcan calibrate`: WINNER II A1 drops against their tables.
 - :mod:`.team_solve`: `hpfcan solve` for a multi-robot scenario (``agents:``).
 - :mod:`.resources`: the memory and worker estimate every command checks first.
+- :mod:`.sweep`: `hpfcan sweep`: one Monte-Carlo study per value of a key, one table and figure.
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
 hpfcan.robot, hpfcan.pipeline, hpfcan.methods, hpfcan.team, hpfcan.output
