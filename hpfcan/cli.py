@@ -32,9 +32,9 @@ ConfigArg = Annotated[
 OverridesArg = Annotated[
     list[str] | None,
     typer.Argument(
-        metavar="[KEY=VALUE]...",
+        metavar="KEY=VALUE",
         help="Overrides laid over the scenario, e.g. planner.gamma_floor_db=-20 "
-        "montecarlo.extra_methods=[geodesic] (dotted keys, YAML values; null removes a key).",
+        "montecarlo.extra_methods=\\[geodesic] (dotted keys, YAML values; null removes a key).",
         show_default=False,
     ),
 ]
@@ -648,7 +648,7 @@ def calibrate(
         int, typer.Option("--seed", min=0, max=2**63 - 1, help="Seed of the drops.")
     ] = 2016,
     overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="Replace a non-empty output directory.")
+        bool, _flag("overwrite", "Replace a non-empty output directory hpfcan wrote.")
     ] = False,
 ) -> None:
     """Draw independent WINNER II A1 drops and compare their statistics with the tables.

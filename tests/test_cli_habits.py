@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 
-import click
 import pandas as pd
 import pytest
 import typer
@@ -72,12 +71,14 @@ def test_dash_h_is_help_everywhere(runner, command):
 # --- boolean flags ---------------------------------------------------------------------------
 def _bool_options(name):
     command = typer.main.get_command(app).commands[name]
-    return command, [p for p in command.params if isinstance(p, click.Option) and p.is_flag]
+    options = [p for p in command.params if p.param_type_name == "option"]
+    return command, [p for p in options if p.is_flag]
 
 
 @pytest.mark.parametrize("name", COMMANDS)
 def test_every_boolean_flag_accepts_what_it_shows(name):
     command, flags = _bool_options(name)
+    assert [f for f in flags if f.name != "help"] or name in ("validate", "plot")
     for option in flags:
         if option.name == "help":
             continue
