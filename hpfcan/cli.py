@@ -68,9 +68,10 @@ def _main(
     """hpfcan: communication-aware navigation with harmonic potential fields."""
 
 
-def _load(config: Path | None, overrides: list[str] | None, seed: int | None = None):
-    """The scenario of a command: `config` (default: the shipped one, announced) with its
-    `overrides`; a first argument ``KEY=VALUE`` that is no file is an override of the default.
+def _load(config: Path | None, overrides: list[str] | None, seed: int | None = None, announce=True):
+    """The scenario of a command: `config` (default: the shipped one, announced unless
+    `announce` is false) with its `overrides`; a first argument ``KEY=VALUE`` that is no file
+    is an override of the default.
     """
     from hpfcan.scenario.config import default_config_path, load_config
 
@@ -78,7 +79,7 @@ def _load(config: Path | None, overrides: list[str] | None, seed: int | None = N
     if config is not None and "=" in config.name and not config.exists():
         overrides.insert(0, str(config))
         config = None
-    if config is None:
+    if config is None and announce:
         typer.echo(f"running the shipped default scenario {default_config_path().name}")
     return load_config(config, seed=seed, overrides=overrides)
 
@@ -408,9 +409,11 @@ ExtraMethodsOpt = Annotated[
 ResumeOpt = Annotated[bool, _flag("resume", "Continue the interrupted run stored in --out.")]
 
 
-def _study_config(config, overrides, seed, trajectories, workers, backend, scheduler, extra):
+def _study_config(
+    config, overrides, seed, trajectories, workers, backend, scheduler, extra, announce=True
+):
     """The scenario of a Monte-Carlo command with its study options laid over it."""
-    cfg = _load(config, overrides, seed)
+    cfg = _load(config, overrides, seed, announce)
     methods = _methods_list(extra)
     if methods == ["none"]:
         methods = []
@@ -577,9 +580,10 @@ def sweep(
                     backend,
                     scheduler,
                     extra_methods,
+                    announce=k == 0,
                 ),
             )
-            for value in values
+            for k, value in enumerate(values)
         ]
         _first_run_note()
         out_dir = out or Path("results") / f"{points[0].cfg.name}-sweep-{key}"
