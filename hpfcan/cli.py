@@ -338,6 +338,8 @@ def validate(
     except (HpfcanError, OSError) as err:
         _fail(err)
     typer.echo(f"{cfg.source}: valid scenario '{cfg.name}' (seed {cfg.seed})")
+    if cfg.bases:
+        typer.echo(f"extends: {', '.join(cfg.bases)}")
     if cfg.overrides:
         typer.echo(f"with overrides: {' '.join(cfg.overrides)}")
     typer.echo(ws.summary())
@@ -515,11 +517,13 @@ def montecarlo(
         )
     manifest = outcome.manifest
     timings = manifest["timings_s"]
+    # a complete run found by --resume is returned as stored: this session computed nothing
+    computed = manifest["computed_trajectories"] if outcome.computed_chunks else 0
     _echo_wrapped(
         f"{manifest['trajectories']} trajectories x {len(manifest['methods'])} methods "
         f"({', '.join(manifest['methods'])}) on {manifest['backend']}, "
-        f"{manifest['workers']} worker(s): computed {manifest['computed_trajectories']}, "
-        f"reused {manifest['reused_trajectories']}, {timings['total_s']:.1f} s"
+        f"{manifest['workers']} worker(s): computed {computed}, "
+        f"reused {manifest['trajectories'] - computed}, {timings['total_s']:.1f} s"
     )
     typer.echo(_study_table(outcome.trajectories))
     for note in manifest.get("notes", []):

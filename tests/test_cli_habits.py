@@ -121,10 +121,13 @@ def test_duplicate_override_keys_are_refused(runner):
     _clean_failure(result, "seed is given twice")
 
 
-def test_validate_reports_the_overrides(runner):
+def test_validate_reports_the_bases_and_overrides(runner):
     output = _ok(runner.invoke(app, ["validate", str(SMOKE), "workspace.resolution_m=0.05"]))
     assert "80 x 60 cells" in output
     assert "with overrides: workspace.resolution_m=0.05" in output
+    assert "extends" not in output
+    output = _ok(runner.invoke(app, ["validate", str(CONFIGS / "paper-winner.yaml")]))
+    assert f"extends: {CONFIGS / 'paper-cluttered.yaml'}" in output
 
 
 def test_solve_records_overrides_in_config_and_manifest(runner, tmp_path, warm_jit):
@@ -217,7 +220,8 @@ def test_resume_with_other_overrides_is_refused(runner, tmp_path, warm_jit):
     (out / "manifest.json").unlink()  # as if interrupted before the end
     result = _mc(runner, out, "--resume", "radio.noise_power_dbm=-80")
     _clean_failure(result, "different Monte-Carlo study", "radio.noise_power_dbm")
-    _ok(_mc(runner, out, "--resume", "montecarlo.workers=1"))  # execution settings may differ
+    resumed = _ok(_mc(runner, out, "--resume", "montecarlo.workers=1"))  # may differ
+    assert "computed 0, reused 3" in " ".join(resumed.split())  # nothing recomputed
 
 
 # --- console tables: 80 columns, DCZ in percent -------------------------------------------------
