@@ -79,6 +79,8 @@ def _load(config: Path | None, overrides: list[str] | None, seed: int | None = N
     if config is not None and "=" in config.name and not config.exists():
         overrides.insert(0, str(config))
         config = None
+    if seed is not None and any(o.partition("=")[0].strip() == "seed" for o in overrides):
+        raise ConfigError("the seed is given twice (--seed and seed=...); give it once")
     if config is None and announce:
         typer.echo(f"running the shipped default scenario {default_config_path().name}")
     return load_config(config, seed=seed, overrides=overrides)

@@ -119,6 +119,10 @@ def test_a_bad_override_is_one_clear_error_on_every_command(runner, tmp_path, co
 def test_duplicate_override_keys_are_refused(runner):
     result = runner.invoke(app, ["validate", str(SMOKE), "seed=1", "seed=2"])
     _clean_failure(result, "seed is given twice")
+    result = runner.invoke(app, ["validate", str(SMOKE), "seed=1", "--seed", "2"])
+    _clean_failure(result, "the seed is given twice (--seed and seed=...)")
+    result = runner.invoke(app, ["sweep", str(SMOKE), "--param", "seed=1,2", "--seed", "2"])
+    _clean_failure(result, "the seed is given twice")
 
 
 def test_validate_reports_the_bases_and_overrides(runner):
