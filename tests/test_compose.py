@@ -84,6 +84,24 @@ def test_a_file_extending_itself_is_a_cycle(tmp_path):
         load_config(tmp_path / "a.yaml")
 
 
+def test_chains_and_lists_of_bases_are_bounded(tmp_path):
+    from hpfcan.scenario.compose import MAX_EXTENDS_DEPTH, MAX_EXTENDS_FILES
+
+    _write(tmp_path / "c0.yaml", SMOKE)
+    for k in range(1, MAX_EXTENDS_DEPTH + 1):
+        _write(tmp_path / f"c{k}.yaml", {"extends": f"c{k - 1}.yaml"})
+    # c15 .. c0: a chain of MAX_EXTENDS_DEPTH files loads, one more does not
+    assert load_config(tmp_path / f"c{MAX_EXTENDS_DEPTH - 1}.yaml").name == "smoke"
+    with pytest.raises(ConfigError, match="chain longer than"):
+        load_config(tmp_path / f"c{MAX_EXTENDS_DEPTH}.yaml")
+    names = [f"b{k}.yaml" for k in range(MAX_EXTENDS_FILES)]
+    for name in names:
+        _write(tmp_path / name, {"seed": 1})
+    _write(tmp_path / "wide.yaml", {"extends": ["c0.yaml", *names]})
+    with pytest.raises(ConfigError, match=f"more than {MAX_EXTENDS_FILES} files"):
+        load_config(tmp_path / "wide.yaml")
+
+
 def test_a_missing_base_names_the_extending_file_and_the_base(tmp_path):
     child = _write(tmp_path / "child.yaml", {"extends": "nowhere/base.yaml", "name": "x"})
     with pytest.raises(ConfigError) as err:

@@ -31,6 +31,7 @@ from hpfcan.errors import ConfigError
 __all__ = [
     "EXTENDS_KEY",
     "MAX_EXTENDS_DEPTH",
+    "MAX_EXTENDS_FILES",
     "Override",
     "Layers",
     "merge",
@@ -42,8 +43,10 @@ __all__ = [
 
 #: The key of a scenario that names its base file(s).
 EXTENDS_KEY = "extends"
-#: Longest chain of bases (a scenario extending a scenario extending ... ).
+#: Longest chain of files, the scenario itself included (a extends b extends c ...).
 MAX_EXTENDS_DEPTH = 16
+#: Most files one scenario may be built from (each read once, at most 1 MB).
+MAX_EXTENDS_FILES = 64
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 KeyPath = tuple[str, ...]
@@ -238,6 +241,8 @@ def _collect(path, read_mapping, chain: tuple[Path, ...], ordered: list, data=No
         raise ConfigError(f"{path}: extends chain longer than {MAX_EXTENDS_DEPTH} files")
     if any(file.resolve() == resolved for file, _ in ordered):
         return
+    if len(ordered) >= MAX_EXTENDS_FILES:
+        raise ConfigError(f"{path}: a scenario built from more than {MAX_EXTENDS_FILES} files")
     data = dict(read_mapping(path) if data is None else data)
     bases = data.pop(EXTENDS_KEY, None)
     if isinstance(bases, str):
