@@ -20,7 +20,13 @@ from hpfcan.scenario.config import (
     load_config,
     parse_config,
 )
-from hpfcan.scenario.geometry import box_distance, contains, polygon_vertices, segment_distance
+from hpfcan.scenario.geometry import (
+    box_distance,
+    contains,
+    polygon_vertices,
+    polyline_distance,
+    segment_distance,
+)
 from hpfcan.scenario.workspace import build_workspace, check_agent
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -93,6 +99,29 @@ def test_segment_and_box_distances_match_dense_sampling(name):
         sampled_box = _sampled_distance(shape, np.vstack([outline, inside]))
         assert boxes[k] <= sampled_box + 1e-12
         assert boxes[k] >= sampled_box - SAMPLE_M
+
+
+@pytest.mark.parametrize("name", sorted(SHAPES))
+def test_polyline_distance_is_the_least_segment_distance_bit_for_bit(name):
+    """The compiled clearance pass equals the vectorised per-segment distances' minimum, to the
+    last bit, on random walks that stay clear, graze and enter the shape (and one point)."""
+    shape = SHAPES[name]
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        steps = rng.normal(0.0, 0.05 * (1 + trial % 4), (int(rng.integers(1, 80)), 2))
+        xy = rng.uniform(0.0, 5.0, 2) + np.cumsum(steps, axis=0)
+        a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
+        assert polyline_distance(shape, xy) == segment_distance(shape, a, b).min()
+
+
+def test_clearance_is_the_least_of_the_clearance_matrix():
+    ws = build_workspace(
+        WorkspaceConfig(size_m=(5.0, 5.0), resolution_m=0.1, obstacles=list(SHAPES.values()))
+    )
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        xy = np.clip(rng.uniform(0, 5, 2) + np.cumsum(rng.normal(0, 0.1, (50, 2)), axis=0), 0, 5)
+        assert ws.clearance_m(xy) == ws.clearances_m(xy).min()
 
 
 def test_grown_obstacles_leave_exactly_the_cells_far_enough():

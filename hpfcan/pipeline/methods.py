@@ -134,16 +134,18 @@ def method_result(
     start_angle_deg: float,
     branches: int = 1,
     resampled=None,
+    clearance_m: float | None = None,
 ) -> MethodResult:
     """Evaluate one method's path (samples, DCZ flags, metrics, clearance of the polyline
     `xy_m`) into a :class:`MethodResult`.
 
     A path whose `status` is not :data:`REACHED` gets NaN metrics (clearance too) and no
-    samples. `resampled` as in :func:`evaluate_path`.
+    samples. `resampled` as in :func:`evaluate_path`; `clearance_m`, if given, is
+    ``ctx.workspace.clearance_m(xy_m)`` already computed (shared like the samples).
     """
     if status == REACHED:
         s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind, resampled)
-        clearance = ctx.workspace.clearance_m(xy_m)
+        clearance = ctx.workspace.clearance_m(xy_m) if clearance_m is None else clearance_m
     else:
         s_m, xy, snr_db = np.empty(0), np.empty((0, 2)), np.empty(0)
         metrics = dict.fromkeys(METRIC_COLUMNS, float("nan"))

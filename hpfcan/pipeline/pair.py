@@ -199,10 +199,11 @@ def _evaluate_pair(
         }
     methods = {}
     with clock("metrics"):
-        samples = {  # a planner's path resampled once for both its SNR kinds
-            name: resample_path(ctx, r.trajectory.xy_m)
-            for name, r in planners.items()
-            if r.trajectory.status == REACHED
+        reached = [name for name, r in planners.items() if r.trajectory.status == REACHED]
+        # a planner's path is resampled and its clearance found once for both its SNR kinds
+        samples = {name: resample_path(ctx, planners[name].trajectory.xy_m) for name in reached}
+        clearances = {
+            name: ctx.workspace.clearance_m(planners[name].trajectory.xy_m) for name in reached
         }
         for method in ctx.methods():
             planner, snr_kind = METHODS[method]
@@ -218,6 +219,7 @@ def _evaluate_pair(
                 path.start_angle_deg,
                 len(planners[planner].branches),
                 resampled=samples.get(planner),
+                clearance_m=clearances.get(planner),
             )
     extras: dict[str, object] = {}
     with clock("extra_methods"):

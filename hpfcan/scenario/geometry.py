@@ -5,17 +5,21 @@ used to rasterise the workspace) and :func:`crossed_by_rays` (which straight seg
 common origin, the base station, to many points cross a shape, used by the channel models
 for LOS/NLOS and wall losses). Points are given as separate coordinate arrays of any shape.
 
-Two distances serve the robot's body: :func:`box_distance` (from grid cells to a shape, to grow
-the obstacles by the body radius) and :func:`segment_distance` (from the segments of a path to
-a shape, its clearance). Both are exact: the distance between two disjoint closed polygonal
-sets is attained between a vertex of one and an edge of the other, so it is the least
-point-to-segment distance over those pairs, and zero when they meet (an edge crossing or one
-set inside the other).
+Three distances serve the robot's body: :func:`box_distance` (from grid cells to a shape, to grow
+the obstacles by the body radius), :func:`segment_distance` (from each segment of a path to a
+shape) and :func:`polyline_distance` (their least value, a path's clearance, compiled so that a
+Monte-Carlo study pays microseconds per path). All are exact: the distance between two
+disjoint closed polygonal sets is attained between a vertex of one and an edge of the other,
+so it is the least point-to-segment distance over those pairs, and zero when they meet (an
+edge crossing or one set inside the other).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from hpfcan.scenario.config import CircleObstacle, PolygonObstacle, RectangleObstacle
 
@@ -24,6 +28,7 @@ __all__ = [
     "contains",
     "crossed_by_rays",
     "polygon_vertices",
+    "polyline_distance",
     "segment_distance",
 ]
 
@@ -150,6 +155,69 @@ def segment_distance(shape: Shape, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarr
     meet = _segments_meet(ax, ay, bx, by, vx, vy, wx, wy).any(axis=1)
     meet |= contains(shape, a[:, 0], a[:, 1])
     return np.where(meet, 0.0, gap)
+
+
+def polyline_distance(shape: Shape, xy_m: np.ndarray) -> float:
+    """Least distance [m] from the polyline `xy_m` (K, 2) to `shape`: the minimum of
+    :func:`segment_distance` over its segments (one point counts as one segment), the same
+    arithmetic in one compiled pass over (segment, edge) pairs that stops at a contact."""
+    xy = np.ascontiguousarray(xy_m, dtype=float).reshape(-1, 2)
+    a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
+    if isinstance(shape, CircleObstacle):
+        return float(segment_distance(shape, a, b).min())
+    if contains(shape, a[:, 0], a[:, 1]).any():
+        return 0.0
+    return _polyline_polygon_gap(xy, np.ascontiguousarray(polygon_vertices(shape)))
+
+
+@njit(cache=True)
+def _point_segment_gap(px, py, ax, ay, bx, by):
+    """Scalar :func:`_point_segment_distance` (the same operations in the same order)."""
+    dx, dy = bx - ax, by - ay
+    length2 = dx * dx + dy * dy
+    t = ((px - ax) * dx + (py - ay) * dy) / length2 if length2 > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+
+
+@njit(cache=True)
+def _segments_touch(ax, ay, bx, by, cx, cy, dx, dy):
+    """Scalar :func:`_segments_meet`."""
+    d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    d3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    d4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    if d1 == 0 and d2 == 0:
+        return max(min(ax, bx), min(cx, dx)) <= min(max(ax, bx), max(cx, dx)) and max(
+            min(ay, by), min(cy, dy)
+        ) <= min(max(ay, by), max(cy, dy))
+    return d1 * d2 <= 0 and d3 * d4 <= 0
+
+
+@njit(cache=True)
+def _polyline_polygon_gap(xy, vertices):
+    """Least distance from the segments of `xy` (a single point: one segment) to the polygon
+    `vertices` (edges v_e -> v_e+1, closed); 0 as soon as a segment meets an edge."""
+    n_seg = max(xy.shape[0] - 1, 1)
+    n_v = vertices.shape[0]
+    best = np.inf
+    for k in range(n_seg):
+        ax, ay = xy[k, 0], xy[k, 1]
+        j = min(k + 1, xy.shape[0] - 1)
+        bx, by = xy[j, 0], xy[j, 1]
+        for e in range(n_v):
+            vx, vy = vertices[e, 0], vertices[e, 1]
+            wx, wy = vertices[(e + 1) % n_v, 0], vertices[(e + 1) % n_v, 1]
+            if _segments_touch(ax, ay, bx, by, vx, vy, wx, wy):
+                return 0.0
+            best = min(
+                best,
+                _point_segment_gap(ax, ay, vx, vy, wx, wy),
+                _point_segment_gap(bx, by, vx, vy, wx, wy),
+                _point_segment_gap(vx, vy, ax, ay, bx, by),
+                _point_segment_gap(wx, wy, ax, ay, bx, by),
+            )
+    return best
 
 
 def box_distance(shape: Shape, lo_m: np.ndarray, hi_m: np.ndarray) -> np.ndarray:

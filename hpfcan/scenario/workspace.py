@@ -28,7 +28,13 @@ from scipy import ndimage
 
 from hpfcan.errors import WorkspaceError
 from hpfcan.scenario.config import CircleObstacle, ScenarioConfig, WorkspaceConfig
-from hpfcan.scenario.geometry import box_distance, contains, polygon_vertices, segment_distance
+from hpfcan.scenario.geometry import (
+    box_distance,
+    contains,
+    polygon_vertices,
+    polyline_distance,
+    segment_distance,
+)
 from hpfcan.scenario.grid import cell_index
 
 __all__ = ["Workspace", "build_workspace", "check_agent"]
@@ -127,8 +133,19 @@ class Workspace:
         return np.column_stack([*columns, np.maximum(border, 0.0)])
 
     def clearance_m(self, xy_m: np.ndarray) -> float:
-        """Least distance [m] from a polyline (K, 2) to the physical obstacles and the border."""
-        return float(self.clearances_m(xy_m).min())
+        """Least distance [m] from a polyline (K, 2) to the physical obstacles and the border:
+        the minimum of :meth:`clearances_m`, one compiled pass per obstacle
+        (:func:`~hpfcan.scenario.geometry.polyline_distance`)."""
+        xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+        width, height = self.size_m
+        border = min(
+            float(xy[:, 0].min()),
+            float(xy[:, 1].min()),
+            float(width - xy[:, 0].max()),
+            float(height - xy[:, 1].max()),
+        )
+        gaps = [polyline_distance(shape, xy) for shape in self.obstacles]
+        return min([*gaps, max(border, 0.0)])
 
     def summary(self) -> str:
         """One line for the CLI."""
