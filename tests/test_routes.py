@@ -55,6 +55,26 @@ def test_signatures_tell_the_sides_of_an_obstacle_apart():
     assert route_signature(above, np.array([[np.nan, np.nan]])) == (0,)
 
 
+def test_signature_of_a_closed_loop_is_its_winding_number():
+    """On random closed loops the signed ray crossings equal the winding number about each
+    anchor, computed independently by summing the turning angle."""
+    rng = np.random.default_rng(7)
+    anchors = rng.uniform(-1.0, 1.0, (5, 2))
+    for _ in range(40):
+        turns = int(rng.integers(-2, 3))
+        angle = np.linspace(0.0, 2 * np.pi * turns, 200) + 0.3 * np.sin(np.arange(200) / 7)
+        angle[-1] = 2 * np.pi * turns
+        radius = rng.uniform(0.3, 2.0) * (1 + 0.3 * np.cos(3 * angle))
+        loop = rng.uniform(-0.5, 0.5, 2) + radius[:, None] * np.column_stack(
+            [np.cos(angle), np.sin(angle)]
+        )
+        loop[-1] = loop[0]
+        rel = loop[None, :, :] - anchors[:, None, :]
+        theta = np.unwrap(np.arctan2(rel[..., 1], rel[..., 0]), axis=1)
+        winding = np.rint((theta[:, -1] - theta[:, 0]) / (2 * np.pi)).astype(int)
+        assert route_signature(loop, anchors) == tuple(-winding)
+
+
 def test_a_symmetric_obstacle_forks_the_blind_route_into_two_mirror_branches(diagonal):
     ctx, pair = diagonal
     blind = pair.planners["blind"]

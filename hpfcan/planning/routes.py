@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.start_circle import StartCircle
@@ -120,18 +121,25 @@ def route_signature(xy_m: np.ndarray, anchors: np.ndarray) -> tuple[int, ...]:
     A segment crosses the ray of q when its ends lie on different sides of x = q_x (half-open:
     ``x < q_x`` against ``x >= q_x``) and the crossing is above q_y. NaN anchors count 0.
     """
-    x0, y0 = xy_m[:-1, 0], xy_m[:-1, 1]
-    x1, y1 = xy_m[1:, 0], xy_m[1:, 1]
-    counts = []
-    for qx, qy in anchors:
+    xy = np.ascontiguousarray(xy_m, dtype=float)
+    return tuple(int(c) for c in _ray_crossings(xy, np.ascontiguousarray(anchors, dtype=float)))
+
+
+@njit(cache=True)
+def _ray_crossings(xy, anchors):
+    """:func:`route_signature`'s counts, one compiled pass over the segments per anchor."""
+    counts = np.zeros(anchors.shape[0], dtype=np.int64)
+    for i in range(anchors.shape[0]):
+        qx, qy = anchors[i, 0], anchors[i, 1]
         if not np.isfinite(qx):
-            counts.append(0)
             continue
-        cross = (x0 < qx) != (x1 < qx)
-        t = (qx - x0[cross]) / (x1[cross] - x0[cross])
-        above = y0[cross] + t * (y1[cross] - y0[cross]) > qy
-        counts.append(int(np.sum(np.where(x1[cross] > x0[cross], 1, -1)[above])))
-    return tuple(counts)
+        for k in range(xy.shape[0] - 1):
+            x0, y0, x1, y1 = xy[k, 0], xy[k, 1], xy[k + 1, 0], xy[k + 1, 1]
+            if (x0 < qx) != (x1 < qx):
+                t = (qx - x0) / (x1 - x0)
+                if y0 + t * (y1 - y0) > qy:
+                    counts[i] += 1 if x1 > x0 else -1
+    return counts
 
 
 def find_branches(
