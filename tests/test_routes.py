@@ -9,10 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.pipeline import build_context, solve_pair, solve_pairs
 from hpfcan.planning.routes import FORK_MERIT, find_branches, route_signature
+from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
+from hpfcan.study.tasks import draw_pair
 
 SQUARE = {"shape": "rectangle", "min_m": [1.6, 1.6], "max_m": [2.4, 2.4], "loss_db": 12}
 
@@ -138,3 +140,41 @@ def test_solve_writes_both_branches_and_a_fork_note(tmp_path):
     notes = json.loads((tmp_path / "out" / "manifest.json").read_text())["notes"]
     assert any(note.startswith("fork: the blind route forks") for note in notes)
     assert outcome.summary.set_index("method").loc["blind", "branches"] == 2
+
+
+def _routes_of_every_near_best_start(planner, anchors):
+    """The branches as (signature, index, starts) from the path of every near-best point of S
+    (the definition, no bisection)."""
+    rho, best = planner.circle.rho, planner.circle.best
+    merit = (rho - np.nanmin(rho)) / (rho[best] - np.nanmin(rho))
+    near = np.flatnonzero(np.nan_to_num(merit, nan=-np.inf) >= FORK_MERIT)
+    routes = {}
+    for k in sorted(near, key=lambda k: (-rho[k], k)):
+        if planner.candidates[k].reached:
+            routes.setdefault(route_signature(planner.candidates[k].xy_m, anchors), []).append(k)
+    return [(sig, ks[0], len(ks)) for sig, ks in routes.items()]
+
+
+def test_bisected_routes_equal_the_routes_of_every_near_best_start(diagonal):
+    """Bisecting the arcs of near-best starts gives exactly the branches that tracing every
+    one of them gives: on the default scenario's first study pairs (forks included) and on the
+    symmetric fork."""
+    cfg = load_config()
+    ctx = build_context(cfg)
+    ws = ctx.workspace
+    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
+    pairs = [
+        draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, i, cfg.montecarlo.min_separation_m)
+        for i in range(24)
+    ]
+    results = [(ctx, r) for r in solve_pairs(ctx, pairs, with_candidates=True)]
+    diagonal_ctx, _ = diagonal
+    results.append((diagonal_ctx, solve_pair(diagonal_ctx, (0.825, 0.825), (3.175, 3.175), True)))
+    forks = 0
+    for context, result in results:
+        for planner in result.planners.values():
+            if planner.trajectory.reached:
+                branches = [(b.signature, b.index, b.starts) for b in planner.branches]
+                assert branches == _routes_of_every_near_best_start(planner, context.anchors)
+                forks += planner.fork
+    assert forks >= 3  # the comparison covers forks, not only single routes

@@ -22,8 +22,12 @@ measured on that part, ``m_k = (rho_k - min rho) / (max rho - min rho)`` (1 at t
 point). When a point of S with ``m_k >= FORK_MERIT`` leads along another route, two corridors
 have nearly equal merit in the planner's own measure, and which one wins is decided by
 discretisation error (the grid, the number of S directions), not by the physics.
-:func:`find_branches` traces every such point of S and returns one :class:`Branch` per route,
-best first (the chosen path's route is branch 0); more than one branch is a fork.
+:func:`find_branches` finds the route of every such point of S and returns one :class:`Branch`
+per route, best first (the chosen path's route is branch 0); more than one branch is a fork.
+Streamlines do not cross, so the near-best points between two whose paths take one route take
+it too: each arc of near-best points is bisected, a few traces a planner instead of one per
+point (the best point of each route is always traced, and if it contradicts the bisection
+every point is).
 """
 
 from __future__ import annotations
@@ -52,6 +56,8 @@ __all__ = [
 #: branches. For rho ~ A + B cos(theta - theta_goal) this is a cone of +-26 deg around the
 #: steepest direction.
 FORK_MERIT = 0.95
+#: Relative distance outside S of the probe that tells the inside of a bisection loop.
+PROBE_OFFSET = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,9 +163,12 @@ def find_branches(
 ) -> list[Branch]:
     """The routes of the near-best points of S, the chosen path's first (see module docstring).
 
-    `chosen` is the path from the rho maximum; the other points with a merit of at least
-    `merit` are traced (or taken from `candidates`, the paths from every point of S, when
-    given). Paths that do not reach the goal are no route. Empty when `chosen` did not.
+    `chosen` is the path from the rho maximum; the routes of the other points with a merit of
+    at least `merit` are found by bisection of each arc of S they form
+    (:func:`_arc_routes`: two traced ends on one route settle the points between them), and
+    the best point of every route is traced. Paths come from `candidates` (the paths from
+    every point of S) when given. Paths that do not reach the goal are no route. Empty when
+    `chosen` did not.
     """
     best = circle.best
     if best < 0 or not chosen.reached:
@@ -168,24 +177,91 @@ def find_branches(
     span = rho[best] - np.nanmin(rho)
     merits = (rho - np.nanmin(rho)) / span if span > 0 else np.where(np.isfinite(rho), 1.0, 0.0)
     near = np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= merit)
-    near = sorted(near, key=lambda k: (-rho[k], k))
-    routes: dict[tuple[int, ...], list[int]] = {}
-    paths: dict[int, Trajectory] = {}
-    for k in near:
-        if k == best:
-            path = chosen
-        elif candidates is not None:
-            path = candidates[k]
-        else:
-            path = trace_from_best_start(
-                field, start_m, goal_m, circle, step_m, goal_tolerance_m, max_length_m, index=k
+    paths: dict[int, Trajectory] = {best: chosen}
+
+    def route(k: int) -> tuple[int, ...] | None:
+        if k not in paths:
+            paths[k] = (
+                candidates[k]
+                if candidates is not None
+                else trace_from_best_start(
+                    field, start_m, goal_m, circle, step_m, goal_tolerance_m, max_length_m, index=k
+                )
             )
-        if path.reached:
-            paths[k] = path
-            routes.setdefault(route_signature(path.xy_m, anchors), []).append(k)
+        path = paths[k]
+        return route_signature(path.xy_m, anchors) if path.reached else None
+
+    def caught(piece: list[int]) -> bool:
+        """True when the loop (arc `piece` of S, the path of its last point, the path of its
+        first point back) winds around a probe just outside the arc's middle point: the
+        streamlines from the points between start on the loop's inside."""
+        first, last = paths[piece[0]].xy_m[1:], paths[piece[-1]].xy_m[1:]
+        arc = circle.points_m[piece]
+        loop = np.vstack([arc, last, first[::-1], arc[:1]])
+        centre = np.asarray(start_m, dtype=float)
+        probe = centre + (circle.points_m[piece[len(piece) // 2]] - centre) * (1 + PROBE_OFFSET)
+        return route_signature(loop, probe[None, :])[0] != 0
+
+    routes = _group(_arc_routes(near, len(rho), route, caught), rho)
+    # each route's best point carries its branch: trace it if it was settled by bisection; a
+    # route it does not confirm (a crossing of discrete streamlines) means every point is traced
+    if any(route(ks[0]) != sig for sig, ks in routes.items()):
+        routes = _group(_arc_routes(near, len(rho), route, lambda piece: False), rho)
     return [
         Branch(
             sig, ks[0], paths[ks[0]], len(ks), float(rho[ks[0]] / rho[best]), float(merits[ks[0]])
         )
         for sig, ks in routes.items()
     ]
+
+
+def _arcs(indices: np.ndarray, n: int) -> list[list[int]]:
+    """The sorted `indices` of the n points of S split into runs of neighbours around S."""
+    runs: list[list[int]] = []
+    for k in indices.tolist():
+        if runs and k == runs[-1][-1] + 1:
+            runs[-1].append(k)
+        else:
+            runs.append([k])
+    if len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == n - 1:
+        runs[0] = runs.pop() + runs[0]
+    return runs
+
+
+def _arc_routes(near: np.ndarray, n: int, route, caught) -> dict[int, tuple | None]:
+    """The route (signature, None: no route) of every point of `near` (indices of S, n points).
+
+    `route(k)` traces point k. Streamlines of the potential do not cross, so when the paths
+    from the two ends of a piece of arc take one route, the loop they close with the arc
+    encloses no obstacle, and the streamlines from the points between, if they start on its
+    inside (`caught(piece)`), stay there and take that route too. Each arc of `near` is
+    bisected until its pieces are settled so or have no point between their ends.
+    """
+    route_of: dict[int, tuple | None] = {}
+
+    def settle(arc: list[int], lo: int, hi: int) -> None:
+        if hi - lo < 2:
+            return
+        ends = route_of[arc[lo]]
+        if ends is not None and ends == route_of[arc[hi]] and caught(arc[lo : hi + 1]):
+            route_of.update(dict.fromkeys(arc[lo + 1 : hi], ends))
+            return
+        mid = (lo + hi) // 2
+        route_of[arc[mid]] = route(arc[mid])
+        settle(arc, lo, mid)
+        settle(arc, mid, hi)
+
+    for arc in _arcs(near, n):
+        for end in {arc[0], arc[-1]}:
+            route_of[end] = route(end)
+        settle(arc, 0, len(arc) - 1)
+    return route_of
+
+
+def _group(route_of: dict[int, tuple | None], rho: np.ndarray) -> dict[tuple, list[int]]:
+    """Points by route, routes in the order of their best point, points by falling rho."""
+    routes: dict[tuple, list[int]] = {}
+    for k in sorted(route_of, key=lambda k: (-rho[k], k)):
+        if route_of[k] is not None:
+            routes.setdefault(route_of[k], []).append(k)
+    return routes
