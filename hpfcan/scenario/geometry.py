@@ -33,6 +33,8 @@ __all__ = [
 ]
 
 Shape = RectangleObstacle | CircleObstacle | PolygonObstacle
+#: Relative margin of the bounding-box test of :func:`polyline_distance` (round-off is 1e-16).
+_BOX_MARGIN = 1e-9
 
 
 def polygon_vertices(shape: RectangleObstacle | PolygonObstacle) -> np.ndarray:
@@ -197,14 +199,24 @@ def _segments_touch(ax, ay, bx, by, cx, cy, dx, dy):
 @njit(cache=True)
 def _polyline_polygon_gap(xy, vertices):
     """Least distance from the segments of `xy` (a single point: one segment) to the polygon
-    `vertices` (edges v_e -> v_e+1, closed); 0 as soon as a segment meets an edge."""
+    `vertices` (edges v_e -> v_e+1, closed); 0 as soon as a segment meets an edge.
+
+    A segment whose bounding box lies farther from the polygon's than the least distance so far
+    (with a relative margin far above round-off) cannot lower it and is skipped.
+    """
     n_seg = max(xy.shape[0] - 1, 1)
     n_v = vertices.shape[0]
+    px0, py0 = vertices[:, 0].min(), vertices[:, 1].min()
+    px1, py1 = vertices[:, 0].max(), vertices[:, 1].max()
     best = np.inf
     for k in range(n_seg):
         ax, ay = xy[k, 0], xy[k, 1]
         j = min(k + 1, xy.shape[0] - 1)
         bx, by = xy[j, 0], xy[j, 1]
+        gap_x = max(px0 - max(ax, bx), min(ax, bx) - px1, 0.0)
+        gap_y = max(py0 - max(ay, by), min(ay, by) - py1, 0.0)
+        if math.hypot(gap_x, gap_y) * (1.0 - _BOX_MARGIN) > best:
+            continue
         for e in range(n_v):
             vx, vy = vertices[e, 0], vertices[e, 1]
             wx, wy = vertices[(e + 1) % n_v, 0], vertices[(e + 1) % n_v, 1]
