@@ -13,7 +13,6 @@ With SNR samples gamma_i (linear) at arc lengths s_i [m] and eta = log2(1 + gamm
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 __all__ = ["path_metrics", "METRIC_COLUMNS"]
 
@@ -28,6 +27,11 @@ METRIC_COLUMNS = (
 )
 
 
+def _trapezoid(f: np.ndarray, s_m: np.ndarray) -> float:
+    """``sum (s_i+1 - s_i) (f_i+1 + f_i) / 2``, the trapezoidal rule (scipy's operations)."""
+    return float(np.sum((s_m[1:] - s_m[:-1]) * (f[1:] + f[:-1]) / 2.0))
+
+
 def path_metrics(s_m: np.ndarray, snr_db: np.ndarray, dcz_threshold_db: float) -> dict[str, float]:
     """Metrics of :data:`METRIC_COLUMNS` for samples `snr_db` (K,) at arc lengths `s_m` (K,)."""
     gamma = 10.0 ** (np.asarray(snr_db) / 10.0)
@@ -39,6 +43,6 @@ def path_metrics(s_m: np.ndarray, snr_db: np.ndarray, dcz_threshold_db: float) -
             "min_snr_db": float(np.min(snr_db)),
             "dcz_fraction": float(np.mean(snr_db <= dcz_threshold_db)),
             "mean_cse_bps_hz": float(np.mean(eta)),
-            "upsilon": float(trapezoid(1.0 / eta, s_m)) if len(s_m) > 1 else 0.0,
-            "upsilon_gamma": float(trapezoid(1.0 / gamma, s_m)) if len(s_m) > 1 else 0.0,
+            "upsilon": _trapezoid(1.0 / eta, s_m) if len(s_m) > 1 else 0.0,
+            "upsilon_gamma": _trapezoid(1.0 / gamma, s_m) if len(s_m) > 1 else 0.0,
         }

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.integrate import trapezoid
 from scipy.spatial.distance import directed_hausdorff
 
 from hpfcan.planning.potential import PotentialField
@@ -101,6 +100,8 @@ def upsilon_phi_integral(field: PotentialField, xy_m: np.ndarray) -> tuple[float
     SNR with its floor, as in the potential), so the two agree when the path follows
     -grad phi. The interval next to each end is excluded (the point source and sink).
     """
+    from scipy.integrate import trapezoid  # here, not at the top: slow to import
+
     op = field.operator
     inner = xy_m[1:-1]
     iy, ix = cell_index(inner, op.resolution_m, op.shape)

@@ -48,8 +48,6 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import nnls
-from scipy.signal import fftconvolve
 from scipy.spatial.distance import cdist, pdist
 
 from hpfcan.scenario.config import ScenarioConfig
@@ -207,6 +205,8 @@ def _distinct(measurements: Measurements) -> tuple[np.ndarray, np.ndarray]:
 
 def _fit_variogram(xy: np.ndarray, residual: np.ndarray) -> tuple[float, float, float]:
     """(nugget, sill xi^2, beta) of the exponential variogram fitted to the residuals."""
+    from scipy.optimize import nnls  # here, not at the top: scipy.optimize is slow to import
+
     distance = pdist(xy)
     half_sq = 0.5 * pdist(residual[:, None], "sqeuclidean")
     r_max = 0.5 * distance.max()
@@ -343,6 +343,8 @@ class ChannelPredictor:
         np.add.at(image, (iy, ix), weights[index])
         dy, dx = np.meshgrid(np.arange(-(ny - 1), ny), np.arange(-(nx - 1), nx), indexing="ij")
         kernel = _exp_kernel(site.resolution_m * np.hypot(dx, dy), self.sill_db2, self.range_m)
+        from scipy.signal import fftconvolve  # here, not at the top: slow to import
+
         total = fftconvolve(image, kernel, mode="same") if len(index) else image
         total += self.multipath_db2 * image
         off = np.setdiff1d(np.arange(len(weights)), index)
