@@ -305,7 +305,12 @@ def montecarlo(
         int | None, typer.Option("--trajectories", min=1, help="Number of start/goal pairs.")
     ] = None,
     workers: Annotated[
-        int | None, typer.Option("--workers", min=1, help="Parallel worker processes.")
+        str | None,
+        typer.Option(
+            "--workers",
+            metavar="N|auto",
+            help="Parallel worker processes; auto: as many as pay for their start-up.",
+        ),
     ] = None,
     backend: Annotated[
         str | None, typer.Option("--backend", help="loky (local processes) or dask.")
@@ -335,7 +340,11 @@ def montecarlo(
     try:
         cfg = load_config(config, seed=seed)
         cfg = _montecarlo_overrides(
-            cfg, trajectories=trajectories, workers=workers, backend=backend, scheduler=scheduler
+            cfg,
+            trajectories=trajectories,
+            workers=int(workers) if workers and workers.isdecimal() else workers,
+            backend=backend,
+            scheduler=scheduler,
         )
         cfg = _plan_resources(
             cfg, "montecarlo", geodesic="geodesic" in cfg.montecarlo.extra_methods

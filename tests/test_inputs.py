@@ -25,7 +25,13 @@ from hpfcan.scenario.config import (
     polygon_problem,
 )
 from hpfcan.study import resources
-from hpfcan.study.resources import estimate_memory, map_bytes_per_cell, plan_resources
+from hpfcan.study.resources import (
+    AUTO_TRAJECTORIES_PER_WORKER,
+    auto_workers,
+    estimate_memory,
+    map_bytes_per_cell,
+    plan_resources,
+)
 from tests.conftest import CONFIGS, REPO
 from tests.montecarlo_scenarios import tiny_config
 
@@ -303,6 +309,38 @@ def test_cli_never_starts_a_thousand_workers(runner, tmp_path, monkeypatch):
     _clean_failure(result, "stop here")
     assert seen["workers"] == 2
     assert "note: montecarlo.workers: 1000 requested, running 2" in result.stdout
+
+
+def test_auto_workers_run_one_per_idle_core_and_only_when_the_study_repays_them():
+    big = 10 * AUTO_TRAJECTORIES_PER_WORKER
+    assert auto_workers(big, cores=2, load=0.9)[0] == 2  # quiet machine, this process only
+    assert auto_workers(big, cores=2, load=1.9)[0] == 1  # another process keeps a core busy
+    workers, why = auto_workers(big, cores=2, load=12.0)  # every core busy: a share, not a core
+    assert workers == 1 and "0.0" not in why and "load average 12.0" in why
+    assert auto_workers(big, cores=8, load=4.2)[0] == 5
+    # a small study: the second worker's start-up would cost more than it saves
+    workers, why = auto_workers(2 * AUTO_TRAJECTORIES_PER_WORKER - 1, cores=2, load=0.0)
+    assert workers == 1 and "repay its start-up" in why
+    assert auto_workers(2 * AUTO_TRAJECTORIES_PER_WORKER, cores=2, load=0.0)[0] == 2
+
+
+def test_cli_auto_workers_are_resolved_with_a_note(runner, tmp_path, monkeypatch):
+    seen = {}
+
+    def fake_run(cfg, out_dir, resume=False, progress=None):
+        seen["workers"] = cfg.montecarlo.workers
+        raise ConfigError("stop here")
+
+    monkeypatch.setattr("hpfcan.study.montecarlo.run_montecarlo", fake_run)
+    monkeypatch.setattr(resources, "usable_cores", lambda: 2)
+    monkeypatch.setattr(resources.os, "getloadavg", lambda: (0.5, 0.5, 0.5))
+    path = tmp_path / "s.yaml"
+    path.write_text(SMOKE_TEXT)
+    args = ["montecarlo", str(path), "--workers", "auto", "--trajectories", "40", "--out", "o"]
+    result = runner.invoke(app, args)
+    _clean_failure(result, "stop here")
+    assert seen["workers"] == 1
+    assert "note: montecarlo.workers: auto, running 1 (40 trajectories" in result.stdout
 
 
 def test_cli_refuses_a_grid_that_does_not_fit(runner, write_yaml, monkeypatch):

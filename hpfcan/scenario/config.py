@@ -496,19 +496,30 @@ class MonteCarloConfig(_Section):
     blind_zf, aware and aware_zf, plus the opt-in `extra_methods` (``aware_robot``: the robot
     of the ``robot`` section, about 6 ms a pair; ``geodesic``: the fast-marching Upsilon optimum
     of the ``geodesic`` section, about 0.2 s a pair on the shipped room). Execution settings
-    (they never change the numbers): `workers` parallel processes; `chunk_size` pairs per task
+    (they never change the numbers): `workers` parallel processes (``auto``: as many as pay
+    for their start-up, :func:`hpfcan.study.resources.auto_workers`); `chunk_size` pairs per task
     and per saved chunk (at most; smaller when needed to give every worker four chunks);
     `backend` ``loky`` (local processes) or ``dask`` (a Dask cluster at `scheduler`, e.g.
     ``tcp://10.0.0.5:8786``, or a local one of `workers` processes when `scheduler` is not set).
     """
 
     trajectories: int = Field(4000, ge=1, le=1_000_000)
-    workers: int = Field(2, ge=1, le=MAX_WORKERS)
+    workers: Annotated[int, Field(ge=1, le=MAX_WORKERS)] | Literal["auto"] = 2
     min_separation_m: float = Field(1.0, ge=0, le=2 * MAX_SIDE_M)
     chunk_size: int = Field(100, ge=1, le=100_000)
     backend: Literal["loky", "dask"] = "loky"
     scheduler: str | None = Field(None, min_length=1, max_length=2048)
     extra_methods: list[Literal["aware_robot", "geodesic"]] = Field(default_factory=list)
+
+    @field_validator("workers", mode="wrap")
+    @classmethod
+    def _workers(cls, value, handler):
+        try:
+            return handler(value)
+        except ValidationError:
+            raise ValueError(
+                f"{value!r}: give a whole number of processes from 1 to {MAX_WORKERS}, or auto"
+            ) from None
 
     @field_validator("extra_methods")
     @classmethod

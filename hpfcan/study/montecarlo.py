@@ -326,8 +326,10 @@ def run_montecarlo(
     progress bar (None: only on a terminal outside CI).
     """
     from hpfcan.study.backend import check_backend, parallel_backend
+    from hpfcan.study.resources import resolve_auto_workers
 
     t_start = time.perf_counter()
+    cfg, _ = resolve_auto_workers(cfg)  # the CLI resolved it already, with its note
     out_dir = resolve_out_dir(out_dir)
     clean_stale(out_dir)
     store = ChunkStore(out_dir)

@@ -18,6 +18,15 @@ Memory model (peak resident bytes), fitted to measurements on the default room r
 - WINNER II A1 spatially consistent fields: 100 MB, plus 250 B per node of the finest lattice
   (spacing: the smallest decorrelation distance / points per decorrelation).
 
+Workers (``montecarlo.workers: auto``, :func:`auto_workers`): a worker process beyond the
+first costs its start-up (interpreter, imports, the map and both factors: about 2 s of CPU on
+the default room) and pays back only with a core nobody else uses. Linux shares the CPU
+between sessions (autogroups) first, so on a machine whose cores are busy with other sessions
+a study's extra processes split its share instead of adding to it: there two workers are
+slower than one by that start-up. `auto` therefore runs one worker per idle core (from the
+1-minute load average), and one per :data:`AUTO_TRAJECTORIES_PER_WORKER` trajectories at
+most.
+
 All terms carry a 15 % margin. `hpfcan solve` needs the process base plus the map work;
 `hpfcan montecarlo` with one worker the same; with W >= 2 local workers the main process
 needs the study base and every worker the study base plus the map work.
@@ -26,6 +35,7 @@ needs the study base and every worker the study base plus the map work.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import resource
@@ -39,14 +49,21 @@ from hpfcan.radio.models.winner.tables import A1_TABLES
 from hpfcan.scenario.config import MAX_GRID_CELLS, ScenarioConfig
 
 __all__ = [
+    "AUTO_TRAJECTORIES_PER_WORKER",
     "MemoryEstimate",
     "ResourcePlan",
+    "auto_workers",
+    "resolve_auto_workers",
     "estimate_memory",
     "plan_resources",
     "available_memory_bytes",
     "usable_cores",
     "map_bytes_per_cell",
 ]
+
+#: Trajectories a worker must have to repay its start-up, with a margin of two: about 2 s of
+#: CPU against 7.5 ms a trajectory on the default room (both scale alike with the grid).
+AUTO_TRAJECTORIES_PER_WORKER = 500
 
 #: Fit of the measured peak of the map work per cell at 4 antennas: A + B ln(cells) [B].
 MAP_BYTES_PER_CELL_A = -722.5
@@ -262,6 +279,36 @@ def _cells_that_fit(cfg: ScenarioConfig, budget: float) -> int:
     return low
 
 
+def auto_workers(trajectories: int, cores: int, load: float) -> tuple[int, str]:
+    """Workers of ``montecarlo.workers: auto`` and why: one per idle core, where the idle
+    cores are ``cores + 1 - load`` (`load`: the 1-minute load average, this process counted),
+    and one per :data:`AUTO_TRAJECTORIES_PER_WORKER` trajectories; at least one."""
+    idle = max(1, min(cores, math.floor(cores + 1 - load + 0.5)))
+    by_size = max(1, trajectories // AUTO_TRAJECTORIES_PER_WORKER)
+    workers = min(idle, by_size)
+    if workers == cores:
+        return workers, f"{cores} idle CPU core(s)"
+    if by_size < idle:
+        return workers, (
+            f"{trajectories} trajectories: a worker needs {AUTO_TRAJECTORIES_PER_WORKER} "
+            "to repay its start-up"
+        )
+    return workers, f"{idle} of {cores} CPU core(s) idle (load average {load:.1f})"
+
+
+def resolve_auto_workers(cfg: ScenarioConfig, cores: int | None = None, load=None):
+    """`cfg` with ``montecarlo.workers: auto`` replaced by :func:`auto_workers`' count, and
+    the note that says so (None when the workers were given)."""
+    mc = cfg.montecarlo
+    if mc.workers != "auto":
+        return cfg, None
+    cores = usable_cores() if cores is None else cores
+    load = os.getloadavg()[0] if load is None else load
+    workers, why = auto_workers(mc.trajectories, cores, load)
+    resolved = cfg.model_copy(update={"montecarlo": mc.model_copy(update={"workers": workers})})
+    return resolved, f"montecarlo.workers: auto, running {workers} ({why})"
+
+
 def plan_resources(
     cfg: ScenarioConfig,
     job: Job,
@@ -275,8 +322,17 @@ def plan_resources(
     in ``montecarlo.extra_methods``). `available_bytes` and `cores` default to what this
     machine offers (:func:`available_memory_bytes`, :func:`usable_cores`). Raises ConfigError
     when not even one process fits; the returned plan's `cfg` has ``montecarlo.workers`` set
-    to the number that will run.
+    to the number that will run (``auto`` resolved by :func:`resolve_auto_workers`).
     """
+    cfg, auto_note = resolve_auto_workers(cfg, cores)
+    plan = _plan_resources(cfg, job, geodesic, available_bytes, cores)
+    if auto_note is None:
+        return plan
+    return dataclasses.replace(plan, notes=(auto_note, *plan.notes))
+
+
+def _plan_resources(cfg, job, geodesic, available_bytes, cores) -> ResourcePlan:
+    """:func:`plan_resources` for a given number of workers."""
     available = available_memory_bytes() if available_bytes is None else available_bytes
     estimate = estimate_memory(cfg, geodesic)
     mc = cfg.montecarlo
