@@ -35,5 +35,5 @@ agent:
   goal_m: [9.0, 9.0]
 montecarlo:
   trajectories: 4000
-  workers: 2
+  workers: auto  # one per idle core, if the study repays its start-up
   min_separation_m: 1.0
