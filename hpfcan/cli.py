@@ -388,7 +388,12 @@ TrajectoriesOpt = Annotated[
     int | None, typer.Option("--trajectories", min=1, help="Number of start/goal pairs.")
 ]
 WorkersOpt = Annotated[
-    int | None, typer.Option("--workers", min=1, help="Parallel worker processes.")
+    str | None,
+    typer.Option(
+        "--workers",
+        metavar="N|auto",
+        help="Parallel worker processes; auto: as many as pay for their start-up.",
+    ),
 ]
 BackendOpt = Annotated[
     str | None, typer.Option("--backend", help="loky (local processes) or dask.")
@@ -424,7 +429,7 @@ def _study_config(
     cfg = _montecarlo_overrides(
         cfg,
         trajectories=trajectories,
-        workers=workers,
+        workers=int(workers) if workers and workers.isdecimal() else workers,
         backend=backend,
         scheduler=scheduler,
         extra_methods=methods,

@@ -9,10 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.pipeline import build_context, solve_pair, solve_pairs
 from hpfcan.planning.routes import FORK_MERIT, find_branches, route_signature
+from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
+from hpfcan.study.tasks import draw_pair
 
 SQUARE = {"shape": "rectangle", "min_m": [1.6, 1.6], "max_m": [2.4, 2.4], "loss_db": 12}
 
@@ -53,6 +55,26 @@ def test_signatures_tell_the_sides_of_an_obstacle_apart():
     assert route_signature(loop, anchors)[0] == 1
     # NaN anchors (obstacles the grid does not see) count nothing
     assert route_signature(above, np.array([[np.nan, np.nan]])) == (0,)
+
+
+def test_signature_of_a_closed_loop_is_its_winding_number():
+    """On random closed loops the signed ray crossings equal the winding number about each
+    anchor, computed independently by summing the turning angle."""
+    rng = np.random.default_rng(7)
+    anchors = rng.uniform(-1.0, 1.0, (5, 2))
+    for _ in range(40):
+        turns = int(rng.integers(-2, 3))
+        angle = np.linspace(0.0, 2 * np.pi * turns, 200) + 0.3 * np.sin(np.arange(200) / 7)
+        angle[-1] = 2 * np.pi * turns
+        radius = rng.uniform(0.3, 2.0) * (1 + 0.3 * np.cos(3 * angle))
+        loop = rng.uniform(-0.5, 0.5, 2) + radius[:, None] * np.column_stack(
+            [np.cos(angle), np.sin(angle)]
+        )
+        loop[-1] = loop[0]
+        rel = loop[None, :, :] - anchors[:, None, :]
+        theta = np.unwrap(np.arctan2(rel[..., 1], rel[..., 0]), axis=1)
+        winding = np.rint((theta[:, -1] - theta[:, 0]) / (2 * np.pi)).astype(int)
+        assert route_signature(loop, anchors) == tuple(-winding)
 
 
 def test_a_symmetric_obstacle_forks_the_blind_route_into_two_mirror_branches(diagonal):
@@ -118,3 +140,41 @@ def test_solve_writes_both_branches_and_a_fork_note(tmp_path):
     notes = json.loads((tmp_path / "out" / "manifest.json").read_text())["notes"]
     assert any(note.startswith("fork: the blind route forks") for note in notes)
     assert outcome.summary.set_index("method").loc["blind", "branches"] == 2
+
+
+def _routes_of_every_near_best_start(planner, anchors):
+    """The branches as (signature, index, starts) from the path of every near-best point of S
+    (the definition, no bisection)."""
+    rho, best = planner.circle.rho, planner.circle.best
+    merit = (rho - np.nanmin(rho)) / (rho[best] - np.nanmin(rho))
+    near = np.flatnonzero(np.nan_to_num(merit, nan=-np.inf) >= FORK_MERIT)
+    routes = {}
+    for k in sorted(near, key=lambda k: (-rho[k], k)):
+        if planner.candidates[k].reached:
+            routes.setdefault(route_signature(planner.candidates[k].xy_m, anchors), []).append(k)
+    return [(sig, ks[0], len(ks)) for sig, ks in routes.items()]
+
+
+def test_bisected_routes_equal_the_routes_of_every_near_best_start(diagonal):
+    """Bisecting the arcs of near-best starts gives exactly the branches that tracing every
+    one of them gives: on the default scenario's first study pairs (forks included) and on the
+    symmetric fork."""
+    cfg = load_config()
+    ctx = build_context(cfg)
+    ws = ctx.workspace
+    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
+    pairs = [
+        draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, i, cfg.montecarlo.min_separation_m)
+        for i in range(24)
+    ]
+    results = [(ctx, r) for r in solve_pairs(ctx, pairs, with_candidates=True)]
+    diagonal_ctx, _ = diagonal
+    results.append((diagonal_ctx, solve_pair(diagonal_ctx, (0.825, 0.825), (3.175, 3.175), True)))
+    forks = 0
+    for context, result in results:
+        for planner in result.planners.values():
+            if planner.trajectory.reached:
+                branches = [(b.signature, b.index, b.starts) for b in planner.branches]
+                assert branches == _routes_of_every_near_best_start(planner, context.anchors)
+                forks += planner.fork
+    assert forks >= 3  # the comparison covers forks, not only single routes

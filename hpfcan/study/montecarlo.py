@@ -332,8 +332,10 @@ def run_montecarlo(
     if resume and overwrite:
         raise ConfigError("resume and overwrite exclude each other")
     from hpfcan.study.backend import check_backend, parallel_backend
+    from hpfcan.study.resources import resolve_auto_workers
 
     t_start = time.perf_counter()
+    cfg, _ = resolve_auto_workers(cfg)  # the CLI resolved it already, with its note
     out_dir = resolve_out_dir(out_dir)
     clean_stale(out_dir)
     store = ChunkStore(out_dir)
