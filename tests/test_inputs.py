@@ -327,7 +327,7 @@ def test_auto_workers_run_one_per_idle_core_and_only_when_the_study_repays_them(
 def test_cli_auto_workers_are_resolved_with_a_note(runner, tmp_path, monkeypatch):
     seen = {}
 
-    def fake_run(cfg, out_dir, resume=False, progress=None):
+    def fake_run(cfg, out_dir, **_):
         seen["workers"] = cfg.montecarlo.workers
         raise ConfigError("stop here")
 
