@@ -141,6 +141,8 @@ LABELS = {
     "aware_online": "aware online (re-plans)",
 }
 OBSTACLE_STYLE = {"facecolor": "#c9c9c9", "edgecolor": "black", "linewidth": 0.7}
+#: Cells of a robot map that are not known to be free (they block the robot, not the radio).
+UNKNOWN_STYLE = {"facecolor": "#f2f2f2", "edgecolor": "0.45", "hatch": "////", "linewidth": 0.5}
 
 
 def method_style(method: str) -> LineStyle:
@@ -257,12 +259,50 @@ def room_layout(ctx) -> RoomLayout:
     return RoomLayout(height / width)
 
 
+def _draw_cells(ax, mask: np.ndarray, resolution_m: float, style: dict) -> None:
+    """Filled outlines of the cells of `mask` (iy = 0 at the bottom): contours at 1/2 of the
+    cell-centred mask, padded with empty cells, run along the cell edges, so walls one cell
+    thick stay visible at any print size (an image of a 1000-cell map would lose them). The
+    mask is first split into n x n sub-cells (n up to 4 on small maps), which cuts the
+    contour's corners by 1 / (2 n) of a cell only."""
+    n = max(1, min(4, 1000 // max(mask.shape)))
+    fine = np.repeat(np.repeat(mask, n, axis=0), n, axis=1)
+    padded = np.pad(fine.astype(float), 1)
+    ny, nx = padded.shape
+    x = (np.arange(nx) - 0.5) * resolution_m / n
+    y = (np.arange(ny) - 0.5) * resolution_m / n
+    fill = {"colors": [style["facecolor"]], "zorder": 3}
+    if "hatch" in style:
+        fill["hatches"] = [style["hatch"]]
+    filled = ax.contourf(x, y, padded, levels=[0.5, 1.5], **fill)
+    if "hatch" in style:
+        filled.set_edgecolor(style["edgecolor"])
+        filled.set_linewidth(0)
+    ax.contour(
+        x,
+        y,
+        padded,
+        levels=[0.5],
+        colors=[style["edgecolor"]],
+        linewidths=style["linewidth"],
+        zorder=3,
+    )
+
+
 def draw_obstacles(ax, cfg) -> None:
-    """Filled obstacle outlines from the scenario's exact shapes."""
+    """Filled obstacle outlines from the scenario's exact shapes and its map's cells
+    (occupied in the obstacle style, unknown hatched)."""
     from matplotlib.patches import Circle, Polygon
 
     from hpfcan.scenario.config import CircleObstacle
     from hpfcan.scenario.geometry import polygon_vertices
+
+    occupancy = cfg.workspace.occupancy
+    if occupancy is not None:
+        if occupancy.unknown.any():
+            _draw_cells(ax, occupancy.unknown, occupancy.resolution_m, UNKNOWN_STYLE)
+        if occupancy.occupied.any():
+            _draw_cells(ax, occupancy.occupied, occupancy.resolution_m, OBSTACLE_STYLE)
 
     for shape in cfg.workspace.obstacles:
         if isinstance(shape, CircleObstacle):
@@ -360,8 +400,17 @@ def _mark_start_goal(ax, pair) -> None:
     ax.plot(*pair.goal_m, "*", color="yellow", markeredgecolor="black", markersize=13, zorder=8)
 
 
-def _marker_handles(threshold_db: float, contour: bool = True, pair: bool = True) -> list:
-    """Legend proxies of the map decorations: BS, start and goal, obstacle, DCZ boundary."""
+def _has_unknown_cells(cfg) -> bool:
+    """True when the scenario's map has cells not known to be free (drawn hatched)."""
+    occupancy = cfg.workspace.occupancy
+    return occupancy is not None and bool(occupancy.unknown.any())
+
+
+def _marker_handles(
+    threshold_db: float, contour: bool = True, pair: bool = True, unknown: bool = False
+) -> list:
+    """Legend proxies of the map decorations: BS, start and goal, obstacle, the map's unknown
+    cells (when `unknown`), DCZ boundary."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -378,6 +427,8 @@ def _marker_handles(threshold_db: float, contour: bool = True, pair: bool = True
         ),
         Patch(label="obstacle", **OBSTACLE_STYLE),
     ]
+    if unknown:
+        handles.append(Patch(label="unknown map cell (blocked)", **UNKNOWN_STYLE))
     if pair:
         handles[1:1] = [
             Line2D(
@@ -510,7 +561,12 @@ def solve_figure(ctx, pair):
     _map_colorbar(
         fig, image, [ax_map, ax_s], limits[2], "SNR, reference antenna [dB]", cbar_w, cbar_h
     )
-    _legend_cell(fig, legend_spec, [*handles, other, *_marker_handles(threshold)], ncol)
+    _legend_cell(
+        fig,
+        legend_spec,
+        [*handles, other, *_marker_handles(threshold, unknown=_has_unknown_cells(ctx.cfg))],
+        ncol,
+    )
     return fig
 
 
@@ -680,7 +736,9 @@ def channel_figure(ctx):
         bar = _map_colorbar(fig, wall_image, ax, "neither", "crossed obstacles", map_w, map_h)
         bar.set_ticks(range(top + 1))
     fig.legend(
-        handles=_marker_handles(ctx.cfg.planner.dcz_threshold_db, pair=False),
+        handles=_marker_handles(
+            ctx.cfg.planner.dcz_threshold_db, pair=False, unknown=_has_unknown_cells(ctx.cfg)
+        ),
         loc="outside lower center",
         ncol=3,
         frameon=False,
@@ -764,7 +822,11 @@ def robot_figure(ctx, pair):
     )
     realised.set_path_effects(_halo(4.2, "black"))
     left.legend(
-        handles=[planned_handle, realised, *_marker_handles(ctx.cfg.planner.dcz_threshold_db)],
+        handles=[
+            planned_handle,
+            realised,
+            *_marker_handles(ctx.cfg.planner.dcz_threshold_db, unknown=_has_unknown_cells(ctx.cfg)),
+        ],
         loc="outside lower center",
         ncol=2,
         frameon=False,

@@ -90,7 +90,8 @@ def _inside_point(shape) -> np.ndarray:
 
 
 def obstacle_anchors(workspace, in_region: np.ndarray) -> np.ndarray:
-    """One anchor (x, y) [m] per obstacle of `workspace`, inside the hole it makes (k, 2).
+    """One anchor (x, y) [m] per obstacle of `workspace`, inside the hole it makes (k, 2),
+    then one per hole the map's cells make (:meth:`RasterObstacles.anchors`).
 
     The obstacle's centre (vertex mean for polygons) when it lies in a cell outside
     `in_region`, else the nearest such cell centre inside the shape; NaN for an obstacle the
@@ -111,6 +112,9 @@ def obstacle_anchors(workspace, in_region: np.ndarray) -> np.ndarray:
             px, py = xx[cells], yy[cells]
             nearest = int(np.argmin(np.hypot(px - centre[0], py - centre[1])))
             anchors[k] = (px[nearest], py[nearest])
+    if workspace.raster is not None:
+        holes = workspace.raster.anchors(workspace.resolution_m, in_region)
+        anchors = np.vstack([anchors, holes])
     return anchors
 
 

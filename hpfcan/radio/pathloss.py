@@ -4,7 +4,9 @@
 - WINNER II A1 (indoor office, D1.1.2 Table 4-4): ``PL = A log10 d + B + C log10(f / 5 GHz)``
   with (A, B, C) = (18.7, 46.8, 20) in LOS and (36.8, 43.8, 20) in NLOS (the corridor-to-room
   fit), valid for 3 m < d < 100 m.
-- Obstacles crossed by the ray BS -> p add a wall term (:func:`wall_crossings`).
+- Obstacles crossed by the ray BS -> p add a wall term (:func:`wall_crossings`); with a robot
+  map, every run of occupied map cells along the ray is one more crossed obstacle
+  (:mod:`hpfcan.scenario.raster` gives the exact rule).
 
 Wall rule (``channel.wall_rule``, :data:`WALL_RULES`). The A1 NLOS fit was measured through
 walls and already holds the first one: A1 adds ``X_w (n_w - 1)`` for n_w walls. With ``a1``
@@ -25,6 +27,7 @@ import numpy as np
 from hpfcan.radio.antenna import wavelength_m
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.geometry import crossed_by_rays
+from hpfcan.scenario.workspace import map_raster
 
 __all__ = [
     "A1_LOS",
@@ -76,4 +79,12 @@ def wall_crossings(cfg: ScenarioConfig, x: np.ndarray, y: np.ndarray, rule: str 
         walls += crossed
         loss_db += np.where(crossed, shape.loss_db, 0.0)
         largest_db = np.where(crossed, np.maximum(largest_db, shape.loss_db), largest_db)
+    raster = map_raster(cfg.workspace)
+    if raster is not None:
+        map_walls, map_loss_db, map_largest_db = raster.wall_crossings(
+            cfg.base_station.position_m, x, y
+        )
+        walls += map_walls
+        loss_db += map_loss_db
+        largest_db = np.maximum(largest_db, map_largest_db)
     return walls, loss_db - largest_db if rule == "a1" else loss_db

@@ -43,7 +43,7 @@ measurements at cell centres is one FFT convolution; the variance costs ``N^2`` 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -54,6 +54,7 @@ from scipy.spatial.distance import cdist, pdist
 
 from hpfcan.scenario.config import ScenarioConfig
 from hpfcan.scenario.geometry import crossed_by_rays
+from hpfcan.scenario.raster import RasterObstacles
 from hpfcan.scenario.workspace import Workspace
 
 __all__ = [
@@ -123,19 +124,23 @@ class SiteKnowledge:
     y_m: np.ndarray
     resolution_m: float
     in_region: np.ndarray
+    raster: RasterObstacles | None = None
 
     @classmethod
     def of(
         cls, cfg: ScenarioConfig, ws: Workspace, in_region: np.ndarray, trend: str = "walls"
     ) -> SiteKnowledge:
         """The BS position, the grid, the region and, with `trend` ``walls``, the obstacle
-        shapes (losses set to 0); with ``distance`` no obstacles (the walls column is then 0
-        everywhere and dropped)."""
+        shapes (losses set to 0) and the map's occupied cells (losses set to 0); with
+        ``distance`` no obstacles (the walls column is then 0 everywhere and dropped)."""
         shapes = (
             tuple(o.model_copy(update={"loss_db": 0.0}) for o in cfg.workspace.obstacles)
             if trend == "walls"
             else ()
         )
+        raster = ws.raster if trend == "walls" else None
+        if raster is not None:
+            raster = replace(raster, loss_db=np.zeros_like(raster.loss_db))
         return cls(
             tuple(cfg.base_station.position_m),
             shapes,
@@ -143,6 +148,7 @@ class SiteKnowledge:
             ws.y_m,
             ws.resolution_m,
             np.asarray(in_region, dtype=bool),
+            raster,
         )
 
     def regressors(self, xy_m: np.ndarray) -> np.ndarray:
@@ -153,6 +159,8 @@ class SiteKnowledge:
         walls = np.zeros(np.shape(x))
         for shape in self.obstacles:
             walls += crossed_by_rays(shape, self.bs_m, x, y)
+        if self.raster is not None:
+            walls += self.raster.wall_crossings(self.bs_m, x, y)[0]
         return np.stack([np.ones(np.shape(x)), -10 * np.log10(distance), walls], axis=-1)
 
     @cached_property

@@ -31,6 +31,7 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -272,12 +273,91 @@ Obstacle = Annotated[
 ]
 
 
+#: Most planning cells per map cell side, or map cells per planning cell side.
+MAX_MAP_REFINEMENT = 16
+
+
 class WorkspaceConfig(_Section):
-    """A rectangular room ``[0, size_x] x [0, size_y]`` rasterised at `resolution_m`."""
+    """A rectangular room ``[0, size_x] x [0, size_y]`` rasterised at `resolution_m`.
+
+    With `map` (a ROS map_server YAML, :mod:`hpfcan.scenario.occupancy`; a relative path is
+    read from the scenario's folder) the room is the map's extent and its occupied cells are
+    obstacles of `map_loss_db` (one loss, or a loss per grey level of the image); unknown cells
+    block the robot without attenuating. `size_m` may then be left out (it must match the map
+    if given) and `resolution_m` defaults to the map's; a different planning grid must be a
+    whole number of times finer or coarser (:data:`MAX_MAP_REFINEMENT` at most), so that
+    every planning cell's blocked state is exact (:mod:`hpfcan.scenario.workspace`).
+    `obstacles` are added on top of the map.
+    """
 
     size_m: Annotated[tuple[Length, Length], BeforeValidator(_as_tuple)]
     resolution_m: float = Field(0.05, ge=MIN_RESOLUTION_M, le=MAX_SIDE_M)
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLE_EDGES)
+    map: str | None = Field(None, min_length=1, max_length=4096)
+    map_loss_db: LossDb | dict[Annotated[int, Field(ge=0, le=255)], LossDb] = 12.0
+    _occupancy: Any = PrivateAttr(None)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _read_map(cls, data: Any, handler, info: ValidationInfo) -> WorkspaceConfig:
+        """Read `map` (relative to the context's ``base_dir``), fill the room from it."""
+        if not isinstance(data, dict) or not isinstance(data.get("map"), str) or not data["map"]:
+            workspace = handler(data)
+            if "map_loss_db" in workspace.model_fields_set and workspace.map is None:
+                raise ValueError("map_loss_db: only used with map (a map_server YAML)")
+            return workspace
+        from hpfcan.scenario.occupancy import load_map
+
+        base_dir = (info.context or {}).get("base_dir")
+        path = Path(data["map"])
+        if base_dir is not None and not path.is_absolute():
+            path = (Path(base_dir) / path).resolve()
+        try:
+            occupancy = load_map(path)
+        except ConfigError as err:
+            raise ValueError(f"map: {err}") from None
+        width, height = occupancy.size_m
+        data = {**data, "map": str(path)}
+        given = data.get("size_m")
+        if given is None:
+            data["size_m"] = (width, height)
+        elif not (
+            isinstance(given, list | tuple)
+            and len(given) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in given)
+            and math.isclose(given[0], width, rel_tol=1e-9)
+            and math.isclose(given[1], height, rel_tol=1e-9)
+        ):
+            raise ValueError(
+                f"size_m: {given!r} differs from the extent of map {path}, "
+                f"[{width:g}, {height:g}] m; leave size_m out to take the map's"
+            )
+        data.setdefault("resolution_m", occupancy.resolution_m)
+        h = data["resolution_m"]
+        if isinstance(h, int | float) and not isinstance(h, bool) and h > 0:
+            ratio = max(h, occupancy.resolution_m) / min(h, occupancy.resolution_m)
+            if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) > MAX_MAP_REFINEMENT:
+                raise ValueError(
+                    f"resolution_m: {h:g} m is not a whole number (at most "
+                    f"{MAX_MAP_REFINEMENT}) of times finer or coarser than the resolution "
+                    f"{occupancy.resolution_m:g} m of map {path}"
+                )
+        workspace = handler(data)
+        try:
+            occupancy.loss_db(workspace.map_loss_db)  # every occupied grey level has a loss
+        except ConfigError as err:
+            raise ValueError(f"map_loss_db: {err}") from None
+        workspace._occupancy = occupancy
+        return workspace
+
+    @property
+    def occupancy(self):
+        """The :class:`~hpfcan.scenario.occupancy.OccupancyMap` of `map`, or None."""
+        if self.map is not None and self._occupancy is None:
+            from hpfcan.scenario.occupancy import load_map
+
+            self._occupancy = load_map(self.map)
+        return self._occupancy
 
     @model_validator(mode="after")
     def _grid_fits(self) -> WorkspaceConfig:
@@ -674,7 +754,6 @@ class ScenarioConfig(_Section):
         copy._source = source
         return copy
 
-
     @field_validator("name")
     @classmethod
     def _safe_name(cls, name: str) -> str:
@@ -727,6 +806,12 @@ class ScenarioConfig(_Section):
             problems.append(
                 f"base_station.position_m: ({x:g}, {y:g}) lies outside the room {room}; "
                 "put the base station inside it or on a wall"
+            )
+        occupancy = self.workspace.occupancy
+        if occupancy is not None and _inside_blocked_cells(occupancy, x, y):
+            problems.append(
+                f"base_station.position_m: ({x:g}, {y:g}) lies inside occupied or unknown "
+                f"cells of workspace.map ({self.workspace.map}); move it to free space"
             )
         for index, shape in enumerate(self.workspace.obstacles):
             if shape.has_inside(x, y):
@@ -867,6 +952,8 @@ class ScenarioConfig(_Section):
         if self.channel.path is None:
             unused.add("path")
         exclude: dict[str, Any] = {"channel": unused}
+        if self.workspace.map is None:
+            exclude["workspace"] = {"map", "map_loss_db"}
         exclude.update({"agents": True} if self.agents is None else {"agent": True})
         if self.csi is None:
             exclude["csi"] = True
@@ -878,6 +965,16 @@ def default_config_path() -> Path:
     from importlib.resources import files
 
     return Path(str(files("hpfcan") / "data" / "paper-cluttered.yaml"))
+
+
+def _inside_blocked_cells(occupancy, x: float, y: float) -> bool:
+    """True when every map cell whose closed box holds (x, y) [m] is blocked (not free)."""
+    ny, nx = occupancy.shape
+    u, v = x / occupancy.resolution_m, y / occupancy.resolution_m
+    columns = {min(max(math.floor(u), 0), nx - 1), min(max(math.ceil(u) - 1, 0), nx - 1)}
+    rows = {min(max(math.floor(v), 0), ny - 1), min(max(math.ceil(v) - 1, 0), ny - 1)}
+    blocked = occupancy.blocked
+    return all(blocked[iy, ix] for iy in rows for ix in columns)
 
 
 class _Loader(yaml.SafeLoader):
@@ -1019,7 +1116,8 @@ def parse_config(
             raise ConfigError(f"--seed: must be an integer from 0 to {MAX_SEED}, got {seed}")
         data = {**data, "seed": seed}
     try:
-        cfg = ScenarioConfig.model_validate(data)
+        context = {"base_dir": base_dir} if base_dir is not None else None
+        cfg = ScenarioConfig.model_validate(data, context=context)
     except ValidationError as err:
         raise ConfigError(_format_validation_error(source, err)) from None
     if base_dir is not None and cfg.channel.path is not None:

@@ -17,6 +17,11 @@ Then every point of every free cell, hence every path that stays in free cells, 
 clearance of at least r. Testing the cell centre instead would let a path pass up to
 ``h / sqrt(2)`` closer. With r = 0 the configuration space is the physical grid. The
 channel never sees the inflation: radio waves meet the physical obstacles only.
+
+A robot map (``workspace.map``) adds raster obstacles (:mod:`hpfcan.scenario.raster`, which
+says how a planning grid finer or coarser than the map stays exact): its blocked cells block
+the planning cells they share interior with, inflation grows them by the same box-distance
+rule, and clearances are measured to their cells.
 """
 
 from __future__ import annotations
@@ -30,8 +35,9 @@ from hpfcan.errors import WorkspaceError
 from hpfcan.scenario.config import CircleObstacle, ScenarioConfig, WorkspaceConfig
 from hpfcan.scenario.geometry import box_distance, contains, polygon_vertices, segment_distance
 from hpfcan.scenario.grid import cell_index
+from hpfcan.scenario.raster import RasterObstacles
 
-__all__ = ["Workspace", "build_workspace", "check_agent"]
+__all__ = ["Workspace", "build_workspace", "check_agent", "map_raster"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +65,8 @@ class Workspace:
         Radius r the obstacles and the border are grown by [m].
     obstacles : tuple
         The physical obstacle shapes (``workspace.obstacles``), for exact clearances.
+    raster : RasterObstacles or None
+        The cells of ``workspace.map`` (None without a map).
     """
 
     resolution_m: float
@@ -70,6 +78,7 @@ class Workspace:
     inflated: np.ndarray
     inflation_m: float = 0.0
     obstacles: tuple = ()
+    raster: RasterObstacles | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -106,12 +115,14 @@ class Workspace:
         return float(1.0 - self.inflated.mean())
 
     def obstacle_distances_m(self, xy_m) -> np.ndarray:
-        """Distance [m] from one point to every obstacle (k,) and, last, to the room border."""
+        """Distance [m] from one point to every obstacle (k,), the map's cells (when there is a
+        map) and, last, to the room border."""
         return self.clearances_m(np.asarray(xy_m, dtype=float).reshape(1, 2))[0]
 
     def clearances_m(self, xy_m: np.ndarray) -> np.ndarray:
-        """Distances (K - 1, k + 1) [m] from each segment of a polyline (K, 2) to each obstacle
-        and (last column) to the room border; a single point counts as one segment."""
+        """Distances (K - 1, k + 1) [m] from each segment of a polyline (K, 2) to each obstacle,
+        then (with a map, one more column) to the map's blocked cells, and (last column) to the
+        room border; a single point counts as one segment."""
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
         a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
         width, height = self.size_m
@@ -124,6 +135,8 @@ class Workspace:
             ]
         )
         columns = [segment_distance(shape, a, b) for shape in self.obstacles]
+        if self.raster is not None:
+            columns.append(self.raster.segment_distance(a, b))
         return np.column_stack([*columns, np.maximum(border, 0.0)])
 
     def clearance_m(self, xy_m: np.ndarray) -> float:
@@ -179,8 +192,22 @@ def _inflate(cfg: WorkspaceConfig, blocked: np.ndarray, inflation_m: float) -> n
     return out
 
 
+def map_raster(cfg: WorkspaceConfig) -> RasterObstacles | None:
+    """The raster obstacles of ``cfg.map`` with their ``map_loss_db`` (None without a map)."""
+    occupancy = cfg.occupancy
+    if occupancy is None:
+        return None
+    return RasterObstacles(
+        occupancy.resolution_m,
+        occupancy.blocked,
+        occupancy.occupied,
+        occupancy.loss_db(cfg.map_loss_db),
+    )
+
+
 def build_workspace(cfg: WorkspaceConfig, inflation_m: float = 0.0) -> Workspace:
-    """Rasterise the obstacles of `cfg`, grow them by `inflation_m` [m], label the free regions."""
+    """Rasterise the obstacles of `cfg` (shapes and map), grow them by `inflation_m` [m], label
+    the free regions."""
     nx, ny = cfg.shape_xy
     h = cfg.resolution_m
     x_m = (np.arange(nx) + 0.5) * h
@@ -190,7 +217,12 @@ def build_workspace(cfg: WorkspaceConfig, inflation_m: float = 0.0) -> Workspace
     for index, shape in enumerate(cfg.obstacles):
         obstacle_id[contains(shape, xx, yy) & (obstacle_id < 0)] = index
     blocked = obstacle_id >= 0
+    raster = map_raster(cfg)
+    if raster is not None:
+        blocked |= raster.planning_blocked(h, (ny, nx))
     inflated = _inflate(cfg, blocked, inflation_m) if inflation_m > 0 else blocked
+    if raster is not None and inflation_m > 0:
+        inflated |= raster.inflated(h, (ny, nx), inflation_m)
     region, _ = ndimage.label(~inflated)  # default structure: 4-connectivity
     return Workspace(
         h,
@@ -202,14 +234,17 @@ def build_workspace(cfg: WorkspaceConfig, inflation_m: float = 0.0) -> Workspace
         inflated,
         float(inflation_m),
         tuple(cfg.obstacles),
+        raster,
     )
 
 
 def _nearest_obstacle_name(ws: Workspace, cfg: ScenarioConfig, point: np.ndarray) -> str:
     distances = ws.obstacle_distances_m(point)
     index = int(np.argmin(distances))
-    if index == len(cfg.workspace.obstacles):
+    if index == len(distances) - 1:
         return "the room border"
+    if index == len(cfg.workspace.obstacles):
+        return f"the blocked cells of workspace.map ({cfg.workspace.map})"
     return f"workspace.obstacles[{index}] ({cfg.workspace.obstacles[index].shape})"
 
 
@@ -246,6 +281,8 @@ def _check_pair(ws: Workspace, cfg: ScenarioConfig, label: str, start, goal) -> 
         width, height = ws.size_m
         if not (0 <= point[0] < width and 0 <= point[1] < height):
             what = "outside the workspace"
+        elif ws.blocked[iy, ix] and index < 0:
+            what = f"in an occupied or unknown cell of workspace.map ({cfg.workspace.map})"
         elif index >= 0:
             what = (
                 f"inside obstacle workspace.obstacles[{index}] "
