@@ -183,7 +183,7 @@ def _read_image(path: Path, where: str) -> tuple[np.ndarray, np.ndarray | None]:
                 )
             has_alpha = mode in ("LA", "RGBA", "PA") or "transparency" in image.info
             rgba = np.asarray(image.convert("RGBA" if has_alpha else "RGB"), dtype=float)
-    except (UnidentifiedImageError, OSError) as err:
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as err:
         raise ConfigError(f"{where}: image: {path}: cannot read it as an image ({err})") from None
     if has_alpha:
         return rgba[..., :3], rgba[..., 3]
