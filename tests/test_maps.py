@@ -30,6 +30,7 @@ from hpfcan.scenario.geometry import box_distance, crossed_by_rays, segment_dist
 from hpfcan.scenario.occupancy import load_map
 from hpfcan.scenario.raster import RasterObstacles
 from hpfcan.scenario.workspace import build_workspace
+from hpfcan.study.tasks import input_digests, study_fingerprint
 
 HAND = np.array(
     [
@@ -111,6 +112,8 @@ def test_room_comes_from_the_map_and_is_recorded(tmp_path):
     assert cfg.workspace.resolution_m == 0.5
     again = parse_config(cfg.to_dict())  # config.yaml of a run: the absolute map path
     np.testing.assert_array_equal(again.workspace.occupancy.occupied, HAND[::-1] == 0)
+    levels = load_config(_scenario(tmp_path, workspace_extra=", map_loss_db: {0: 9.5}"))
+    assert parse_config(levels.to_dict()).workspace.map_loss_db == {0: 9.5}
     plain = parse_config(
         {
             "workspace": {"size_m": [3, 2], "resolution_m": 0.5},
@@ -395,3 +398,17 @@ def test_validate_reports_a_broken_map_without_traceback(tmp_path):
     assert run.returncode != 0
     assert "Traceback" not in run.stderr
     assert "workspace: map:" in run.stderr and "floor.pgm: cannot read it as an image" in run.stderr
+
+
+def test_study_fingerprint_follows_the_map_contents_not_its_path(tmp_path):
+    _write_map(tmp_path, HAND)
+    cfg = load_config(_scenario(tmp_path))
+    assert set(input_digests(cfg)) == {"workspace.map", "workspace.map.image"}
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    _write_map(moved, HAND)
+    assert study_fingerprint(load_config(_scenario(moved))) == study_fingerprint(cfg)
+    edited = HAND.copy()
+    edited[0, 0] = 0
+    _write_map(moved, edited)
+    assert study_fingerprint(load_config(_scenario(moved))) != study_fingerprint(cfg)

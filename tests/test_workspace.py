@@ -138,7 +138,17 @@ def test_start_or_goal_inside_the_grown_obstacles_is_a_clear_error():
     assert build_context(parse_config(data)).workspace.inflation_m == 0.0
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in CONFIGS.glob("*.yaml")))
+#: Shipped scenarios too large for the default suite (the 1 M cell warehouse: `make test-all`).
+LARGE_SCENARIOS = ("warehouse",)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(p.stem, marks=[pytest.mark.slow] if p.stem in LARGE_SCENARIOS else [])
+        for p in sorted(CONFIGS.glob("*.yaml"))
+    ],
+)
 def test_a_robot_with_a_body_reaches_the_goal_on_every_shipped_scenario(name):
     data = load_config(CONFIGS / f"{name}.yaml").to_dict()
     data["robot"]["radius_m"] = BODY_M

@@ -4,6 +4,8 @@
 - :mod:`.files`: input files: only regular files of a sane size are read.
 - :mod:`.geometry`: obstacle shapes: containment and ray crossings.
 - :mod:`.grid`: cell indexing and bilinear interpolation on the cell-centred grid.
+- :mod:`.occupancy`: robot maps in the ROS map_server format (``workspace.map``).
+- :mod:`.raster`: a map's cells as obstacles: blocking, inflation, BS-ray walls, clearance.
 - :mod:`.workspace`: the blocked-cell mask, free regions and agent placement.
 - :mod:`.gallery`: small scenarios for tests, docstrings and benchmarks.
 

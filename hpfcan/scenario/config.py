@@ -273,6 +273,28 @@ Obstacle = Annotated[
 ]
 
 
+def _map_losses(value: Any) -> float | dict[int, float]:
+    """`map_loss_db`: one loss [dB] for every occupied cell, or a loss per grey level."""
+
+    def loss(v: Any, what: str) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 200:
+            raise ValueError(f"{what}: must be a loss in dB from 0 to 200, got {v!r}")
+        return float(v)
+
+    if not isinstance(value, dict):
+        return loss(
+            value, "one loss for every occupied cell ({grey level: loss} for one per level)"
+        )
+    if not value:
+        raise ValueError("give one loss, or a loss for each occupied grey level")
+    levels = {}
+    for level, level_loss in value.items():
+        if isinstance(level, bool) or not isinstance(level, int) or not 0 <= level <= 255:
+            raise ValueError(f"grey level {level!r} must be an integer from 0 to 255")
+        levels[level] = loss(level_loss, f"the loss of grey level {level}")
+    return levels
+
+
 #: Most planning cells per map cell side, or map cells per planning cell side.
 MAX_MAP_REFINEMENT = 16
 
@@ -294,7 +316,7 @@ class WorkspaceConfig(_Section):
     resolution_m: float = Field(0.05, ge=MIN_RESOLUTION_M, le=MAX_SIDE_M)
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLE_EDGES)
     map: str | None = Field(None, min_length=1, max_length=4096)
-    map_loss_db: LossDb | dict[Annotated[int, Field(ge=0, le=255)], LossDb] = 12.0
+    map_loss_db: Annotated[float | dict[int, float], BeforeValidator(_map_losses)] = 12.0
     _occupancy: Any = PrivateAttr(None)
 
     @model_validator(mode="wrap")
@@ -957,7 +979,11 @@ class ScenarioConfig(_Section):
         exclude.update({"agents": True} if self.agents is None else {"agent": True})
         if self.csi is None:
             exclude["csi"] = True
-        return self.model_dump(mode="json", exclude=exclude)
+        data = self.model_dump(mode="json", exclude=exclude)
+        losses = data["workspace"].get("map_loss_db")
+        if isinstance(losses, dict):  # JSON mode writes the grey levels as strings
+            data["workspace"]["map_loss_db"] = {int(k): v for k, v in losses.items()}
+        return data
 
 
 def default_config_path() -> Path:

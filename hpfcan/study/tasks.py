@@ -165,24 +165,33 @@ def _json_sha256(data: Any) -> str:
 def input_digests(cfg: ScenarioConfig) -> dict[str, str]:
     """SHA-256 of every input file the numbers depend on, by config field.
 
-    Today that is the map of ``channel: {model: file}``: its contents decide the numbers, its
-    path does not (a moved map is the same study, an edited one is another).
+    These are the map of ``channel: {model: file}`` and the robot map of ``workspace.map``
+    (its YAML and its image): their contents decide the numbers, their paths do not (a moved
+    map is the same study, an edited one is another).
     """
-    if cfg.channel.model != "file" or cfg.channel.path is None:
-        return {}
-    try:
-        return {"channel.path": file_digest(cfg.channel.path)["sha256"]}
-    except OSError as err:
-        raise ConfigError(
-            f"channel.path: {cfg.channel.path}: cannot be read ({err.strerror})"
-        ) from None
+    files = {}
+    if cfg.channel.model == "file" and cfg.channel.path is not None:
+        files["channel.path"] = cfg.channel.path
+    occupancy = cfg.workspace.occupancy
+    if occupancy is not None:
+        files["workspace.map"] = occupancy.path
+        files["workspace.map.image"] = occupancy.image_path
+    digests = {}
+    for field, path in files.items():
+        try:
+            digests[field] = file_digest(path)["sha256"]
+        except OSError as err:
+            raise ConfigError(f"{field}: {path}: cannot be read ({err.strerror})") from None
+    return digests
 
 
 def _without_input_paths(config: dict[str, Any], inputs: dict[str, str]) -> dict[str, Any]:
     """`config` with the path of every hashed input file left out (the hash stands for it)."""
-    config = {**config, "channel": dict(config["channel"])}
+    config = {**config, "channel": dict(config["channel"]), "workspace": dict(config["workspace"])}
     if "channel.path" in inputs:
         config["channel"].pop("path", None)
+    if "workspace.map" in inputs:
+        config["workspace"].pop("map", None)
     return config
 
 
