@@ -25,6 +25,7 @@ from PIL import Image
 from hpfcan.errors import ConfigError
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.radio.channel import compute_channel_map
+from hpfcan.radio.prediction import SiteKnowledge
 from hpfcan.scenario.config import RectangleObstacle, load_config, parse_config
 from hpfcan.scenario.geometry import box_distance, crossed_by_rays, segment_distance
 from hpfcan.scenario.occupancy import load_map
@@ -412,3 +413,16 @@ def test_study_fingerprint_follows_the_map_contents_not_its_path(tmp_path):
     edited[0, 0] = 0
     _write_map(moved, edited)
     assert study_fingerprint(load_config(_scenario(moved))) != study_fingerprint(cfg)
+
+
+def test_the_predictor_knows_the_map_walls_but_not_their_losses(tmp_path):
+    _write_map(tmp_path, HAND)
+    cfg = load_config(_scenario(tmp_path, workspace_extra=", map_loss_db: 30"))
+    ws = build_workspace(cfg.workspace)
+    channel = compute_channel_map(cfg, ws)
+    site = SiteKnowledge.of(cfg, ws, ~ws.blocked)
+    np.testing.assert_array_equal(site.grid_regressors[..., 2], channel.walls)
+    assert not site.raster.loss_db.any()
+    assert (
+        not SiteKnowledge.of(cfg, ws, ~ws.blocked, trend="distance").grid_regressors[..., 2].any()
+    )
