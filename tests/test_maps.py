@@ -426,3 +426,31 @@ def test_the_predictor_knows_the_map_walls_but_not_their_losses(tmp_path):
     assert (
         not SiteKnowledge.of(cfg, ws, ~ws.blocked, trend="distance").grid_regressors[..., 2].any()
     )
+
+
+def test_figures_draw_the_map_cells_where_they_are(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hpfcan.output.figures import OBSTACLE_STYLE, draw_obstacles
+
+    _write_map(tmp_path, HAND)
+    cfg = load_config(_scenario(tmp_path))
+    fig, ax = plt.subplots()
+    draw_obstacles(ax, cfg)
+    boxes = []
+    for collection in ax.collections:
+        vertices = np.vstack([p.vertices for p in collection.get_paths() if len(p.vertices)])
+        face = collection.get_facecolor()
+        colour = matplotlib.colors.to_hex(face[0]) if len(face) else "outline"
+        boxes.append((colour, *vertices.min(axis=0), *vertices.max(axis=0)))
+    plt.close(fig)
+    # occupied cells (ix 1..2, iy 2): x in [0.5, 1.5], y in [1.0, 1.5]; unknown (ix 4, iy 1..2):
+    # x in [2.0, 2.5], y in [0.5, 1.5]; fills and outlines run along the cell edges
+    filled = {box[0]: np.array(box[1:]) for box in boxes if box[0] != "outline"}
+    outlines = sorted(tuple(box[1:]) for box in boxes if box[0] == "outline")
+    np.testing.assert_allclose(outlines, [(0.5, 1.0, 1.5, 1.5), (2.0, 0.5, 2.5, 1.5)])
+    np.testing.assert_allclose(filled[OBSTACLE_STYLE["facecolor"]], [0.5, 1.0, 1.5, 1.5])
+    np.testing.assert_allclose(filled["#f2f2f2"], [2.0, 0.5, 2.5, 1.5])
