@@ -38,6 +38,7 @@ from pydantic import (
 
 from hpfcan.errors import ConfigError
 from hpfcan.scenario.files import check_input_file, read_input_text
+from hpfcan.scenario.occupancy import load_map
 
 __all__ = [
     "ScenarioConfig",
@@ -328,12 +329,11 @@ class WorkspaceConfig(_Section):
             if "map_loss_db" in workspace.model_fields_set and workspace.map is None:
                 raise ValueError("map_loss_db: only used with map (a map_server YAML)")
             return workspace
-        from hpfcan.scenario.occupancy import load_map
-
         base_dir = (info.context or {}).get("base_dir")
         path = Path(data["map"])
         if base_dir is not None and not path.is_absolute():
-            path = (Path(base_dir) / path).resolve()
+            path = Path(base_dir) / path
+        path = path.resolve()
         try:
             occupancy = load_map(path)
         except ConfigError as err:
@@ -376,8 +376,6 @@ class WorkspaceConfig(_Section):
     def occupancy(self):
         """The :class:`~hpfcan.scenario.occupancy.OccupancyMap` of `map`, or None."""
         if self.map is not None and self._occupancy is None:
-            from hpfcan.scenario.occupancy import load_map
-
             self._occupancy = load_map(self.map)
         return self._occupancy
 
