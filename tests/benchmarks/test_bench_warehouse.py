@@ -9,7 +9,7 @@ Measured in one pytest session and written to ``bench/out/warehouse.json`` and
    time end to end, the workers' CPU time per trajectory, peak RSS summed over the process
    tree and of the largest process. The issue's target is 10 min wall and 8 GiB peak.
 3. Cost per trajectory against the number of cells: the same map planned on grids of 0.25,
-   0.15, 0.1 and 0.05 m (40 000 to 1 000 000 cells), map set-up (workspace, channel, both
+   0.2, 0.1 and 0.05 m (40 000 to 1 000 000 cells), map set-up (workspace, channel, both
    factors) and per-pair time on one core, wall and CPU.
 
 The machine is shared: every wall time comes with its CPU time and the load average.
@@ -37,7 +37,7 @@ OUT_DIR = ROOT / "bench" / "out"
 TRAJECTORIES = 1000
 WORKERS = 2
 #: Planning grids [m] and the pairs timed on each (fewer on fine grids).
-GRID_PAIRS = {0.25: 60, 0.15: 40, 0.1: 24, 0.05: 12}
+GRID_PAIRS = {0.25: 60, 0.2: 40, 0.1: 24, 0.05: 12}
 #: The issue's targets.
 TARGET_WALL_S = 600.0
 TARGET_PEAK_BYTES = 8 * 2**30
