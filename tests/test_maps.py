@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,6 +124,24 @@ def test_room_comes_from_the_map_and_is_recorded(tmp_path):
         }
     )
     assert "map" not in plain.to_dict()["workspace"]
+
+
+def test_a_map_in_a_base_scenario_is_read_from_the_base_folder(tmp_path, monkeypatch):
+    """workspace.map set by an `extends` base is relative to the base's folder; on the command
+    line, to the working folder."""
+    (tmp_path / "site").mkdir()
+    _write_map(tmp_path / "site", HAND)
+    _scenario(tmp_path / "site")
+    child = tmp_path / "studies" / "child.yaml"
+    child.parent.mkdir()
+    child.write_text("extends: ../site/scenario.yaml\nseed: 3\n")
+    expected = (tmp_path / "site" / "floor.yaml").resolve()
+    assert Path(load_config(child).workspace.map) == expected
+    monkeypatch.chdir(tmp_path / "site")
+    assert Path(load_config(child, overrides=["workspace.map=floor.yaml"]).workspace.map) == expected
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ConfigError, match="map"):
+        load_config(child, overrides=["workspace.map=floor.yaml"])
 
 
 def test_blocked_cells_and_walls_of_the_hand_map(tmp_path):

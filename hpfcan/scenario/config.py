@@ -332,13 +332,15 @@ class WorkspaceConfig(_Section):
     @model_validator(mode="wrap")
     @classmethod
     def _read_map(cls, data: Any, handler, info: ValidationInfo) -> WorkspaceConfig:
-        """Read `map` (relative to the context's ``base_dir``), fill the room from it."""
+        """Read `map` (relative to the context's ``map_dir``, the folder of the file that sets
+        it, else ``base_dir``), fill the room from it."""
         if not isinstance(data, dict) or not isinstance(data.get("map"), str) or not data["map"]:
             workspace = handler(data)
             if "map_loss_db" in workspace.model_fields_set and workspace.map is None:
                 raise ValueError("map_loss_db: only used with map (a map_server YAML)")
             return workspace
-        base_dir = (info.context or {}).get("base_dir")
+        context = info.context or {}
+        base_dir = context.get("map_dir", context.get("base_dir"))
         path = Path(data["map"])
         if base_dir is not None and not path.is_absolute():
             path = Path(base_dir) / path
@@ -1257,7 +1259,10 @@ def parse_config(
             raise ConfigError(f"--seed: must be an integer from 0 to {MAX_SEED}, got {seed}")
         data = {**data, "seed": seed}
     try:
-        context = {"base_dir": base_dir} if base_dir is not None else None
+        context = None
+        if base_dir is not None:
+            map_dir = _folder_of(("workspace", "map"), layers, base_dir)
+            context = {"base_dir": base_dir, "map_dir": map_dir}
         cfg = ScenarioConfig.model_validate(data, context=context)
     except ValidationError as err:
         raise ConfigError(_format_validation_error(source, err, layers)) from None

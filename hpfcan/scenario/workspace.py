@@ -146,9 +146,9 @@ class Workspace:
         return np.column_stack([*columns, np.maximum(border, 0.0)])
 
     def clearance_m(self, xy_m: np.ndarray) -> float:
-        """Least distance [m] from a polyline (K, 2) to the physical obstacles and the border:
-        the minimum of :meth:`clearances_m`, one compiled pass per obstacle
-        (:func:`~hpfcan.scenario.geometry.polyline_distance`)."""
+        """Least distance [m] from a polyline (K, 2) to the physical obstacles, the map's
+        blocked cells and the border: the minimum of :meth:`clearances_m`, one compiled pass
+        per obstacle (:func:`~hpfcan.scenario.geometry.polyline_distance`)."""
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
         width, height = self.size_m
         border = min(
@@ -158,6 +158,9 @@ class Workspace:
             float(height - xy[:, 1].max()),
         )
         gaps = [polyline_distance(shape, xy) for shape in self.obstacles]
+        if self.raster is not None:
+            a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
+            gaps.append(float(self.raster.segment_distance(a, b).min()))
         return min([*gaps, max(border, 0.0)])
 
     def summary(self) -> str:
