@@ -201,6 +201,30 @@ def test_aware_online_measures_and_replans_reproducibly(smoke_ctx):
     assert np.array_equal(again.methods["aware_online"].xy_m, result.xy_m)
 
 
+def test_aware_online_iterative_replans_follow_the_factored_ones(smoke_ctx):
+    """Re-plans solved by conjugate gradients on an earlier factor drive the path a new factor
+    per re-plan drives, to the solver's accuracy."""
+    from hpfcan.methods.csi_online import solve_aware_online
+
+    cfg = _scenario(
+        "configs/smoke.yaml",
+        measurements=30,
+        noise_db=1.0,
+        measure_every_m=0.2,
+        replan_every_m=0.5,
+        methods=["aware_online"],
+    )
+    ctx = dataclasses.replace(smoke_ctx, cfg=cfg)
+    start, goal = cfg.agent.start_m, cfg.agent.goal_m
+    reference, factored = solve_aware_online(ctx, None, start, goal, max_kappa=0.0)
+    result, iterative = solve_aware_online(ctx, None, start, goal, max_kappa=1e9)
+    assert factored.factors == factored.replans >= 2 and factored.cg_iterations == 0
+    assert iterative.factors == 0 and iterative.cg_iterations >= 2 * iterative.replans
+    assert len(result.xy_m) == len(reference.xy_m)
+    assert np.max(np.abs(result.xy_m - reference.xy_m)) < 1e-6
+    assert result.metrics["dcz_fraction"] == reference.metrics["dcz_fraction"]
+
+
 def test_csi_section_is_optional_and_validated():
     cfg = _scenario("configs/smoke.yaml")
     assert cfg.csi is None and "csi" not in cfg.to_dict()

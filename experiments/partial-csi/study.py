@@ -5,9 +5,16 @@ What the study runs and the claims it tests; its question is in README.md.
 Per room (the default log-distance room, and the WINNER II A1 room of paper-winner) and per
 measurement count n: one Monte-Carlo with ``csi.measurements = n`` and the methods
 aware_predicted and aware_cautious (the blind and full-CSI aware rows come with every run and
-are the same in all of them), one smaller Monte-Carlo with aware_online (its re-plans cost a
-new factor each), and the prediction's RMSE and 95 % coverage on the whole map. Pairs are
-the engine's draws, so the online pairs are the first pairs of the static runs.
+are the same in all of them), one smaller Monte-Carlo with aware_online (each pair re-fits
+and re-plans every 2 m), the prediction's RMSE and 95 % coverage on the whole map, and the
+cost of a re-plan measured in this process on the first pairs, solved by conjugate gradients
+on an earlier factor (the method's way) and with a new factor per re-plan (the reference).
+Pairs are the engine's draws, so the online pairs are the first pairs of the static runs.
+
+One measurement campaign per room and count: the prior measurements are drawn from the
+scenario seed (``csi`` stream), not from the pair, so every pair of a count plans on the same
+prediction (computed once per worker) and the bootstrap intervals are over pairs for that one
+campaign; the spread between campaigns is not in them.
 """
 
 from __future__ import annotations
@@ -15,12 +22,16 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import time
+from functools import partial
 
 import numpy as np
 import pandas as pd
-from studylib import HERE, Finding, Options, StudyResult, config, montecarlo, out
+from joblib import Parallel, delayed
+from joblib.externals.loky import get_reusable_executor
+from studylib import HERE, Finding, Options, StudyResult, config, montecarlo, out, random_pairs
 
 from hpfcan.methods.csi import csi_state, prediction_quality
+from hpfcan.methods.csi_online import solve_aware_online
 from hpfcan.output.figures import COLORS, pyplot, save_figure
 from hpfcan.pipeline import build_context
 from hpfcan.scenario.config import load_config, parse_config
@@ -29,7 +40,8 @@ from hpfcan.study.report import BOOTSTRAP_RESAMPLES, BOOTSTRAP_STREAM
 RANK = 95
 NAME = "partial-csi"
 COUNTS = (10, 30, 100, 300, 1000)
-ONLINE_COUNTS = (10, 100, 1000)
+#: Pairs per count of the in-process re-plan cost comparison (iteration vs a new factor).
+COST_PAIRS = 4
 STATIC = ("aware_predicted", "aware_cautious")
 SHOWN = ("blind", "aware", "aware_predicted", "aware_cautious", "aware_online")
 LABELS = {
@@ -37,12 +49,17 @@ LABELS = {
     "aware": "aware, full CSI",
     "aware_predicted": "aware_predicted",
     "aware_cautious": "aware_cautious (mean - 1 std)",
-    "aware_online": "aware_online (its first pairs only)",
+    "aware_online": "aware_online",
 }
 
 
 def _rooms(quick: bool) -> dict[str, tuple]:
-    """Room -> (scenario, static pairs, online pairs)."""
+    """Room -> (scenario, static pairs, online pairs).
+
+    The sizes fit the study's budget (about half an hour of CPU on 2 cores): an online pair
+    costs 0.5 to 1 s of CPU (three to six re-fits and re-plans), a static pair on
+    paper-winner about 0.4 s (the exact fading evaluation along six paths).
+    """
     default = config(NAME)
     winner = load_config(HERE.parent / "configs" / "paper-winner.yaml").to_dict()
     winner["csi"] = default.csi.model_dump(mode="json")
@@ -58,9 +75,9 @@ def _rooms(quick: bool) -> dict[str, tuple]:
             "default room, distance trend": (blind_site, 60, 0),
         }
     return {
-        "default room": (default, 1000, 16),
-        "paper-winner": (winner, 200, 8),
-        "default room, distance trend": (blind_site, 300, 0),
+        "default room": (default, 400, 80),
+        "paper-winner": (winner, 200, 40),
+        "default room, distance trend": (blind_site, 200, 0),
     }
 
 
@@ -71,9 +88,10 @@ def _variant(cfg, count: int, methods, pairs: int):
     return parse_config(data, source=f"{NAME} variant")
 
 
-def _pooled(table: pd.DataFrame, seed: int) -> dict[str, dict[str, float]]:
+def _pooled(table: pd.DataFrame, seed: int) -> tuple[dict, dict]:
     """Per method: pooled DCZ share and mean SNR of the samples, with a paired trajectory
-    bootstrap 95 % interval (the definitions of `hpfcan plot`)."""
+    bootstrap 95 % interval (the definitions of `hpfcan plot`), and the bootstrap draws
+    (method -> key -> (BOOTSTRAP_RESAMPLES,)) for intervals of derived quantities."""
     ids = np.sort(table["trajectory_id"].unique())
     methods = list(dict.fromkeys(table["method"]))
     wide = table.pivot(index="trajectory_id", columns="method")
@@ -83,50 +101,143 @@ def _pooled(table: pd.DataFrame, seed: int) -> dict[str, dict[str, float]]:
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(BOOTSTRAP_STREAM,)))
     draws = rng.integers(len(ids), size=(BOOTSTRAP_RESAMPLES, len(ids)))
     counts = np.stack([np.bincount(d, minlength=len(ids)) for d in draws]).astype(float)
-    result = {}
+    result, boots = {}, {}
     for k, method in enumerate(methods):
         boot_n = counts @ n[:, k]
-        stats = {}
+        stats, boots[method] = {}, {}
         for key, values in (("dcz_share", dcz[:, k]), ("mean_snr_db", snr[:, k])):
             boot = counts @ values / boot_n
             stats[key] = values.sum() / n[:, k].sum()
             stats[f"{key}_low"], stats[f"{key}_high"] = np.percentile(boot, [2.5, 97.5])
+            boots[method][key] = boot
         result[method] = stats
-    return result
+    return result, boots
 
 
-def _gain_share(stats: dict, method: str, key: str) -> float:
-    """(method - blind) / (aware - blind): the share of the full-CSI gain a method gets."""
-    blind, aware = stats["blind"][key], stats["aware"][key]
-    return (stats[method][key] - blind) / (aware - blind)
+def _same_path_share(table: pd.DataFrame, a: str, b: str) -> float:
+    """Share of the pairs on which methods `a` and `b` drove practically the same path:
+    lengths within one cell (5 cm) and DCZ shares within one point."""
+    wide = table.pivot(index="trajectory_id", columns="method")
+    length, dcz = wide["length_m"], wide["dcz_fraction"]
+    same = (np.abs(length[a] - length[b]) <= 0.05) & (np.abs(dcz[a] - dcz[b]) <= 0.01)
+    return float(np.mean(same))
+
+
+def _gain_share(stats: dict, boots: dict, method: str, key: str) -> tuple[float, float, float]:
+    """(method - blind) / (aware - blind), the share of the full-CSI gain a method gets, with
+    its paired-bootstrap 95 % interval (blind and aware on the method's own pairs)."""
+    point = (stats[method][key] - stats["blind"][key]) / (stats["aware"][key] - stats["blind"][key])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        boot = (boots[method][key] - boots["blind"][key]) / (
+            boots["aware"][key] - boots["blind"][key]
+        )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        low, high = np.nanpercentile(boot, [2.5, 97.5])  # NaN: a resample with no gain
+    return float(point), float(low), float(high)
+
+
+def _replan_costs(cfg, count: int, pairs: int) -> dict:
+    """CPU per re-plan and the path difference, iteration vs a new factor, on the first pairs.
+
+    Both ways run in one worker process (one BLAS thread, as the Monte-Carlo's) on the same
+    pairs, the prior's prediction and factor made before the clocks start; ``predict_s``,
+    ``solve_s`` are CPU seconds per re-plan.
+    """
+    ctx = build_context(_variant(cfg, count, ("aware_online",), pairs))
+    csi_state(ctx).operator("aware_predicted")
+    out_ = {}
+    paths = {}
+    for name, kappa in (("factor", 0.0), ("iterate", None)):
+        solve = partial(solve_aware_online, ctx, None)
+        if kappa is not None:
+            solve = partial(solve, max_kappa=kappa)
+        totals = np.zeros(5)  # predict_s, solve_s, replans, cg iterations, factors
+        paths[name] = []
+        for start, goal in random_pairs(ctx, pairs):
+            result, run = solve(start, goal)
+            totals += (run.predict_s, run.solve_s, run.replans, run.cg_iterations, run.factors)
+            paths[name].append(result.xy_m)
+        replans = max(totals[2], 1.0)
+        out_[name] = {
+            "predict_s": totals[0] / replans,
+            "solve_s": totals[1] / replans,
+            "replans": int(totals[2]),
+            "cg_iterations_per_replan": totals[3] / replans,
+            "factored_share": totals[4] / replans,
+        }
+    deviation = max(
+        (np.max(np.abs(a - b)) if a.shape == b.shape else np.inf)
+        for a, b in zip(paths["factor"], paths["iterate"], strict=True)
+    )
+    out_["max_path_deviation_m"] = float(deviation)
+    return out_
+
+
+def _std_spread(prediction, in_region: np.ndarray) -> dict[str, float]:
+    """How much the predicted std varies over the region, against the predicted mean."""
+    std = prediction.std_snr_db[in_region]
+    mean = prediction.mean_snr_db[in_region]
+    p = np.percentile
+    return {
+        "std_median_db": float(np.median(std)),
+        "std_p5_db": float(p(std, 5)),
+        "std_p95_db": float(p(std, 95)),
+        "mean_p5_db": float(p(mean, 5)),
+        "mean_p95_db": float(p(mean, 95)),
+    }
 
 
 def _run_room(room: str, cfg, pairs: int, online_pairs: int, timings: dict) -> dict:
-    rows, quality = {}, {}
+    rows, boots, quality, same, spread, replan = {}, {}, {}, {}, {}, {}
     slug = room.replace(",", "").replace(" ", "-")
     base = build_context(cfg)
+    in_region = base.workspace.region == base.region_label
     for count in COUNTS:
         static = _variant(cfg, count, STATIC, pairs)
-        t0 = time.perf_counter()
         outcome, _ = montecarlo(static, out(NAME, f"{slug}-{count}"))
-        timings[room, count, "static"] = (time.perf_counter() - t0, outcome.manifest)
+        timings[room, count, "static"] = outcome.manifest
         table = pd.read_parquet(out(NAME, f"{slug}-{count}") / "trajectories.parquet")
-        rows[count] = _pooled(table, cfg.seed)
-        if count in ONLINE_COUNTS and online_pairs:
+        rows[count], boots[count] = _pooled(table, cfg.seed)
+        same[count] = _same_path_share(table, "aware_cautious", "aware_predicted")
+        if online_pairs:
             online = _variant(cfg, count, ("aware_online",), online_pairs)
-            t0 = time.perf_counter()
             outcome, _ = montecarlo(online, out(NAME, f"{slug}-{count}-online"))
-            timings[room, count, "online"] = (time.perf_counter() - t0, outcome.manifest)
+            timings[room, count, "online"] = outcome.manifest
             table = pd.read_parquet(out(NAME, f"{slug}-{count}-online") / "trajectories.parquet")
-            both = _pooled(table, cfg.seed)
-            rows[count]["aware_online"] = both["aware_online"]
-            rows[count]["online_reference"] = {"blind": both["blind"], "aware": both["aware"]}
+            stats, draws = _pooled(table, cfg.seed)
+            rows[count]["aware_online"] = stats["aware_online"]
+            rows[count]["online_reference"] = {"blind": stats["blind"], "aware": stats["aware"]}
+            boots[count]["online"] = draws
         ctx = dataclasses.replace(base, cfg=static)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         prediction = csi_state(ctx).prediction
-        timings[room, count, "predict"] = time.perf_counter() - t0
+        timings[room, count, "predict"] = time.process_time() - t0
         quality[count] = prediction_quality(ctx, prediction)
-    return {"rows": rows, "quality": quality}
+        spread[count] = _std_spread(prediction, in_region)
+    if online_pairs:
+        costs = Parallel(n_jobs=2, backend="loky")(
+            delayed(_replan_costs)(cfg, count, min(COST_PAIRS, online_pairs)) for count in COUNTS
+        )
+        replan = dict(zip(COUNTS, costs, strict=True))
+        get_reusable_executor().shutdown(wait=True)
+    return {
+        "rows": rows,
+        "boots": boots,
+        "quality": quality,
+        "same_path": same,
+        "std_spread": spread,
+        "replan": replan,
+    }
+
+
+def _gain(result: dict, count: int, method: str, key: str) -> tuple[float, float, float]:
+    """:func:`_gain_share` of a method at a count (aware_online against its own pairs)."""
+    rows, boots = result["rows"][count], result["boots"][count]
+    if method == "aware_online":
+        reference = rows["online_reference"]
+        stats = {**reference, "aware_online": rows["aware_online"]}
+        return _gain_share(stats, boots["online"], method, key)
+    return _gain_share(rows, boots, method, key)
 
 
 def _headline_figure(results: dict) -> list:
@@ -179,7 +290,12 @@ def _headline_figure(results: dict) -> list:
                     color=COLORS[method],
                     capsize=3,
                     markersize=5,
-                    label=LABELS[method],
+                    label=LABELS[method]
+                    + (
+                        f" (first {result['online_pairs']} pairs)"
+                        if method == "aware_online"
+                        else ""
+                    ),
                 )
             ax.set_xscale("log")
             ax.set_xlabel("prior SNR measurements n (random cells, 2 dB noise)")
@@ -188,6 +304,51 @@ def _headline_figure(results: dict) -> list:
             ax.grid(alpha=0.3)
         axes[0, col].legend(fontsize=7.5, loc="best")
     path = out(NAME, "partial-csi-headline")
+    save_figure(fig, path)
+    return [path.with_suffix(".png")]
+
+
+def _gain_figure(results: dict) -> list:
+    """Share of the full-CSI gain against the count, per room and method, with intervals."""
+    plt = pyplot()
+    fig, axes = plt.subplots(
+        2, len(results), figsize=(6.2 * len(results), 8.0), squeeze=False, constrained_layout=True
+    )
+    styles = {"aware_predicted": "o-", "aware_cautious": "s--", "aware_online": "D-."}
+    for col, (room, result) in enumerate(results.items()):
+        for row, (key, what) in enumerate(
+            (("dcz_share", "DCZ-share reduction"), ("mean_snr_db", "mean-SNR gain"))
+        ):
+            ax = axes[row, col]
+            ax.axhline(100, color=COLORS["aware"], linewidth=1.5, label="full CSI (aware)")
+            ax.axhline(0, color=COLORS["blind"], linewidth=1.5, label="blind")
+            for method, style in styles.items():
+                counts = [c for c in COUNTS if method in result["rows"][c]]
+                if not counts:
+                    continue
+                values = 100 * np.array([_gain(result, c, method, key) for c in counts])
+                label = LABELS[method] + (
+                    f" ({result['online_pairs']} pairs a count)"
+                    if method == "aware_online"
+                    else f" ({result['pairs']} pairs a count)"
+                )
+                ax.errorbar(
+                    counts,
+                    values[:, 0],
+                    yerr=[values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]],
+                    fmt=style,
+                    color=COLORS[method],
+                    capsize=3,
+                    markersize=5,
+                    label=label,
+                )
+            ax.set_xscale("log")
+            ax.set_xlabel("prior SNR measurements n (random cells, 2 dB noise)")
+            ax.set_ylabel(f"share of the full-CSI {what} [%]")
+            ax.set_title(f"{room}: {what} bought by n measurements")
+            ax.grid(alpha=0.3)
+        axes[0, col].legend(fontsize=7.5, loc="best")
+    path = out(NAME, "partial-csi-gain")
     save_figure(fig, path)
     return [path.with_suffix(".png")]
 
@@ -228,65 +389,105 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
+def _share(value: tuple[float, float, float]) -> str:
+    return f"{value[0]:.0%} [{value[1]:.0%}, {value[2]:.0%}]"
+
+
+def _curve(result: dict, method: str) -> str:
+    return "; ".join(
+        f"n={c}: {_share(_gain(result, c, method, 'dcz_share'))} of the DCZ gain, "
+        f"{_share(_gain(result, c, method, 'mean_snr_db'))} of the SNR gain"
+        for c in COUNTS
+        if method in result["rows"][c]
+    )
+
+
+def _cost_notes(room: str, result: dict, timings: dict) -> list[str]:
+    lines = []
+    for count in COUNTS:
+        static = timings[room, count, "static"]["timings_s"]
+        line = (
+            f"{room} n={count}: prediction (fit, mean and std on the grid, in this process) "
+            f"{timings[room, count, 'predict']:.2f} s CPU; a static pair (blind, aware, "
+            f"predicted, cautious; the prediction and its two factors shared) "
+            f"{static['worker_cpu_ms_per_trajectory']:.0f} ms CPU"
+        )
+        if (room, count, "online") in timings:
+            online = timings[room, count, "online"]["timings_s"]
+            cost = result["replan"][count]
+            before, after = cost["factor"], cost["iterate"]
+            line += (
+                f"; an online pair (blind, aware, aware_online) "
+                f"{online['worker_cpu_ms_per_trajectory']:.0f} ms CPU; a re-plan (first "
+                f"{COST_PAIRS} pairs, {after['replans']} re-plans): re-fit and re-predict "
+                f"{1e3 * after['predict_s']:.0f} ms, operator and potential "
+                f"{1e3 * after['solve_s']:.0f} ms by conjugate gradients "
+                f"({after['cg_iterations_per_replan']:.0f} iterations a re-plan, "
+                f"{after['factored_share']:.0%} of the re-plans factored) against "
+                f"{1e3 * before['solve_s']:.0f} ms with a new factor each; paths differ by at "
+                f"most {cost['max_path_deviation_m']:.1e} m"
+            )
+        lines.append(line)
+    return lines
+
+
 def run(opts: Options) -> StudyResult:
     if out(NAME).exists():
         shutil.rmtree(out(NAME))
     timings: dict = {}
     rooms = _rooms(opts.quick)
-    results = {room: _run_room(room, cfg, p, po, timings) for room, (cfg, p, po) in rooms.items()}
+    results = {}
+    for room, (cfg, pairs, online_pairs) in rooms.items():
+        results[room] = _run_room(room, cfg, pairs, online_pairs, timings)
+        results[room].update(pairs=pairs, online_pairs=online_pairs)
     findings, notes = [], []
     for room, result in results.items():
         rows, quality = result["rows"], result["quality"]
         cfg, pairs, online_pairs = rooms[room]
-        curve = "; ".join(
-            f"n={c}: {_gain_share(rows[c], 'aware_predicted', 'dcz_share'):.0%} of the DCZ "
-            f"gain, {_gain_share(rows[c], 'aware_predicted', 'mean_snr_db'):.0%} of the SNR gain"
-            for c in COUNTS
-        )
-        full = _gain_share(rows[COUNTS[-1]], "aware_predicted", "dcz_share") >= 0.8
+        last = _gain(result, COUNTS[-1], "aware_predicted", "dcz_share")
         blind_dcz = _pct(rows[COUNTS[0]]["blind"]["dcz_share"])
         aware_dcz = _pct(rows[COUNTS[0]]["aware"]["dcz_share"])
         findings.append(
             Finding(
                 f"(our check, {room}) How much of the full-CSI gain (blind -> aware) does "
-                "planning on the predicted map buy, against the number of measurements?",
-                f"{curve} ({pairs} pairs per count; blind DCZ {blind_dcz}, full-CSI aware "
-                f"{aware_dcz})",
-                "holds" if full else "differs",
+                "planning on the predicted map (aware_predicted) buy, against the number of "
+                "measurements? (share of the gain, paired-bootstrap 95 % interval)",
+                f"{_curve(result, 'aware_predicted')} ({pairs} pairs per count; blind DCZ "
+                f"{blind_dcz}, full-CSI aware {aware_dcz})",
+                "holds" if last[0] >= 0.8 else "differs",
             )
         )
+        spread = result["std_spread"]
         cautious = "; ".join(
-            f"n={c}: cautious {_pct(rows[c]['aware_cautious']['dcz_share'])} vs predicted "
-            f"{_pct(rows[c]['aware_predicted']['dcz_share'])} DCZ"
+            f"n={c}: {_share(_gain(result, c, 'aware_cautious', 'dcz_share'))} of the DCZ gain "
+            f"(predicted {_gain(result, c, 'aware_predicted', 'dcz_share')[0]:.0%}), the "
+            f"same path as aware_predicted on {result['same_path'][c]:.0%} of the pairs, std "
+            f"{spread[c]['std_p5_db']:.1f}..{spread[c]['std_p95_db']:.1f} dB (5-95 %) against "
+            f"a mean map of {spread[c]['mean_p5_db']:.0f}..{spread[c]['mean_p95_db']:.0f} dB"
             for c in COUNTS
         )
         findings.append(
             Finding(
-                f"(our check, {room}) Planning on the lower bound mean - 1 std, not the mean.",
+                f"(our check, {room}) Planning on the lower bound mean - 1 std "
+                "(aware_cautious), not the mean. A uniform std only rescales the conductivity, "
+                "which leaves the potential unchanged: caution acts through the variation of "
+                "the std alone.",
                 cautious,
                 "holds",
             )
         )
-        online = online_pairs and "; ".join(
-            f"n={c}: online {_pct(rows[c]['aware_online']['dcz_share'])} "
-            f"[{_pct(rows[c]['aware_online']['dcz_share_low'])}, "
-            f"{_pct(rows[c]['aware_online']['dcz_share_high'])}] vs, on the same pairs, blind "
-            f"{_pct(rows[c]['online_reference']['blind']['dcz_share'])} and full-CSI aware "
-            f"{_pct(rows[c]['online_reference']['aware']['dcz_share'])}"
-            for c in ONLINE_COUNTS
-        )
-        findings += (
-            []
-            if not online_pairs
-            else [
+        if online_pairs:
+            findings.append(
                 Finding(
-                    f"(our check, {room}) Measuring along the own path and re-planning every "
-                    f"{cfg.csi.replan_every_m:g} m (aware_online).",
-                    f"{online} ({online_pairs} pairs per count: each re-plan is a new factor)",
+                    f"(our check, {room}) Measuring along the own path every "
+                    f"{cfg.csi.measure_every_m:g} m and re-planning every "
+                    f"{cfg.csi.replan_every_m:g} m (aware_online): share of the full-CSI gain "
+                    "on its own pairs.",
+                    f"{_curve(result, 'aware_online')} ({online_pairs} pairs per count, the "
+                    "first pairs of the static runs)",
                     "holds",
                 )
-            ]
-        )
+            )
         rmse = ", ".join(f"{quality[c]['rmse_plan_db']:.2f}" for c in COUNTS)
         coverage = ", ".join(_pct(quality[c]["coverage_95"]) for c in COUNTS)
         falls = all(
@@ -298,7 +499,7 @@ def run(opts: Options) -> StudyResult:
                 f"(our check, {room}) The prediction error falls with the count and the predicted "
                 "std is calibrated (share of true SNR inside mean +- 1.96 std near 95 %).",
                 f"RMSE against the full-CSI planning map at n = {', '.join(map(str, COUNTS))}: "
-                f"{rmse} dB; coverage {coverage}",
+                f"{rmse} dB; coverage {coverage} (one measurement campaign per count)",
                 "holds" if falls else "differs",
             )
         )
@@ -309,40 +510,39 @@ def run(opts: Options) -> StudyResult:
         for c in COUNTS:
             cells = []
             for m in SHOWN:
-                s = rows[c].get(m)
+                st = rows[c].get(m)
                 cells.append(
                     "-"
-                    if s is None
-                    else f"{_pct(s['dcz_share'])} [{_pct(s['dcz_share_low'])}, "
-                    f"{_pct(s['dcz_share_high'])}]; {s['mean_snr_db']:.1f} dB "
-                    f"[{s['mean_snr_db_low']:.1f}, {s['mean_snr_db_high']:.1f}]"
+                    if st is None
+                    else f"{_pct(st['dcz_share'])} [{_pct(st['dcz_share_low'])}, "
+                    f"{_pct(st['dcz_share_high'])}]; {st['mean_snr_db']:.1f} dB "
+                    f"[{st['mean_snr_db_low']:.1f}, {st['mean_snr_db_high']:.1f}]"
                 )
             table.append(f"| {c} | " + " | ".join(cells) + " |")
-        notes.append(
-            f"{room}: DCZ share and mean SNR with 95 % bootstrap intervals "
-            f"(aware_online on its first {online_pairs} pairs only):\n\n" + "\n".join(table)
+        online_note = (
+            f" (aware_online on the first {online_pairs} pairs only; on those pairs blind and "
+            "full-CSI aware have DCZ "
+            + ", ".join(
+                f"{_pct(rows[c]['online_reference']['blind']['dcz_share'])} and "
+                f"{_pct(rows[c]['online_reference']['aware']['dcz_share'])}"
+                for c in COUNTS[:1]
+            )
+            + ")"
+            if online_pairs
+            else ""
         )
-    cost = []
-    for (room, count, kind), value in timings.items():
-        if kind == "online":
-            seconds, manifest = value
-            per_pair = manifest["timings_s"]["worker_ms_per_trajectory"]
-            cost.append(f"{room} n={count}: {per_pair:.0f} ms a pair with aware_online")
-        elif kind == "static":
-            seconds, manifest = value
-            cost.append(
-                f"{room} n={count}: "
-                f"{manifest['timings_s']['worker_ms_per_trajectory']:.0f} ms a pair (blind, "
-                "aware, predicted, cautious; the prediction and its two factors amortised)"
-            )
-        else:
-            cost.append(
-                f"{room} n={count}: prediction (fit, mean and std on the grid) {value:.2f} s"
-            )
-    notes.append("Costs (worker time, 2 workers):\n\n" + "\n".join(f"- {c}" for c in cost))
+        notes.append(
+            f"{room}: DCZ share and mean SNR with 95 % bootstrap intervals{online_note}:\n\n"
+            + "\n".join(table)
+        )
+    cost = [line for room, result in results.items() for line in _cost_notes(room, result, timings)]
+    notes.append(
+        "Costs (CPU; Monte-Carlo workers: 2 processes, one BLAS thread each):\n\n"
+        + "\n".join(f"- {c}" for c in cost)
+    )
     if opts.quick:
         notes.append("Quick run: fewer pairs than the full study.")
-    figures = _headline_figure(results) + _rmse_figure(results)
+    figures = _gain_figure(results) + _headline_figure(results) + _rmse_figure(results)
     return StudyResult(
         NAME, "Planning without full channel knowledge (partial CSI)", findings, figures, notes
     )

@@ -149,8 +149,11 @@ def prediction_quality(ctx: PlanningContext, prediction: ChannelPrediction) -> d
     }
 
 
-def predicted_operator(ctx: PlanningContext, snr_db: np.ndarray, label: str) -> PotentialOperator:
-    """The aware planner's operator (same conductivity rule and region) on another map, factored."""
+def predicted_operator(
+    ctx: PlanningContext, snr_db: np.ndarray, label: str, factor: bool = True
+) -> PotentialOperator:
+    """The aware planner's operator (same conductivity rule and region) on another map,
+    factored now unless `factor` is False."""
     in_region = ctx.workspace.region == ctx.region_label
     operator = build_operator(
         aware_conductivity(np.where(in_region, snr_db, 0.0), ctx.cfg.planner.gamma_floor_db),
@@ -158,7 +161,8 @@ def predicted_operator(ctx: PlanningContext, snr_db: np.ndarray, label: str) -> 
         ctx.workspace.resolution_m,
         label,
     )
-    operator.factor  # noqa: B018 - factor now, reused by every pair
+    if factor:
+        operator.factor  # noqa: B018 - factor now, reused by every pair
     return operator
 
 

@@ -4,9 +4,16 @@ The agent starts with the prior measurements and the ``aware_predicted`` field. 
 current path, measures the SNR (the planning map's kind, noise ``csi.noise_db``) at every
 ``csi.measure_every_m`` of arc length it has travelled, and after every ``csi.replan_every_m``
 re-fits the predictor to all its measurements (trend, variogram and kriging, as
-:func:`~hpfcan.radio.prediction.fit_predictor`), predicts the mean map again, assembles and
-factors the aware operator on it (a new map is a new factor) and re-plans from where it is
-(:func:`hpfcan.pipeline.plan_path`: rho on S around the current point, then the streamline).
+:func:`~hpfcan.radio.prediction.fit_predictor`), predicts the mean map again, assembles the
+aware operator on it and re-plans from where it is (rho on S around the current point, then
+the streamline). When the new map is close to the last factored one (at first the shared
+``aware_predicted`` map; condition bound at most
+:data:`~hpfcan.planning.preconditioned.MAX_KAPPA`) its operator is not factored: the
+potential is solved by conjugate gradients preconditioned by that factor
+(:mod:`hpfcan.planning.preconditioned`, 10 to 20 iterations) and passes the same
+a-posteriori accuracy check as a factored solve. Otherwise (or when the iteration does not
+converge) the new map is factored and preconditions the following re-plans. Either way the
+field is the same to the solver's accuracy; only the cost differs.
 It stops when a path ends within the ``replan_every_m`` it follows (its status is the run's)
 or after the planner's longest path (``max_steps``). The whole travelled polyline is scored
 on the true channel (reference antenna).
@@ -18,6 +25,7 @@ the scenario seed and the pair only, never of workers or chunks.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -32,6 +40,12 @@ from hpfcan.methods.csi import (
 )
 from hpfcan.pipeline import PlanningContext, method_result, plan_path, register_extra_method
 from hpfcan.pipeline.methods import MethodResult
+from hpfcan.planning.preconditioned import (
+    MAX_KAPPA,
+    NotConvergedError,
+    condition_bound,
+    solve_on_factor,
+)
 from hpfcan.planning.start_circle import sample_start_circle
 from hpfcan.planning.trajectory import Trajectory, point_at_arc_length, trace_from_best_start
 from hpfcan.radio.measurement import measure
@@ -59,10 +73,18 @@ class OnlineRun:
         Where it measured while driving [m].
     replan_xy_m : (R, 2) ndarray
         Where it re-planned [m].
-    predict_s, factor_s, plan_s : float
-        Seconds spent re-fitting and re-predicting, assembling and factoring the operators,
-        and solving and tracing, summed over the re-plans (the first plan uses the shared
-        ``aware_predicted`` operator and costs no factor).
+    predict_s, solve_s, plan_s : float
+        CPU seconds (``time.process_time``) summed over the re-plans: re-fitting and
+        re-predicting the mean map; assembling the operator and solving the potential on it
+        (conjugate gradients and their accuracy check, or a new factor); rho on S and the
+        streamline. The first plan uses the shared ``aware_predicted`` operator and is not
+        counted.
+    cg_iterations : int
+        Conjugate-gradient iterations summed over the re-plans' solves (the pair's potential
+        and the accuracy check's ``A^-1 d``).
+    factors : int
+        Re-plans whose map was factored (too far from the last factored map, or the iteration
+        did not converge).
     """
 
     xy_m: np.ndarray
@@ -71,8 +93,10 @@ class OnlineRun:
     online_xy_m: np.ndarray
     replan_xy_m: np.ndarray
     predict_s: float
-    factor_s: float
+    solve_s: float
     plan_s: float
+    cg_iterations: int
+    factors: int
 
     @property
     def replans(self) -> int:
@@ -106,14 +130,14 @@ def _heading(xy_m: np.ndarray) -> np.ndarray:
     return last / np.hypot(*last)
 
 
-def _replan(ctx: PlanningContext, operator, position, goal, heading: np.ndarray) -> Trajectory:
-    """The path from `position`: the streamline from the point of S nearest the heading.
+def _replan(ctx: PlanningContext, field, position, goal, heading: np.ndarray) -> Trajectory:
+    """The path from `position` on the potential `field`: the streamline from the point of S
+    nearest the heading.
 
     Every streamline that leaves the source cell ends at the goal, so continuing in the
     direction of travel keeps the motion smooth (the rho maximum of eq. 8 could point back).
     """
     planner = ctx.cfg.planner
-    field = operator.solve(np.asarray(position, float), np.asarray(goal, float))
     circle = sample_start_circle(field, position, planner.start_radius_m, planner.start_directions)
     direction = circle.points_m - position
     alignment = np.where(np.isfinite(circle.rho), direction @ heading, -np.inf)
@@ -131,9 +155,13 @@ def _replan(ctx: PlanningContext, operator, position, goal, heading: np.ndarray)
 
 
 def solve_aware_online(
-    ctx: PlanningContext, planners, start_m, goal_m
+    ctx: PlanningContext, planners, start_m, goal_m, max_kappa: float = MAX_KAPPA
 ) -> tuple[MethodResult, OnlineRun]:
-    """Drive, measure and re-plan from start to goal (see the module docstring)."""
+    """Drive, measure and re-plan from start to goal (see the module docstring).
+
+    `max_kappa` is the largest condition bound solved by iteration (0: factor every re-plan's
+    map, the reference the study compares the iteration with).
+    """
     csi = ctx.cfg.csi
     state = csi_state(ctx)
     operator = state.operator("aware_predicted")
@@ -147,7 +175,8 @@ def solve_aware_online(
     online, replans = [], []
     travelled = 0.0
     next_measure = csi.measure_every_m
-    timings = {"predict": 0.0, "factor": 0.0, "plan": 0.0}
+    timings = {"predict": 0.0, "solve": 0.0, "plan": 0.0}
+    factored, factors, iterations = operator, 0, 0
     first = plan_path(ctx, operator, "aware_online", position, goal).trajectory
     path = first
     while True:
@@ -177,15 +206,24 @@ def solve_aware_online(
             status = "reached"  # inside the goal cell: closer than the goal tolerance
             break
         replans.append(position)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         mean = fit_predictor(site, measurements).predict_grid(with_std=False).mean_snr_db
-        t1 = time.perf_counter()
-        operator = predicted_operator(ctx, mean, "aware_online")
-        t2 = time.perf_counter()
-        path = _replan(ctx, operator, position, goal, _heading(piece))
+        t1 = time.process_time()
+        operator = predicted_operator(ctx, mean, "aware_online", factor=False)
+        field = None
+        if condition_bound(operator, factored) <= max_kappa:
+            iterative = solve_on_factor(operator, factored)
+            with contextlib.suppress(NotConvergedError):
+                field = iterative.solve(position, goal)
+            iterations += sum(iterative.factor.iterations)
+        if field is None:
+            factored, factors = operator, factors + 1
+            field = operator.solve(position, goal)
+        t2 = time.process_time()
+        path = _replan(ctx, field, position, goal, _heading(piece))
         timings["predict"] += t1 - t0
-        timings["factor"] += t2 - t1
-        timings["plan"] += time.perf_counter() - t2
+        timings["solve"] += t2 - t1
+        timings["plan"] += time.process_time() - t2
     xy = np.vstack(pieces)
     run = OnlineRun(
         xy,
@@ -194,8 +232,10 @@ def solve_aware_online(
         np.vstack(online) if online else np.empty((0, 2)),
         np.array(replans).reshape(-1, 2),
         timings["predict"],
-        timings["factor"],
+        timings["solve"],
         timings["plan"],
+        iterations,
+        factors,
     )
     result = method_result(
         ctx,

@@ -101,8 +101,10 @@ def _csi_outputs(ctx: PlanningContext, pair: PairResult, stage: Path) -> dict:
             "replans": online.replans,
             "online_measurements": len(online.online_xy_m),
             "predict_s": online.predict_s,
-            "factor_s": online.factor_s,
+            "solve_s": online.solve_s,
             "plan_s": online.plan_s,
+            "cg_iterations": online.cg_iterations,
+            "factors": online.factors,
         }
     return entry
 

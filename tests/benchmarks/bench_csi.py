@@ -1,6 +1,7 @@
 """Partial-CSI costs on the default room (10 m x 10 m at 0.05 m): the prediction (fit, mean
 and std on the 40,000-cell grid) against the measurement count, one re-plan of aware_online
-(re-fit, new mean map, new operator and factor, solve and trace), and the per-pair cost of
+(re-fit, new mean map, new operator, solved on a new factor or by conjugate gradients on the
+prior map's factor, trace), and the per-pair cost of
 aware_predicted and aware_online. Run by `make bench`.
 """
 
@@ -17,6 +18,7 @@ from hpfcan.methods.csi import csi_state, predicted_operator
 from hpfcan.methods.csi_online import _replan as replan
 from hpfcan.methods.csi_online import solve_aware_online
 from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.preconditioned import solve_on_factor
 from hpfcan.radio.prediction import fit_predictor
 from hpfcan.scenario.config import load_config, parse_config
 
@@ -46,20 +48,27 @@ def test_bench_prediction(benchmark, room, count):
     assert np.isfinite(prediction.std_snr_db[ctx.workspace.region == ctx.region_label]).all()
 
 
+@pytest.mark.parametrize("solver", ["factor", "iterate"])
 @pytest.mark.parametrize("count", [10, 1000])
-def test_bench_one_replan(benchmark, room, count):
-    """What one re-plan of aware_online costs: new prediction, new factor, solve and trace."""
+def test_bench_one_replan(benchmark, room, count, solver):
+    """What one re-plan of aware_online costs: new prediction, new operator, its potential
+    (a new factor, or conjugate gradients on the prior map's factor), rho on S and the path."""
     ctx = _with_csi(room, count)
     state = csi_state(ctx)
+    prior = state.operator("aware_predicted")
+    extra = state.prior.extended([[3.0, 8.5], [3.2, 8.6]], [state.prior.snr_db.max()] * 2)
     position, goal = np.array([1.0, 9.0]), np.array([9.0, 9.0])
 
     def one_replan():
-        mean = fit_predictor(state.site, state.prior).predict_grid(with_std=False).mean_snr_db
-        operator = predicted_operator(ctx, mean, "aware_online")
-        return replan(ctx, operator, position, goal, np.array([1.0, 0.0]))
+        mean = fit_predictor(state.site, extra).predict_grid(with_std=False).mean_snr_db
+        operator = predicted_operator(ctx, mean, "aware_online", factor=solver == "factor")
+        if solver == "iterate":
+            operator = solve_on_factor(operator, prior)
+        field = operator.solve(position, goal)
+        return replan(ctx, field, position, goal, np.array([1.0, 0.0])), field
 
-    path = benchmark.pedantic(one_replan, rounds=3, iterations=1)
-    assert path.status == "reached"
+    path, field = benchmark.pedantic(one_replan, rounds=3, iterations=1)
+    assert path.status == "reached" and field.error_estimate <= 1e-6
 
 
 @pytest.mark.parametrize("method", ["aware_predicted", "aware_online"])
