@@ -40,8 +40,10 @@ from hpfcan.study.report import BOOTSTRAP_RESAMPLES, BOOTSTRAP_STREAM
 RANK = 95
 NAME = "partial-csi"
 COUNTS = (10, 30, 100, 300, 1000)
-#: Pairs per count of the in-process re-plan cost comparison (iteration vs a new factor).
-COST_PAIRS = 4
+#: Counts at which aware_online runs (each online pair re-fits and re-plans 3 to 6 times).
+ONLINE_COUNTS = (10, 100, 1000)
+#: Pairs per count of the re-plan cost comparison (iteration vs a new factor).
+COST_PAIRS = 2
 STATIC = ("aware_predicted", "aware_cautious")
 SHOWN = ("blind", "aware", "aware_predicted", "aware_cautious", "aware_online")
 LABELS = {
@@ -75,9 +77,9 @@ def _rooms(quick: bool) -> dict[str, tuple]:
             "default room, distance trend": (blind_site, 60, 0),
         }
     return {
-        "default room": (default, 400, 80),
-        "paper-winner": (winner, 200, 40),
-        "default room, distance trend": (blind_site, 200, 0),
+        "default room": (default, 200, 40),
+        "paper-winner": (winner, 100, 20),
+        "default room, distance trend": (blind_site, 100, 0),
     }
 
 
@@ -199,7 +201,7 @@ def _run_room(room: str, cfg, pairs: int, online_pairs: int, timings: dict) -> d
         table = pd.read_parquet(out(NAME, f"{slug}-{count}") / "trajectories.parquet")
         rows[count], boots[count] = _pooled(table, cfg.seed)
         same[count] = _same_path_share(table, "aware_cautious", "aware_predicted")
-        if online_pairs:
+        if online_pairs and count in ONLINE_COUNTS:
             online = _variant(cfg, count, ("aware_online",), online_pairs)
             outcome, _ = montecarlo(online, out(NAME, f"{slug}-{count}-online"))
             timings[room, count, "online"] = outcome.manifest
@@ -216,9 +218,10 @@ def _run_room(room: str, cfg, pairs: int, online_pairs: int, timings: dict) -> d
         spread[count] = _std_spread(prediction, in_region)
     if online_pairs:
         costs = Parallel(n_jobs=2, backend="loky")(
-            delayed(_replan_costs)(cfg, count, min(COST_PAIRS, online_pairs)) for count in COUNTS
+            delayed(_replan_costs)(cfg, count, min(COST_PAIRS, online_pairs))
+            for count in ONLINE_COUNTS
         )
-        replan = dict(zip(COUNTS, costs, strict=True))
+        replan = dict(zip(ONLINE_COUNTS, costs, strict=True))
         get_reusable_executor().shutdown(wait=True)
     return {
         "rows": rows,

@@ -2,6 +2,8 @@
 
 - :mod:`.potential`: ``div(gamma grad phi) = 0`` by finite volumes, factored once per map,
   one sparse solve per start/goal pair, with an a-posteriori accuracy check.
+- :mod:`.preconditioned`: a changed map solved by conjugate gradients on the factor of a
+  nearby map (re-planning without a new factor).
 - :mod:`.lattice_green`: the lattice Green's function of the 5-point Laplacian.
 - :mod:`.start_circle`: rho on the start circle S, with the source's singular part exact.
 - :mod:`.trajectory`: streamlines of ``-grad phi``, resampling.
