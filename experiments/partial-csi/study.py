@@ -77,9 +77,9 @@ def _rooms(quick: bool) -> dict[str, tuple]:
             "default room, distance trend": (blind_site, 60, 0),
         }
     return {
-        "default room": (default, 200, 40),
-        "paper-winner": (winner, 100, 20),
-        "default room, distance trend": (blind_site, 100, 0),
+        "default room": (default, 1000, 200),
+        "paper-winner": (winner, 400, 100),
+        "default room, distance trend": (blind_site, 300, 0),
     }
 
 
