@@ -10,7 +10,11 @@ import pandas as pd
 import pytest
 
 from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.analysis import hausdorff_m
+from hpfcan.planning.potential import build_operator
 from hpfcan.planning.routes import FORK_MERIT, find_branches, route_signature
+from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.trajectory import trace_from_best_start
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
 
@@ -118,3 +122,69 @@ def test_solve_writes_both_branches_and_a_fork_note(tmp_path):
     notes = json.loads((tmp_path / "out" / "manifest.json").read_text())["notes"]
     assert any(note.startswith("fork: the blind route forks") for note in notes)
     assert outcome.summary.set_index("method").loc["blind", "branches"] == 2
+
+
+def _dead_zone_branches(centre_m, resolution_m=0.05):
+    """Branches of the aware planner in a 4 m x 4 m room without obstacles whose conductivity
+    drops by 30 dB in a disc of radius 0.6 m (a dead zone: a soft obstacle, no hole)."""
+    n = round(4.0 / resolution_m)
+    centres = (np.arange(n) + 0.5) * resolution_m
+    xx, yy = np.meshgrid(centres, centres)
+    gamma = np.where(np.hypot(xx - centre_m[0], yy - centre_m[1]) < 0.6, 1e-3, 1.0)
+    op = build_operator(gamma, np.ones((n, n), dtype=bool), resolution_m, "aware")
+    start, goal = (0.825, 0.825), (3.175, 3.175)
+    field = op.solve(start, goal)
+    circle = sample_start_circle(field, start, 0.1, 76)  # no direction on the diagonal
+    trace = {
+        "step_m": resolution_m / 4,
+        "goal_tolerance_m": 1.5 * resolution_m,
+        "max_length_m": 16.0,
+    }
+    chosen = trace_from_best_start(field, start, goal, circle, **trace)
+    no_holes = np.empty((0, 2))
+    branches = find_branches(field, start, goal, circle, no_holes, chosen=chosen, **trace)
+    return branches, chosen, (field, start, goal, circle, trace)
+
+
+def test_the_mirror_branches_are_told_apart_without_signatures(diagonal):
+    """The square's two sides are split by the stagnation point at its corner: the path is
+    discontinuous there, so the branches part even when no anchor marks the square (the case
+    of routes with one signature: the two sides of a wall's stagnation point where the wall
+    or the room's border closes the loop)."""
+    ctx, pair = diagonal
+    blind = pair.planners["blind"]
+    trace = {
+        "step_m": ctx.step_m,
+        "goal_tolerance_m": ctx.goal_tolerance_m,
+        "max_length_m": ctx.max_length_m,
+    }
+    unseen = np.full((1, 2), np.nan)
+    branches = find_branches(
+        blind.field,
+        pair.start_m,
+        pair.goal_m,
+        blind.circle,
+        unseen,
+        chosen=blind.trajectory,
+        **trace,
+    )
+    assert len(branches) == 2 and branches[0].signature == branches[1].signature == (0,)
+    assert [b.index for b in branches] == [b.index for b in blind.branches]
+    assert [b.starts for b in branches] == [b.starts for b in blind.branches]
+
+
+def test_a_fan_of_streamlines_is_one_branch():
+    """A uniform room and a dead zone (a soft obstacle: the streamlines cross it, refracted,
+    so even on the diagonal it splits nothing) give one branch, though the near-best starts'
+    paths fan out many cells apart."""
+    for centre in ((-9.0, -9.0), (2.6, 1.6), (2.0, 2.0)):  # outside; below the diagonal; on it
+        branches, chosen, (field, start, goal, circle, trace) = _dead_zone_branches(centre)
+        assert len(branches) == 1 and branches[0].trajectory is chosen
+        rho = circle.rho
+        near = np.flatnonzero(rho - rho.min() >= FORK_MERIT * (rho.max() - rho.min()))
+        assert branches[0].starts == len(near) >= 5
+        first, last = (
+            trace_from_best_start(field, start, goal, circle, index=k, **trace)
+            for k in (near.min(), near.max())
+        )
+        assert hausdorff_m(first.xy_m, last.xy_m) > 0.1  # > 2 cells

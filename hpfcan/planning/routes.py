@@ -19,11 +19,24 @@ towards the goal. On the small circle S, rho is dominated by the isotropic point
 relative size ``~ r |grad phi_far| 2 pi / q`` (a few per cent to a few tens of per cent on the
 shipped scenarios), says where the goal lies. The *merit* of a point k of S is therefore
 measured on that part, ``m_k = (rho_k - min rho) / (max rho - min rho)`` (1 at the chosen
-point). When a point of S with ``m_k >= FORK_MERIT`` leads along another route, two corridors
-have nearly equal merit in the planner's own measure, and which one wins is decided by
-discretisation error (the grid, the number of S directions), not by the physics.
-:func:`find_branches` traces every such point of S and returns one :class:`Branch` per route,
-best first (the chosen path's route is branch 0); more than one branch is a fork.
+point). The points with ``m_k >= FORK_MERIT`` are the near-best starts; when they lead along
+more than one corridor, two corridors have nearly equal merit in the planner's own measure,
+and which one wins is decided by discretisation error (the grid, the number of S
+directions), not by the physics.
+
+Corridors: two near-best starts that are neighbours on S belong to one branch when their
+paths take the same route *and* the path changes continuously between them (:func:`_jumps`:
+the Hausdorff distance of the two paths is at most `CONTINUITY_CELLS` cells, or it halves with
+the angle interval). A route signature alone misses forks at a stagnation point: a
+streamline that meets a wall head-on splits there, and the streamlines on its two sides go
+different ways round, with one signature when the wall or the room's border closes the loop
+(measured on the default room at 0.025 m: an aware pair whose paths from starts 1 deg apart
+take one route 0.67 m apart, and a near-best sample of S on the other side). The path is then
+a discontinuous function of the start direction: halving the angle interval leaves the
+distance of the two paths unchanged, where a continuous fan of streamlines halves it. (A dead
+zone, low gamma, is no such split: the streamlines cross it, refracted, continuously.) Each
+connected run of near-best starts is one :class:`Branch`; :func:`find_branches` returns them
+best first (the chosen path's branch is branch 0); more than one branch is a fork.
 """
 
 from __future__ import annotations
@@ -32,14 +45,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.start_circle import StartCircle
-from hpfcan.planning.trajectory import Trajectory, trace_from_best_start
+from hpfcan.planning.trajectory import (
+    Trajectory,
+    segment_is_free,
+    trace_from_best_start,
+    trace_streamline,
+)
 from hpfcan.scenario.config import CircleObstacle, RectangleObstacle
 from hpfcan.scenario.geometry import contains, polygon_vertices
 
 __all__ = [
     "FORK_MERIT",
+    "CONTINUITY_CELLS",
     "Branch",
     "obstacle_anchors",
     "route_signature",
@@ -51,22 +71,28 @@ __all__ = [
 #: branches. For rho ~ A + B cos(theta - theta_goal) this is a cone of +-26 deg around the
 #: steepest direction.
 FORK_MERIT = 0.95
+#: Paths of neighbouring near-best starts closer than this many cells (Hausdorff) are one branch.
+CONTINUITY_CELLS = 2
+#: Halvings of the angle interval before a distance that does not shrink counts as a jump.
+JUMP_BISECTIONS = 4
+#: A halving "shrinks" the distance when both halves are at most this share of the whole.
+_SHRINK = 0.75
 
 
 @dataclass(frozen=True, eq=False)
 class Branch:
-    """One route among the near-best starts of S.
+    """One branch: a connected run of near-best starts of S along one route (module docstring).
 
     Attributes
     ----------
     signature : tuple of int
         Signed crossings of the anchors' rays (see the module docstring).
     index : int
-        The point of S with the largest rho on this route.
+        The point of S with the largest rho on this branch.
     trajectory : Trajectory
         The path traced from that point.
     starts : int
-        How many near-best points of S lead along this route.
+        How many near-best points of S belong to this branch.
     rho_share : float
         rho at `index` over the largest rho on S (1 for the chosen route).
     merit : float
@@ -134,6 +160,35 @@ def route_signature(xy_m: np.ndarray, anchors: np.ndarray) -> tuple[int, ...]:
     return tuple(counts)
 
 
+def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
+    """True when the path jumps between the starts `a` and `b` (angle [deg], path (T, 2)).
+
+    With D the Hausdorff distance of the two paths: no jump when ``D <= tol_m``; else the
+    angle interval is halved: when both halves' distances are at most ``_SHRINK D`` the
+    change is continuous (a fan of streamlines); otherwise the half that keeps the distance
+    is halved again, up to :data:`JUMP_BISECTIONS` times, and a distance still above `tol_m`
+    is a jump (a separatrix of the field between the two starts). A middle start whose
+    path does not reach the goal (`trace_at` gives None) is a jump too.
+    """
+    (ta, pa), (tb, pb) = a, b
+    distance = hausdorff_m(pa, pb)
+    for _ in range(JUMP_BISECTIONS):
+        if distance <= tol_m:
+            return False
+        tm = 0.5 * (ta + tb)
+        pm = trace_at(tm)
+        if pm is None:
+            return True
+        da, db = hausdorff_m(pa, pm), hausdorff_m(pm, pb)
+        if max(da, db) <= _SHRINK * distance:
+            return False
+        if da >= db:
+            tb, pb, distance = tm, pm, da
+        else:
+            ta, pa, distance = tm, pm, db
+    return distance > tol_m
+
+
 def find_branches(
     field: PotentialField,
     start_m,
@@ -147,21 +202,23 @@ def find_branches(
     candidates: list[Trajectory] | None = None,
     merit: float = FORK_MERIT,
 ) -> list[Branch]:
-    """The routes of the near-best points of S, the chosen path's first (see module docstring).
+    """The branches of the near-best points of S, the chosen path's first (module docstring).
 
     `chosen` is the path from the rho maximum; the other points with a merit of at least
     `merit` are traced (or taken from `candidates`, the paths from every point of S, when
-    given). Paths that do not reach the goal are no route. Empty when `chosen` did not.
+    given). Paths that do not reach the goal are no route. Neighbouring near-best points are
+    one branch when they take the same route and the path is continuous between them
+    (:func:`_jumps`, with `CONTINUITY_CELLS` cells of the field's grid). Empty when `chosen`
+    did not reach the goal.
     """
     best = circle.best
     if best < 0 or not chosen.reached:
         return []
     rho = circle.rho
+    n = len(rho)
     span = rho[best] - np.nanmin(rho)
     merits = (rho - np.nanmin(rho)) / span if span > 0 else np.where(np.isfinite(rho), 1.0, 0.0)
     near = np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= merit)
-    near = sorted(near, key=lambda k: (-rho[k], k))
-    routes: dict[tuple[int, ...], list[int]] = {}
     paths: dict[int, Trajectory] = {}
     for k in near:
         if k == best:
@@ -174,10 +231,48 @@ def find_branches(
             )
         if path.reached:
             paths[k] = path
-            routes.setdefault(route_signature(path.xy_m, anchors), []).append(k)
+    signatures = {k: route_signature(p.xy_m, anchors) for k, p in paths.items()}
+    start = np.asarray(start_m, dtype=float)
+    radius = float(np.hypot(*(circle.points_m[best] - start)))
+    in_region = field.operator.in_region
+    h = field.operator.resolution_m
+
+    def trace_at(angle_deg: float) -> np.ndarray | None:
+        theta = np.deg2rad(angle_deg)
+        point = start + radius * np.array([np.cos(theta), np.sin(theta)])
+        if not segment_is_free(in_region, h, start, point):
+            return None
+        xy, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
+        return np.vstack([start, xy]) if status == "reached" else None
+
+    # union of neighbouring near-best starts on one continuous route
+    parent = {k: k for k in paths}
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    step_deg = 360.0 / n
+    for k in paths:
+        nxt = (k + 1) % n
+        if nxt == k or nxt not in paths or signatures[k] != signatures[nxt]:
+            continue
+        a = (float(circle.angles_deg[k]), paths[k].xy_m)
+        b = (float(circle.angles_deg[k]) + step_deg, paths[nxt].xy_m)
+        if not _jumps(trace_at, a, b, CONTINUITY_CELLS * h):
+            parent[root(nxt)] = root(k)
+    groups: dict[int, list[int]] = {}
+    for k in sorted(paths, key=lambda k: (-rho[k], k)):
+        groups.setdefault(root(k), []).append(k)
     return [
         Branch(
-            sig, ks[0], paths[ks[0]], len(ks), float(rho[ks[0]] / rho[best]), float(merits[ks[0]])
+            signatures[ks[0]],
+            ks[0],
+            paths[ks[0]],
+            len(ks),
+            float(rho[ks[0]] / rho[best]),
+            float(merits[ks[0]]),
         )
-        for sig, ks in routes.items()
+        for ks in groups.values()
     ]
