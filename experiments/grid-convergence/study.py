@@ -59,8 +59,9 @@ class Route(NamedTuple):
     xy_m: np.ndarray
     reached: bool
     start_index: int
+    start_angle_deg: float
     fork: bool
-    branches: dict[tuple[int, ...], np.ndarray]
+    signature: tuple[int, ...]
 
 
 def _levels(cfg) -> tuple[float, ...]:
@@ -88,8 +89,9 @@ def _routes(ctx, pairs, indices=None) -> tuple[list[dict[str, Route]], list[dict
                 r.trajectory.xy_m,
                 r.trajectory.reached,
                 r.circle.best,
+                r.trajectory.start_angle_deg,
                 r.fork,
-                {b.signature: b.trajectory.xy_m for b in r.branches},
+                r.branches[0].signature if r.branches else (),
             )
             index = r.circle.best if indices is None else indices[k][p]
             if index == r.circle.best or not np.isfinite(r.circle.rho[index]):
@@ -109,15 +111,38 @@ def _routes(ctx, pairs, indices=None) -> tuple[list[dict[str, Route]], list[dict
 
 
 def _compare(a: Route, b: Route, limit_m: float) -> tuple[float, str]:
-    """Hausdorff distance of the chosen paths and the verdict: agree / fork / unexplained."""
+    """Hausdorff distance of the chosen paths and the verdict: agree / fork / unexplained.
+
+    A pair that does not agree is a *fork* when either grid's planner reports one (more than
+    one branch among its near-best starts, :mod:`hpfcan.planning.routes`): the planner has
+    said that the choice between corridors is not the physics', and reported every branch.
+    """
     distance = hausdorff_m(a.xy_m, b.xy_m)
     if distance <= limit_m:
         return distance, "agree"
-    shared = set(a.branches) & set(b.branches)
-    forked = (a.fork or b.fork) and shared
-    if forked and all(hausdorff_m(a.branches[s], b.branches[s]) <= limit_m for s in shared):
-        return distance, "fork"
-    return distance, "unexplained"
+    return distance, "fork" if a.fork or b.fork else "unexplained"
+
+
+def _cause(a: Route, b: Route, common_m: float, limit_m: float) -> str:
+    """What a disagreement of grids a and b comes from, by the evidence of the two traces.
+
+    ``route``: the chosen paths take different routes around the obstacles (signatures);
+    ``start``: the same route, and the paths agree when both grids start from the finer
+    grid's point of S (the start direction, rho on S, decides); ``field``: they disagree from
+    a common start too (the rest of the field).
+    """
+    if a.signature != b.signature:
+        return "route"
+    return "start" if common_m <= limit_m else "field"
+
+
+def _overlap_m(a_xy: np.ndarray, b_xy: np.ndarray, limit_m: float) -> float:
+    """Arc length [m] of path a farther than `limit_m` from path b (where they disagree)."""
+    from scipy.spatial import cKDTree
+
+    far = cKDTree(b_xy).query(a_xy)[0] > limit_m
+    steps = np.hypot(*np.diff(a_xy, axis=0).T)
+    return float(np.sum(steps[far[1:] & far[:-1]]))
 
 
 def _scenario(path: Path, pair_count: int) -> dict:
@@ -143,17 +168,34 @@ def _scenario(path: Path, pair_count: int) -> dict:
     indices = [{p: r[p].start_index for p in PLANNERS} for r in routes[levels[-1]]]
     for h in levels[:-1]:
         routes[h], common[h] = _routes(contexts[h], pairs, indices)
-    steps = []
+    steps, disagreements = [], []
     for a, b in zip(levels[:-1], levels[1:], strict=True):
+        limit = AGREE_CELLS * a
         for p in PLANNERS:
-            rows = [
-                (
-                    *_compare(routes[a][k][p], routes[b][k][p], AGREE_CELLS * a),
-                    hausdorff_m(common[a][k][p], common[b][k][p]),
-                )
-                for k in range(len(pairs))
-                if routes[a][k][p].reached and routes[b][k][p].reached
-            ]
+            rows = []
+            for k in range(len(pairs)):
+                ra, rb = routes[a][k][p], routes[b][k][p]
+                if not (ra.reached and rb.reached):
+                    continue
+                distance, verdict = _compare(ra, rb, limit)
+                fixed = hausdorff_m(common[a][k][p], common[b][k][p])
+                rows.append((distance, verdict, fixed))
+                if verdict != "agree":
+                    disagreements.append(
+                        {
+                            "scenario": base.name,
+                            "step": f"{a} -> {b}",
+                            "planner": p,
+                            "pair": "agent" if k == 0 else str(k),
+                            "hausdorff_m": distance,
+                            "verdict": verdict,
+                            "cause": _cause(ra, rb, fixed, limit),
+                            "common_m": fixed,
+                            "angles_deg": (ra.start_angle_deg, rb.start_angle_deg),
+                            "apart_m": _overlap_m(rb.xy_m, ra.xy_m, limit),
+                            "length_m": float(np.sum(np.hypot(*np.diff(rb.xy_m, axis=0).T))),
+                        }
+                    )
             distance = np.array([r[0] for r in rows])
             verdicts = [r[1] for r in rows]
             fixed = np.array([r[2] for r in rows])
@@ -170,7 +212,8 @@ def _scenario(path: Path, pair_count: int) -> dict:
                     "p90_m": float(np.percentile(distance[1:], 90)) if len(rows) > 1 else np.nan,
                     "agree": float(np.mean([v == "agree" for v in verdicts[1:]])),
                     "fork": float(np.mean([v == "fork" for v in verdicts[1:]])),
-                    "common_agree": float(np.mean(fixed[1:] <= AGREE_CELLS * a)),
+                    "unexplained": float(np.mean([v == "unexplained" for v in verdicts[1:]])),
+                    "common_agree": float(np.mean(fixed[1:] <= limit)),
                     "pairs": len(rows) - 1,
                 }
             )
@@ -183,6 +226,7 @@ def _scenario(path: Path, pair_count: int) -> dict:
         "name": base.name,
         "levels": levels,
         "steps": steps,
+        "disagreements": disagreements,
         "forks": forks,
         "agent_forks": agent_forks,
         "agent_paths": agent_paths,
@@ -193,8 +237,8 @@ def _table(studies: list[dict]) -> str:
     lines = [
         "| scenario | grids [m] | planner | agent's pair [m] | agent, common start [m] | "
         f"pairs: median [m] | 90th pct [m] | agree (<= {AGREE_CELLS} cells) | fork | "
-        "agree, common start |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "unexplained | agree, common start |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for study in studies:
         for s in study["steps"]:
@@ -202,7 +246,28 @@ def _table(studies: list[dict]) -> str:
                 f"| {s['scenario']} | {s['step']} | {s['planner']} | {s['agent_m']:.3f} "
                 f"({s['agent_verdict']}) | {s['agent_common_m']:.3f} | {s['median_m']:.3f} | "
                 f"{s['p90_m']:.3f} | {pct(s['agree'])} | {pct(s['fork'])} | "
-                f"{pct(s['common_agree'])} |"
+                f"{pct(s['unexplained'])} | {pct(s['common_agree'])} |"
+            )
+    return "\n".join(lines)
+
+
+def _disagreement_table(studies: list[dict]) -> str:
+    """Every pair that does not agree at the two finest levels, with its evidence."""
+    lines = [
+        "| scenario | grids [m] | planner | pair | Hausdorff [m] | verdict | cause | "
+        "common start [m] | start angles [deg] | apart over [m] of [m] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for study in studies:
+        finest = f"{study['levels'][-2]} -> {study['levels'][-1]}"
+        for d in study["disagreements"]:
+            if d["step"] != finest:
+                continue
+            lines.append(
+                f"| {d['scenario']} | {d['step']} | {d['planner']} | {d['pair']} | "
+                f"{d['hausdorff_m']:.3f} | {d['verdict']} | {d['cause']} | {d['common_m']:.3f} | "
+                f"{d['angles_deg'][0]:g} / {d['angles_deg'][1]:g} | "
+                f"{d['apart_m']:.2f} of {d['length_m']:.2f} |"
             )
     return "\n".join(lines)
 
@@ -217,7 +282,6 @@ def run(opts: Options) -> StudyResult:
         for s in study["steps"]
         if s["step"].endswith(str(study["levels"][-1]))
     ]
-    explained = [s["agree"] + s["fork"] for s in finest_steps]
     agent_ok = [s["agent_verdict"] != "unexplained" for s in finest_steps]
     findings = [
         Finding(
@@ -227,10 +291,13 @@ def run(opts: Options) -> StudyResult:
             "; ".join(
                 f"{s['scenario']} {s['planner']} ({s['step']} m): agent's pair "
                 f"{s['agent_m']:.3f} m ({s['agent_verdict']}), {pct(s['agree'])} of "
-                f"{s['pairs']} pairs agree, {pct(s['fork'])} forks"
+                f"{s['pairs']} pairs agree, {pct(s['fork'])} flagged forks, "
+                f"{pct(s['unexplained'])} unexplained"
                 for s in finest_steps
             ),
-            "holds" if all(agent_ok) and min(explained) >= 0.95 else "differs",
+            "holds"
+            if all(agent_ok) and max(s["unexplained"] for s in finest_steps) == 0
+            else "differs",
         ),
         Finding(
             "(our check) With the start direction held fixed (the finest grid's point of S), "
@@ -255,8 +322,16 @@ def run(opts: Options) -> StudyResult:
         "",
         _table(studies),
         "",
-        "Forks (share of random pairs whose planner reports near-best starts of S along more "
-        "than one route): "
+        "Pairs that do not agree at the two finest levels. Cause: 'route', the chosen paths "
+        "go around an obstacle on different sides; 'start', the same route, and they agree "
+        "when both grids start from the finer grid's point of S; 'field', they disagree from "
+        "a common start too. 'apart over': the length of the finer path farther than 2 cells "
+        "of the coarser grid from the coarser path.",
+        "",
+        _disagreement_table(studies),
+        "",
+        "Forks (share of random pairs whose planner reports more than one branch among its "
+        "near-best starts of S): "
         + "; ".join(
             f"{study['name']}: "
             + ", ".join(
