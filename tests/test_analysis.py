@@ -76,3 +76,14 @@ def test_dcz_exit_and_hausdorff():
     assert dcz_exit(s, np.zeros(8, dtype=bool))["final_exit_m"] == 0.0
     a = np.array([[0.0, 0.0], [1.0, 0.0]])
     assert hausdorff_m(a, a + [0.0, 0.3]) == pytest.approx(0.3)
+
+
+def test_hausdorff_matches_the_brute_force_definition():
+    """The early-break scan is exact: max over each set of the distance to the other set."""
+    rng = np.random.default_rng(7)
+    for n, m in ((1, 1), (3, 40), (200, 150), (400, 7)):
+        a = np.cumsum(rng.normal(size=(n, 2)), axis=0)
+        b = np.cumsum(rng.normal(size=(m, 2)), axis=0)
+        d = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
+        assert hausdorff_m(a, b) == pytest.approx(max(d.min(axis=1).max(), d.min(axis=0).max()))
+        assert hausdorff_m(a, b) == hausdorff_m(b, a)

@@ -17,9 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.integrate import trapezoid
-from scipy.spatial.distance import directed_hausdorff
 
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.trajectory import gradient_at
@@ -113,9 +113,36 @@ def upsilon_phi_integral(field: PotentialField, xy_m: np.ndarray) -> tuple[float
     return by_length, by_potential
 
 
+@njit(cache=True)
+def _directed_hausdorff_sq(a, b):
+    """``max_i min_j |a_i - b_j|^2``, exact, with the early break of Taha & Hanbury.
+
+    A point of a stops its scan of b as soon as some b_j is closer than the running maximum
+    (it cannot raise it); the scan starts at the previous point's nearest b_j, which for two
+    paths traversed in the same direction is usually next to this point's.
+    """
+    worst = 0.0
+    start = 0
+    m = b.shape[0]
+    for i in range(a.shape[0]):
+        nearest = np.inf
+        for t in range(m):
+            j = (start + t) % m
+            d = (a[i, 0] - b[j, 0]) ** 2 + (a[i, 1] - b[j, 1]) ** 2
+            if d < nearest:
+                nearest = d
+                start = j
+                if d <= worst:
+                    break
+        worst = max(worst, nearest)
+    return worst
+
+
 def hausdorff_m(a_xy: np.ndarray, b_xy: np.ndarray) -> float:
     """Symmetric Hausdorff distance [m] between two polylines given by their points."""
-    return float(max(directed_hausdorff(a_xy, b_xy)[0], directed_hausdorff(b_xy, a_xy)[0]))
+    a = np.ascontiguousarray(a_xy, dtype=float)
+    b = np.ascontiguousarray(b_xy, dtype=float)
+    return float(np.sqrt(max(_directed_hausdorff_sq(a, b), _directed_hausdorff_sq(b, a))))
 
 
 def dcz_exit(s_m: np.ndarray, in_dcz: np.ndarray) -> dict[str, float | bool]:
