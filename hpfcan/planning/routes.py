@@ -50,6 +50,7 @@ from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.start_circle import StartCircle
 from hpfcan.planning.trajectory import (
     Trajectory,
+    resample_by_arc_length,
     segment_is_free,
     trace_from_best_start,
     trace_streamline,
@@ -160,6 +161,11 @@ def route_signature(xy_m: np.ndarray, anchors: np.ndarray) -> tuple[int, ...]:
     return tuple(counts)
 
 
+def _coarse(xy_m: np.ndarray, tol_m: float) -> np.ndarray:
+    """The path resampled every ``tol_m / 4`` of arc length (for :func:`_jumps`)."""
+    return resample_by_arc_length(xy_m, tol_m / 4)[1]
+
+
 def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
     """True when the path jumps between the starts `a` and `b` (angle [deg], path (T, 2)).
 
@@ -168,7 +174,9 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
     change is continuous (a fan of streamlines); otherwise the half that keeps the distance
     is halved again, up to :data:`JUMP_BISECTIONS` times, and a distance still above `tol_m`
     is a jump (a separatrix of the field between the two starts). A middle start whose
-    path does not reach the goal (`trace_at` gives None) is a jump too.
+    path does not reach the goal (`trace_at` gives None) is a jump too. The paths come
+    resampled every `tol_m` / 4 of arc length (:func:`_coarse`): the distances are then
+    within `tol_m` / 8 of the exact ones at a sixteenth of the cost.
     """
     (ta, pa), (tb, pb) = a, b
     distance = hausdorff_m(pa, pb)
@@ -235,15 +243,16 @@ def find_branches(
     start = np.asarray(start_m, dtype=float)
     radius = float(np.hypot(*(circle.points_m[best] - start)))
     in_region = field.operator.in_region
-    h = field.operator.resolution_m
+    tol = CONTINUITY_CELLS * field.operator.resolution_m
+    coarse = {k: _coarse(p.xy_m, tol) for k, p in paths.items()}
 
     def trace_at(angle_deg: float) -> np.ndarray | None:
         theta = np.deg2rad(angle_deg)
         point = start + radius * np.array([np.cos(theta), np.sin(theta)])
-        if not segment_is_free(in_region, h, start, point):
+        if not segment_is_free(in_region, field.operator.resolution_m, start, point):
             return None
         xy, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
-        return np.vstack([start, xy]) if status == "reached" else None
+        return _coarse(np.vstack([start, xy]), tol) if status == "reached" else None
 
     # union of neighbouring near-best starts on one continuous route
     parent = {k: k for k in paths}
@@ -258,9 +267,9 @@ def find_branches(
         nxt = (k + 1) % n
         if nxt == k or nxt not in paths or signatures[k] != signatures[nxt]:
             continue
-        a = (float(circle.angles_deg[k]), paths[k].xy_m)
-        b = (float(circle.angles_deg[k]) + step_deg, paths[nxt].xy_m)
-        if not _jumps(trace_at, a, b, CONTINUITY_CELLS * h):
+        a = (float(circle.angles_deg[k]), coarse[k])
+        b = (float(circle.angles_deg[k]) + step_deg, coarse[nxt])
+        if not _jumps(trace_at, a, b, tol):
             parent[root(nxt)] = root(k)
     groups: dict[int, list[int]] = {}
     for k in sorted(paths, key=lambda k: (-rho[k], k)):
