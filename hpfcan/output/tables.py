@@ -127,9 +127,9 @@ def candidates_frame(ctx, pair) -> pd.DataFrame:
 
 
 def branches_frame(ctx, pair) -> pd.DataFrame:
-    """One row per planner and route of its near-best starts (:mod:`hpfcan.routes`).
+    """One row per planner and branch of its near-best starts (:mod:`hpfcan.planning.routes`).
 
-    Columns: ``planner, branch`` (0: the chosen path's route), ``chosen, signature`` (the
+    Columns: ``planner, branch`` (0: the chosen path's branch), ``chosen, signature`` (the
     signed ray crossings, one per obstacle, comma-separated), ``start_angle_deg, rho_start,
     rho_share, merit, starts, status``, the path metrics (reference SNR) and ``clearance_m``.
     """
@@ -176,7 +176,8 @@ def fork_notes(ctx, pair) -> list[str]:
         notes.append(
             f"fork: the {planner} route forks, starts of S whose rho excess over its minimum "
             f"is within {100 * (1 - FORK_MERIT):.0f} % of the best lead along "
-            f"{len(result.branches)} routes around the obstacles; "
+            f"{len(result.branches)} branches (other routes around the obstacles, or the "
+            "other side of a split of the field); "
             + "; ".join(parts)
             + " (branches.parquet)"
         )

@@ -75,7 +75,7 @@ class PlannerResult:
     circle: StartCircle
     trajectory: Trajectory
     candidates: list[Trajectory] = field(default_factory=list)
-    #: routes of the near-best points of S, the chosen path's first (more than one: a fork)
+    #: branches of the near-best points of S, the chosen path's first (more than one: a fork)
     branches: list[Branch] = field(default_factory=list)
 
     @property
@@ -101,7 +101,7 @@ class MethodResult:
     start_angle_deg: float
     #: least distance from the path to a physical obstacle or the room border [m]
     clearance_m: float = float("nan")
-    #: routes of its planner's near-best starts (1: no fork; 1 for the single geodesic)
+    #: branches of its planner's near-best starts (1: no fork; 1 for the single geodesic)
     branches: int = 1
 
 

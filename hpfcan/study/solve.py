@@ -6,7 +6,7 @@ Files written into the output directory (atomically, see
 - ``samples.parquet``: ``method, s_m, x_m, y_m, snr_db, in_dcz``,
 - ``summary.parquet``: one row per method (:data:`hpfcan.output.tables.SUMMARY_COLUMNS`),
 - ``candidates.parquet``: rho and path metrics for every point of S, both planners,
-- ``branches.parquet``: the routes of each planner's near-best starts
+- ``branches.parquet``: the branches of each planner's near-best starts
   (:func:`hpfcan.output.tables.branches_frame`); two or more rows of a planner are a fork,
   also written as a note into ``manifest.json`` and printed by `hpfcan solve`,
 - ``robot.parquet``: the robot run of method ``aware_robot``
