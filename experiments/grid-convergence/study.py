@@ -8,10 +8,11 @@ finest grid has at most `FINEST_MAX_CELLS` cells) 0.0125 m, for its own start an
 every grid). Between successive grids a and b (a coarser) the Hausdorff distance of the chosen
 blind and aware paths is measured; they *agree* when it is at most ``2 a`` (issue 9: two cells
 of the coarser grid). Where they do not, the pair is *a fork* when either grid reports one
-(:mod:`hpfcan.planning.routes`: near-best starts of S along more than one route) and the two
-grids' branches along the same route agree; otherwise *unexplained*. The *common start*
-column re-traces every grid from the finest grid's chosen direction of S, which separates
-the start direction (rho on S) from the rest of the field as the cause of a disagreement.
+(:mod:`hpfcan.planning.routes`: near-best starts of S on more than one branch), otherwise
+*unexplained*. The *common start* column re-traces every grid from the finest grid's chosen
+direction of S, which separates the start direction (rho on S) from the rest of the field as
+the cause of a disagreement (:func:`_cause`); every disagreement at the two finest levels is
+listed with that evidence.
 """
 
 from __future__ import annotations
