@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from hpfcan.pipeline import build_context, solve_pair
-from hpfcan.planning.analysis import dcz_exit, hausdorff_m, rho_variation, upsilon_phi_integral
+from hpfcan.planning.analysis import (
+    _directed_hausdorff_sq,
+    dcz_exit,
+    hausdorff_m,
+    rho_variation,
+    upsilon_phi_integral,
+)
 from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import scenario
 from tests.conftest import CONFIGS
@@ -81,9 +87,23 @@ def test_dcz_exit_and_hausdorff():
 def test_hausdorff_matches_the_brute_force_definition():
     """The early-break scan is exact: max over each set of the distance to the other set."""
     rng = np.random.default_rng(7)
-    for n, m in ((1, 1), (3, 40), (200, 150), (400, 7)):
-        a = np.cumsum(rng.normal(size=(n, 2)), axis=0)
-        b = np.cumsum(rng.normal(size=(m, 2)), axis=0)
+    walks = [
+        (np.cumsum(rng.normal(size=(n, 2)), axis=0), np.cumsum(rng.normal(size=(m, 2)), axis=0))
+        for n, m in ((1, 1), (3, 40), (200, 150), (400, 7))
+    ]
+    # two paths along one route, sampled differently (the grid study's case)
+    t, u = np.linspace(0, 6, 500), np.linspace(0, 6, 1100)
+    route = (
+        np.column_stack([t, np.sin(t)]),
+        np.column_stack([u, np.sin(u) + 0.02 * np.cos(3 * u)]),
+    )
+    # a sparse and a dense sampling of two parallel lines: each nearest point lies far ahead
+    sparse = np.column_stack([np.linspace(0, 1, 11), np.zeros(11)])
+    dense = np.column_stack([np.linspace(0, 1, 1001), np.full(1001, 0.01)])
+    for a, b in [*walks, route, route[::-1], (sparse, dense), (dense, sparse)]:
         d = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
         assert hausdorff_m(a, b) == pytest.approx(max(d.min(axis=1).max(), d.min(axis=0).max()))
+        # each direction by itself (the scan's early break and its moving origin)
+        assert np.sqrt(_directed_hausdorff_sq(a, b)) == pytest.approx(d.min(axis=1).max())
+        assert np.sqrt(_directed_hausdorff_sq(b, a)) == pytest.approx(d.min(axis=0).max())
         assert hausdorff_m(a, b) == hausdorff_m(b, a)

@@ -122,18 +122,20 @@ def _directed_hausdorff_sq(a, b):
     paths traversed in the same direction is usually next to this point's.
     """
     worst = 0.0
-    start = 0
+    origin = 0
     m = b.shape[0]
     for i in range(a.shape[0]):
         nearest = np.inf
+        nearest_j = origin
         for t in range(m):
-            j = (start + t) % m
+            j = (origin + t) % m
             d = (a[i, 0] - b[j, 0]) ** 2 + (a[i, 1] - b[j, 1]) ** 2
             if d < nearest:
                 nearest = d
-                start = j
+                nearest_j = j
                 if d <= worst:
                     break
+        origin = nearest_j
         worst = max(worst, nearest)
     return worst
 
