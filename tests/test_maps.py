@@ -138,10 +138,11 @@ def test_a_map_in_a_base_scenario_is_read_from_the_base_folder(tmp_path, monkeyp
     expected = (tmp_path / "site" / "floor.yaml").resolve()
     assert Path(load_config(child).workspace.map) == expected
     monkeypatch.chdir(tmp_path / "site")
-    assert Path(load_config(child, overrides=["workspace.map=floor.yaml"]).workspace.map) == expected
+    override = ["workspace.map=floor.yaml"]
+    assert Path(load_config(child, overrides=override).workspace.map) == expected
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError, match="map"):
-        load_config(child, overrides=["workspace.map=floor.yaml"])
+        load_config(child, overrides=override)
 
 
 def test_blocked_cells_and_walls_of_the_hand_map(tmp_path):

@@ -9,12 +9,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hpfcan.pipeline import build_context, solve_pair, solve_pairs
+from hpfcan.pipeline import build_context, solve_pair
+from hpfcan.planning.analysis import hausdorff_m
+from hpfcan.planning.potential import build_operator
 from hpfcan.planning.routes import FORK_MERIT, find_branches, route_signature
-from hpfcan.scenario.config import load_config
+from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.trajectory import trace_from_best_start
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
-from hpfcan.study.tasks import draw_pair
 
 SQUARE = {"shape": "rectangle", "min_m": [1.6, 1.6], "max_m": [2.4, 2.4], "loss_db": 12}
 
@@ -142,39 +144,67 @@ def test_solve_writes_both_branches_and_a_fork_note(tmp_path):
     assert outcome.summary.set_index("method").loc["blind", "branches"] == 2
 
 
-def _routes_of_every_near_best_start(planner, anchors):
-    """The branches as (signature, index, starts) from the path of every near-best point of S
-    (the definition, no bisection)."""
-    rho, best = planner.circle.rho, planner.circle.best
-    merit = (rho - np.nanmin(rho)) / (rho[best] - np.nanmin(rho))
-    near = np.flatnonzero(np.nan_to_num(merit, nan=-np.inf) >= FORK_MERIT)
-    routes = {}
-    for k in sorted(near, key=lambda k: (-rho[k], k)):
-        if planner.candidates[k].reached:
-            routes.setdefault(route_signature(planner.candidates[k].xy_m, anchors), []).append(k)
-    return [(sig, ks[0], len(ks)) for sig, ks in routes.items()]
+def _dead_zone_branches(centre_m, resolution_m=0.05):
+    """Branches of the aware planner in a 4 m x 4 m room without obstacles whose conductivity
+    drops by 30 dB in a disc of radius 0.6 m (a dead zone: a soft obstacle, no hole)."""
+    n = round(4.0 / resolution_m)
+    centres = (np.arange(n) + 0.5) * resolution_m
+    xx, yy = np.meshgrid(centres, centres)
+    gamma = np.where(np.hypot(xx - centre_m[0], yy - centre_m[1]) < 0.6, 1e-3, 1.0)
+    op = build_operator(gamma, np.ones((n, n), dtype=bool), resolution_m, "aware")
+    start, goal = (0.825, 0.825), (3.175, 3.175)
+    field = op.solve(start, goal)
+    circle = sample_start_circle(field, start, 0.1, 76)  # no direction on the diagonal
+    trace = {
+        "step_m": resolution_m / 4,
+        "goal_tolerance_m": 1.5 * resolution_m,
+        "max_length_m": 16.0,
+    }
+    chosen = trace_from_best_start(field, start, goal, circle, **trace)
+    no_holes = np.empty((0, 2))
+    branches = find_branches(field, start, goal, circle, no_holes, chosen=chosen, **trace)
+    return branches, chosen, (field, start, goal, circle, trace)
 
 
-def test_bisected_routes_equal_the_routes_of_every_near_best_start(diagonal):
-    """Bisecting the arcs of near-best starts gives exactly the branches that tracing every
-    one of them gives: on the default scenario's first study pairs (forks included) and on the
-    symmetric fork."""
-    cfg = load_config()
-    ctx = build_context(cfg)
-    ws = ctx.workspace
-    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
-    pairs = [
-        draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, i, cfg.montecarlo.min_separation_m)
-        for i in range(24)
-    ]
-    results = [(ctx, r) for r in solve_pairs(ctx, pairs, with_candidates=True)]
-    diagonal_ctx, _ = diagonal
-    results.append((diagonal_ctx, solve_pair(diagonal_ctx, (0.825, 0.825), (3.175, 3.175), True)))
-    forks = 0
-    for context, result in results:
-        for planner in result.planners.values():
-            if planner.trajectory.reached:
-                branches = [(b.signature, b.index, b.starts) for b in planner.branches]
-                assert branches == _routes_of_every_near_best_start(planner, context.anchors)
-                forks += planner.fork
-    assert forks >= 3  # the comparison covers forks, not only single routes
+def test_the_mirror_branches_are_told_apart_without_signatures(diagonal):
+    """The square's two sides are split by the stagnation point at its corner: the path is
+    discontinuous there, so the branches part even when no anchor marks the square (the case
+    of routes with one signature: the two sides of a wall's stagnation point where the wall
+    or the room's border closes the loop)."""
+    ctx, pair = diagonal
+    blind = pair.planners["blind"]
+    trace = {
+        "step_m": ctx.step_m,
+        "goal_tolerance_m": ctx.goal_tolerance_m,
+        "max_length_m": ctx.max_length_m,
+    }
+    unseen = np.full((1, 2), np.nan)
+    branches = find_branches(
+        blind.field,
+        pair.start_m,
+        pair.goal_m,
+        blind.circle,
+        unseen,
+        chosen=blind.trajectory,
+        **trace,
+    )
+    assert len(branches) == 2 and branches[0].signature == branches[1].signature == (0,)
+    assert [b.index for b in branches] == [b.index for b in blind.branches]
+    assert [b.starts for b in branches] == [b.starts for b in blind.branches]
+
+
+def test_a_fan_of_streamlines_is_one_branch():
+    """A uniform room and a dead zone (a soft obstacle: the streamlines cross it, refracted,
+    so even on the diagonal it splits nothing) give one branch, though the near-best starts'
+    paths fan out many cells apart."""
+    for centre in ((-9.0, -9.0), (2.6, 1.6), (2.0, 2.0)):  # outside; below the diagonal; on it
+        branches, chosen, (field, start, goal, circle, trace) = _dead_zone_branches(centre)
+        assert len(branches) == 1 and branches[0].trajectory is chosen
+        rho = circle.rho
+        near = np.flatnonzero(rho - rho.min() >= FORK_MERIT * (rho.max() - rho.min()))
+        assert branches[0].starts == len(near) >= 5
+        first, last = (
+            trace_from_best_start(field, start, goal, circle, index=k, **trace)
+            for k in (near.min(), near.max())
+        )
+        assert hausdorff_m(first.xy_m, last.xy_m) > 0.1  # > 2 cells
