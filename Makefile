@@ -8,10 +8,11 @@ LOWEST_STAMP := $(LOWEST)/.installed-stamp
 
 .PHONY: install demo test test-all test-lowest explore lint smoke bench paper clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml tools/install_sionna.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	tools/install_sionna.sh $(BIN)/python
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv and install hpfcan with its dev tools
@@ -38,6 +39,7 @@ $(LOWEST_STAMP): pyproject.toml tools/lowest_requirements.py
 	$(LOWEST)/bin/python tools/lowest_requirements.py > $(LOWEST)/lowest-requirements.txt
 	$(LOWEST)/bin/python -m pip install --quiet -r $(LOWEST)/lowest-requirements.txt
 	$(LOWEST)/bin/python -m pip install --quiet --no-deps -e .
+	tools/install_sionna.sh $(LOWEST)/bin/python
 	touch $(LOWEST_STAMP)
 
 test-lowest: $(LOWEST_STAMP)  ## the default suite on the lowest declared dependency versions

@@ -25,6 +25,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -60,6 +61,8 @@ __all__ = [
     "parse_config",
     "default_config_path",
     "MAX_GRID_CELLS",
+    "ITU_MATERIAL_RANGES_GHZ",
+    "SIONNA_ONLY_FIELDS",
 ]
 
 #: Largest grid accepted (cells). Measured peak memory of the map-level work (workspace,
@@ -82,6 +85,31 @@ FREQUENCY_RANGE_HZ = (30e6, 300e9)
 TX_POWER_RANGE_DBM = (-60.0, 70.0)
 #: Plausible noise-plus-interference power [dBm]: thermal noise in 1 Hz is -174 dBm.
 NOISE_POWER_RANGE_DBM = (-180.0, 30.0)
+#: ITU-R P.2040 materials the ray tracer (``channel.model: sionna_rt``) knows, with the carrier
+#: range [GHz] its permittivity and conductivity fits cover below 100 GHz (the recommendation's
+#: table); a scenario's materials must cover its ``radio.frequency_hz``.
+ITU_MATERIAL_RANGES_GHZ = {
+    "concrete": (1.0, 100.0),
+    "brick": (1.0, 40.0),
+    "plasterboard": (1.0, 100.0),
+    "wood": (0.001, 100.0),
+    "glass": (0.1, 100.0),
+    "ceiling_board": (1.0, 100.0),
+    "chipboard": (1.0, 100.0),
+    "plywood": (1.0, 40.0),
+    "marble": (1.0, 60.0),
+    "floorboard": (50.0, 100.0),
+    "vinyl_tile": (1.0, 40.0),
+    "carpet_tile": (1.0, 40.0),
+    "metal": (1.0, 100.0),
+    "very_dry_ground": (1.0, 10.0),
+    "medium_dry_ground": (1.0, 10.0),
+    "wet_ground": (1.0, 10.0),
+}
+#: Most rays per transmitting element of one ray-traced map.
+MAX_RAYS = 1_000_000_000
+#: Most interactions (reflections, refractions, diffractions) along one ray.
+MAX_RAY_DEPTH = 10
 #: Most streamline steps of one trace (max_path_factor x (width + height) / step_m).
 MAX_TRACE_STEPS = 10_000_000
 #: Most SNR samples of one path of the longest allowed length.
@@ -121,6 +149,19 @@ Length = Annotated[float, Field(gt=0, le=MAX_SIDE_M)]
 LossDb = Annotated[float, Field(ge=0, le=200)]
 
 
+def _known_material(name: Any) -> Any:
+    """An ITU material name (:data:`ITU_MATERIAL_RANGES_GHZ`); the error lists the valid ones."""
+    if isinstance(name, str) and name not in ITU_MATERIAL_RANGES_GHZ:
+        raise ValueError(
+            f"unknown material {name!r}; use one of {', '.join(ITU_MATERIAL_RANGES_GHZ)}"
+        )
+    return name
+
+
+#: An ITU-R P.2040 material name, used by the ray tracer only.
+Material = Annotated[str, AfterValidator(_known_material)]
+
+
 class _Section(BaseModel):
     """Strict: no coercion (``true`` is no number, ``"5"`` no number, ``2.0`` no integer)."""
 
@@ -128,12 +169,19 @@ class _Section(BaseModel):
 
 
 class RectangleObstacle(_Section):
-    """Axis-aligned rectangle ``min_m <= p <= max_m``; `loss_db` is its radio penetration loss."""
+    """Axis-aligned rectangle ``min_m <= p <= max_m``; `loss_db` is its radio penetration loss.
+
+    Every shape also has `height_m` (from the floor; None: up to the ceiling) and an ITU
+    `material`, read by the ray tracer only (``channel.model: sionna_rt``), as `loss_db` is
+    read by every other model only.
+    """
 
     shape: Literal["rectangle"]
     min_m: Point
     max_m: Point
     loss_db: LossDb = 12.0
+    height_m: Length | None = None
+    material: Material = "concrete"
 
     @model_validator(mode="after")
     def _ordered(self) -> RectangleObstacle:
@@ -158,6 +206,8 @@ class CircleObstacle(_Section):
     center_m: Point
     radius_m: Length
     loss_db: LossDb = 12.0
+    height_m: Length | None = None
+    material: Material = "concrete"
 
     @property
     def edges(self) -> int:
@@ -179,6 +229,8 @@ class PolygonObstacle(_Section):
     shape: Literal["polygon"]
     vertices_m: list[Point] = Field(min_length=3, max_length=MAX_POLYGON_VERTICES)
     loss_db: LossDb = 12.0
+    height_m: Length | None = None
+    material: Material = "concrete"
 
     @model_validator(mode="after")
     def _simple(self) -> PolygonObstacle:
@@ -273,10 +325,16 @@ Obstacle = Annotated[
 
 
 class WorkspaceConfig(_Section):
-    """A rectangular room ``[0, size_x] x [0, size_y]`` rasterised at `resolution_m`."""
+    """A rectangular room ``[0, size_x] x [0, size_y]`` rasterised at `resolution_m`.
+
+    `height_m` (floor to ceiling) and the ITU `material` of floor, ceiling and the four walls
+    are read by the ray tracer only (``channel.model: sionna_rt``).
+    """
 
     size_m: Annotated[tuple[Length, Length], BeforeValidator(_as_tuple)]
     resolution_m: float = Field(0.05, ge=MIN_RESOLUTION_M, le=MAX_SIDE_M)
+    height_m: Length = 3.0
+    material: Material = "concrete"
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLE_EDGES)
 
     @model_validator(mode="after")
@@ -354,6 +412,9 @@ WINNER_ONLY_FIELDS = (
     "local_mean_radius_m",
 )
 
+#: `channel:` options that only the ``sionna_rt`` model reads.
+SIONNA_ONLY_FIELDS = ("rays", "max_depth", "diffraction", "bs_height_m", "rx_height_m")
+
 #: Models that read `channel.wall_rule` (Friis and outside maps hold no NLOS fit).
 WALL_RULE_MODELS = ("log_distance", "winner2_a1")
 
@@ -376,6 +437,11 @@ class ChannelConfig(_Section):
       ``channel.npz`` written by hpfcan or a CSV/parquet table ``x_m, y_m, snr_db`` with
       optional per-antenna columns ``h{s}_re, h{s}_im``. A relative `path` is resolved against
       the folder of the scenario file.
+    - ``sionna_rt``: a ray-traced map of the room extruded to 3-D (Sionna RT, the optional
+      extra ``hpfcan[sionna]``; :mod:`hpfcan.radio.models.sionna_rt`). Its options (an error
+      with any other model): `rays` per BS element, `max_depth` interactions per ray,
+      `diffraction` (edge diffraction on or off), the BS array height `bs_height_m` and the
+      receiver height `rx_height_m` above the floor [m].
 
     `wall_rule` is read by ``log_distance`` and ``winner2_a1`` only (:mod:`hpfcan.radio.pathloss`
     says why the largest loss is the one the fit holds).
@@ -394,7 +460,9 @@ class ChannelConfig(_Section):
     either way).
     """
 
-    model: Literal["free_space", "log_distance", "winner2_a1", "file"] = "log_distance"
+    model: Literal["free_space", "log_distance", "winner2_a1", "file", "sionna_rt"] = (
+        "log_distance"
+    )
     min_distance_m: float = Field(1.0, ge=1e-3, le=1000)
     los_mode: Literal["geometry", "probability"] = "geometry"
     consistency: Literal["spatial", "independent"] = "spatial"
@@ -404,10 +472,21 @@ class ChannelConfig(_Section):
     local_mean_radius_m: Length = 0.3
     wall_rule: Literal["a1", "every_wall"] = "a1"
     path: str | None = Field(None, min_length=1, max_length=4096)
+    rays: int = Field(1_000_000, ge=1000, le=MAX_RAYS)
+    max_depth: int = Field(3, ge=0, le=MAX_RAY_DEPTH)
+    diffraction: bool = False
+    bs_height_m: Length = 2.0
+    rx_height_m: Length = 0.5
 
     @model_validator(mode="after")
     def _options_match_model(self) -> ChannelConfig:
         problems = []
+        if self.model != "sionna_rt":
+            stray = [name for name in SIONNA_ONLY_FIELDS if name in self.model_fields_set]
+            if stray:
+                problems.append(
+                    f"{', '.join(stray)}: only used with model: sionna_rt (model is {self.model})"
+                )
         if self.model != "winner2_a1":
             stray = [name for name in WINNER_ONLY_FIELDS if name in self.model_fields_set]
             if stray:
@@ -788,6 +867,8 @@ class ScenarioConfig(_Section):
 
     def _channel_problems(self) -> list[str]:
         channel = self.channel
+        if channel.model == "sionna_rt":
+            return self._ray_tracing_problems()
         if channel.model != "winner2_a1":
             return []
         width, height = self.workspace.size_m
@@ -810,6 +891,35 @@ class ScenarioConfig(_Section):
                 "half the smaller room side, so the mean is no longer local; use at most "
                 f"{min(width, height) / 2:g}"
             )
+        return problems
+
+    def _ray_tracing_problems(self) -> list[str]:
+        """Heights inside the room; every material's ITU fit covering the carrier."""
+        room = self.workspace
+        problems = [
+            f"channel.{name}: {getattr(self.channel, name):g} m is not below the ceiling "
+            f"(workspace.height_m = {room.height_m:g} m)"
+            for name in ("bs_height_m", "rx_height_m")
+            if getattr(self.channel, name) >= room.height_m
+        ]
+        problems += [
+            f"workspace.obstacles[{i}].height_m: {shape.height_m:g} m is above the ceiling "
+            f"(workspace.height_m = {room.height_m:g} m)"
+            for i, shape in enumerate(room.obstacles)
+            if shape.height_m is not None and shape.height_m > room.height_m
+        ]
+        f_ghz = self.radio.frequency_hz / 1e9
+        used = [("workspace.material", room.material)] + [
+            (f"workspace.obstacles[{i}].material", shape.material)
+            for i, shape in enumerate(room.obstacles)
+        ]
+        for where, material in used:
+            low, high = ITU_MATERIAL_RANGES_GHZ[material]
+            if not low <= f_ghz <= high:
+                problems.append(
+                    f"{where}: the ITU fit of {material!r} covers {low:g} .. {high:g} GHz, not "
+                    f"radio.frequency_hz = {f_ghz:g} GHz; pick another material"
+                )
         return problems
 
     @property
@@ -862,6 +972,8 @@ class ScenarioConfig(_Section):
         is itself a valid scenario file.
         """
         unused = set() if self.channel.model == "winner2_a1" else set(WINNER_ONLY_FIELDS)
+        if self.channel.model != "sionna_rt":
+            unused.update(SIONNA_ONLY_FIELDS)
         if self.channel.model not in WALL_RULE_MODELS:
             unused.add("wall_rule")
         if self.channel.path is None:
