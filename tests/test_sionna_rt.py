@@ -311,3 +311,16 @@ def test_pipeline_plans_around_the_shadow(traced):
     # the aware path keeps to the lit side of the wall's end, scored on the same traced map
     assert aware.metrics["mean_snr_db"] > blind.metrics["mean_snr_db"]
     assert aware.metrics["min_snr_db"] > blind.metrics["min_snr_db"] + 1
+
+
+def test_cells_no_ray_reached_take_the_local_mean_of_their_neighbours():
+    power = np.full((2, 7, 7), 4.0)
+    power[0, 3, 3] = 0.0  # one hole: the mean of the 24 reached cells around it
+    power[1, 1:6, 1:6] = 0.0  # a 5 x 5 hole: its centre sees no reached cell -> the floor
+    power[1, 0, 0] = 1.0
+    filled = sionna_rt.fill_unreached(power)
+    assert filled[0, 3, 3] == pytest.approx(4.0)
+    assert filled[1, 3, 3] == pytest.approx(1.0)  # the smallest reached power
+    # at (1, 1) the window holds 16 cells of the room, 7 of them reached (1 at the corner)
+    assert filled[1, 1, 1] == pytest.approx(np.mean([1.0] + [4.0] * 6))
+    assert (filled > 0).all() and (filled[power > 0] == power[power > 0]).all()

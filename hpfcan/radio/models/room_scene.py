@@ -131,9 +131,7 @@ def prism(name: str, ring: np.ndarray, height_m: float, material: str) -> Surfac
     vertices = np.vstack([bottom, top])
     i = np.arange(k)
     j = (i + 1) % k
-    sides = np.concatenate(
-        [np.column_stack([i, j, k + j]), np.column_stack([i, k + j, k + i])]
-    )
+    sides = np.concatenate([np.column_stack([i, j, k + j]), np.column_stack([i, k + j, k + i])])
     cap = triangulate(ring)
     faces = np.vstack([sides, cap + k, cap[:, ::-1]])
     return Surface(name, vertices, faces, material, OBSTACLE_FACE_SLAB_M)

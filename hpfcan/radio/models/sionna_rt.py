@@ -29,8 +29,10 @@ What is a cell mean and what is exact:
   antenna that the BS-to-cell segment crosses in plan (a lower obstacle may or may not cut
   the 3-D ray and is not counted). ``shadow_fading_db`` is 0 (nothing is drawn at random
   beyond the ray sampling) and ``near_field`` False (nothing is clipped).
-- A cell that no ray reached (inside a solid, or deeper in shadow than the sampling can
-  resolve) holds the smallest power any element has in another cell: the estimate's floor.
+- A cell that no ray reached (inside a solid, or deeper in shadow than `rays` can resolve:
+  the estimate is a sum over the rays through the cell, so its noise falls like one over the
+  square root of their number) takes the mean of the reached cells among the
+  :data:`UNREACHED_WINDOW` x :data:`UNREACHED_WINDOW` around it (:func:`fill_unreached`).
 
 Ray tracing is Monte-Carlo integration with float32 atomic sums, so two runs with the same
 seed differ in the last bits (measured: 5e-7 relative), and so would two worker processes of
@@ -77,6 +79,8 @@ __all__ = [
     "BS_WALL_CLEARANCE_M",
     "cache_key",
     "cached_per_antenna_power",
+    "exact_channel_at",
+    "fill_unreached",
     "LLVM_SEARCH_PATTERNS",
     "MIN_LLVM_MAJOR",
     "SIONNA_STREAM",
@@ -98,6 +102,8 @@ LLVM_SEARCH_PATTERNS = (
 )
 #: Spawn key of the ray sampling's seed (``SeedSequence(seed, spawn_key=(SIONNA_STREAM,))``).
 SIONNA_STREAM = 4
+#: Side [cells] of the neighbourhood whose reached cells fill a cell no ray reached.
+UNREACHED_WINDOW = 5
 #: A BS on the room's wall is moved this far into the room [m] (the tracer needs the
 #: transmitter off the wall's surface).
 BS_WALL_CLEARANCE_M = 0.05
@@ -166,10 +172,8 @@ def element_positions_m(cfg: ScenarioConfig) -> np.ndarray:
     )
 
 
-def per_antenna_power(cfg: ScenarioConfig, ws: Workspace) -> np.ndarray:
-    """Ray-traced cell-mean path gain ``P_s(C)`` (n_T, ny, nx) [linear] of every element."""
-    rt = load_sionna_rt()
-    channel = cfg.channel
+def _scene(cfg: ScenarioConfig, rt):
+    """The scenario's room as a Sionna RT scene with one isotropic transmitter per element."""
     with tempfile.TemporaryDirectory(prefix="hpfcan-scene-") as directory:
         scene = rt.load_scene(str(write_scene(cfg.workspace, Path(directory))))
     scene.frequency = cfg.radio.frequency_hz
@@ -178,6 +182,14 @@ def per_antenna_power(cfg: ScenarioConfig, ws: Workspace) -> np.ndarray:
     scene.rx_array = rt.PlanarArray(**element)
     for s, position in enumerate(element_positions_m(cfg)):
         scene.add(rt.Transmitter(name=f"bs-element-{s}", position=position.tolist()))
+    return scene
+
+
+def per_antenna_power(cfg: ScenarioConfig, ws: Workspace) -> np.ndarray:
+    """Ray-traced cell-mean path gain ``P_s(C)`` (n_T, ny, nx) [linear] of every element."""
+    rt = load_sionna_rt()
+    channel = cfg.channel
+    scene = _scene(cfg, rt)
     width, depth = ws.size_m
     radio_map = rt.RadioMapSolver()(
         scene,
@@ -197,6 +209,39 @@ def per_antenna_power(cfg: ScenarioConfig, ws: Workspace) -> np.ndarray:
             f"({cfg.base_station.antennas}, {ws.shape[0]}, {ws.shape[1]})"
         )
     return power
+
+
+def exact_channel_at(cfg: ScenarioConfig, xy_m: np.ndarray, batch: int = 500) -> np.ndarray:
+    """Exact narrowband coefficients h (P, n_T) at points `xy_m` (P, 2) [m], at rx height.
+
+    Sionna RT's path solver finds the individual paths (same `rays`, `max_depth`,
+    `diffraction` and seed as the map); ``h_s = sum_i a_{s,i}``, the coefficients at the
+    carrier (they hold the phase ``-2 pi f tau_i`` of each path). About 7 ms a point on two
+    cores, so for checks and samples, not for whole grids.
+    """
+    rt = load_sionna_rt()
+    channel = cfg.channel
+    scene = _scene(cfg, rt)
+    solver = rt.PathSolver()
+    points = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+    out = []
+    for first in range(0, len(points), batch):
+        chunk = points[first : first + batch]
+        names = [f"rx-{i}" for i in range(len(chunk))]
+        for name, (x, y) in zip(names, chunk, strict=True):
+            scene.add(rt.Receiver(name=name, position=[float(x), float(y), channel.rx_height_m]))
+        paths = solver(
+            scene,
+            max_depth=channel.max_depth,
+            samples_per_src=channel.rays,
+            diffraction=channel.diffraction,
+            seed=sionna_seed(cfg.seed),
+        )
+        h = paths.cfr(frequencies=[0.0], normalize_delays=False, out_type="numpy")
+        out.append(np.asarray(h, dtype=complex)[:, 0, :, 0, 0, 0])  # (points, n_T)
+        for name in names:
+            scene.remove(name)
+    return np.concatenate(out).reshape(*np.shape(xy_m)[:-1], cfg.base_station.antennas)
 
 
 def cache_key(cfg: ScenarioConfig) -> str:
@@ -251,13 +296,27 @@ def cached_per_antenna_power(cfg: ScenarioConfig, ws: Workspace) -> np.ndarray:
         return power
 
 
+def fill_unreached(power: np.ndarray, window: int = UNREACHED_WINDOW) -> np.ndarray:
+    """`power` (n_T, ny, nx) with every cell no ray reached set to the mean of the reached
+    cells in the `window` x `window` cells around it (the smallest reached power where none
+    is)."""
+    from scipy.ndimage import uniform_filter
+
+    reached = power > 0
+    if reached.all() or not reached.any():
+        return power
+    size = (1, window, window)
+    total = uniform_filter(np.where(reached, power, 0.0), size=size, mode="constant")
+    count = uniform_filter(reached.astype(float), size=size, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        local = np.where(count > 1e-9, total / count, power[reached].min())
+    return np.where(reached, power, local)
+
+
 def sionna_channel(cfg: ScenarioConfig, ws: Workspace) -> dict:
     """The ``sionna_rt`` entry of :data:`hpfcan.radio.channel.CHANNEL_MODELS` (registered
     below): the module docstring says which arrays are cell means."""
-    power = cached_per_antenna_power(cfg, ws)
-    reached = power > 0
-    if reached.any():
-        power = np.where(reached, power, power[reached].min())
+    power = fill_unreached(cached_per_antenna_power(cfg, ws))
     xx, yy = np.meshgrid(ws.x_m, ws.y_m)
     receiver = np.stack([xx, yy, np.full_like(xx, cfg.channel.rx_height_m)], axis=-1)
     elements = element_positions_m(cfg)
