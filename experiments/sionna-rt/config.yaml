@@ -4,7 +4,7 @@
 # sees over, the pillar is wood, the triangle brick. `loss_db` is what the 2-D models
 # (log_distance, winner2_a1: the study's other planning maps) take for each obstacle;
 # `material` and `height_m` are what the ray tracer takes.
-name: sionna-rt-room
+name: sionna-rt
 seed: 2016
 workspace:
   size_m: [10.0, 10.0]
