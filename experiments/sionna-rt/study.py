@@ -223,7 +223,7 @@ def run(opts: Options) -> StudyResult:
                 "timings": timings,
                 "exact_check": check,
                 "median_planning_map_minus_traced_db": differences,
-                "solver_failures": failed,
+                "dcz_share_minus_planned_on_traced": against_traced,
             },
             indent=2,
         )
