@@ -404,6 +404,8 @@ def test_bad_scenario_fields_of_a_map(tmp_path):
                 "agent": {"start_m": [0.25, 1.75], "goal_m": [2.75, 1.75]},
             }
         )
+    with pytest.raises(ConfigError, match="workspace.map: the ray tracer"):
+        load_config(_scenario(tmp_path), overrides=["channel.model=sionna_rt"])
     # a BS on the border between a blocked and a free cell is on a wall, not inside it
     load_config(_scenario(tmp_path, bs=(0.5, 1.25)))
 
