@@ -127,7 +127,7 @@ def test_other_solve_figures_list_their_lines(solved):
     texts = _legend_texts(fig)
     assert any(t.startswith("realised trajectory") for t in texts)
     assert any(t.startswith("planned streamline") for t in texts)
-    ax_map = fig.subfigs[0].get_axes()[0]
+    ax_map = fig.get_axes()[0]
     assert ax_map.get_images()[0].get_cmap().name == "Greys_r"  # speed colours stay readable
     figures.pyplot().close(fig)
 
@@ -157,38 +157,78 @@ def _overlaps(a, b) -> bool:
     return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
 
 
-@pytest.mark.parametrize(
-    ("size_m", "start_m", "goal_m", "kind"),
-    [
-        ((4.0, 3.0), (0.5, 2.5), (3.5, 2.5), "side"),
-        ((12.0, 2.0), (0.5, 1.5), (11.5, 1.5), "stacked"),
-        ((2.5, 6.0), (0.5, 5.5), (2.0, 0.5), "tall"),
-    ],
-)
-def test_solve_layout_follows_the_room_and_nothing_covers_a_label(size_m, start_m, goal_m, kind):
-    ctx, pair = _solved(size_m, start_m, goal_m)
+def _drawn_texts(fig) -> list:
+    """Every non-empty text the figure draws: tick labels in view, axis labels, titles, legends."""
+    texts = [fig._suptitle] if fig._suptitle is not None else []
+    for ax in fig.get_axes():
+        for axis in (ax.xaxis, ax.yaxis):
+            for tick in axis._update_ticks():  # the ticks a draw shows (those in view)
+                texts += [tick.label1, tick.label2]
+            texts.append(axis.label)
+        texts += [ax.title, ax._left_title, ax._right_title]
+    for legend in fig.legends:
+        texts += legend.get_texts()
+    return [t for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+SOLVE_FIGURES = {
+    "solve": figures.solve_figure,
+    "robot": figures.robot_figure,
+    "geodesic": figures.geodesic_figure,
+    "channel": lambda ctx, pair: figures.channel_figure(ctx),
+    "start_circle": lambda ctx, pair: figures.start_circle_figure(candidates_frame(ctx, pair), "S"),
+}
+ROOMS = {
+    "side": ((4.0, 3.0), (0.5, 2.5), (3.5, 2.5)),
+    "stacked": ((12.0, 2.0), (0.5, 1.5), (11.5, 1.5)),
+    "tall": ((2.5, 6.0), (0.5, 5.5), (2.0, 0.5)),
+}
+
+
+@pytest.fixture(scope="module", params=list(ROOMS))
+def room(request):
+    return request.param, _solved(*ROOMS[request.param])
+
+
+def test_layout_follows_the_room(room):
+    kind, (ctx, pair) = room
     layout = figures.room_layout(ctx)
     assert (layout.stacked, layout.tall) == (kind == "stacked", kind == "tall")
     fig = figures.solve_figure(ctx, pair)
     fig.canvas.draw()
-    renderer = fig.canvas.get_renderer()
-    legend = next(ax.get_legend() for ax in fig.get_axes() if ax.get_legend() is not None)
-    legend_box = legend.get_window_extent(renderer)
-    labelled = [ax for ax in fig.get_axes() if ax.get_xlabel()]
-    for ax in labelled:
-        for text in (ax.xaxis.label, ax.yaxis.label, ax.title):
-            if text.get_text():
-                assert not _overlaps(text.get_window_extent(renderer), legend_box), text
-    map_ax = fig.get_axes()[0]
-    map_box = map_ax.get_window_extent(renderer)
-    fig_w = fig.get_figwidth() * fig.dpi
+    map_box = fig.get_axes()[0].get_window_extent()
+    width, height = ctx.workspace.size_m
+    assert map_box.height / map_box.width == pytest.approx(height / width, rel=0.02)
     if kind == "stacked":  # a wide room gets a wide map, not a thumbnail
-        assert map_box.width > 0.6 * fig_w
-    titles = [ax.title.get_window_extent(renderer) for ax in labelled if ax.get_title()]
-    for i, a in enumerate(titles):
-        for b in titles[i + 1 :]:
-            assert not _overlaps(a, b)
-    figures.pyplot().close(fig)
+        assert map_box.width > 0.6 * fig.get_figwidth() * fig.dpi
+
+
+@pytest.mark.parametrize("name", list(SOLVE_FIGURES))
+def test_no_text_covers_another_or_a_panel_or_leaves_the_figure(room, name):
+    """Measured by the renderer after the one draw: every drawn text lies inside the figure,
+    no two texts overlap, no text lies on another axes' frame, no legend lies on any axes."""
+    kind, (ctx, pair) = room
+    fig = SOLVE_FIGURES[name](ctx, pair)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    texts = _drawn_texts(fig)
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    frames = [(ax, ax.get_window_extent(renderer)) for ax in fig.get_axes()]
+    assert len(texts) > 10
+    for text, box in zip(texts, boxes, strict=True):
+        assert page.x0 <= box.x0 and box.x1 <= page.x1, (kind, name, text)
+        assert page.y0 <= box.y0 and box.y1 <= page.y1, (kind, name, text)
+        for ax, frame in frames:
+            if ax is not text.axes:
+                assert not _overlaps(box, frame), (kind, name, text, ax)
+    for i, a in enumerate(boxes):
+        for j in range(i + 1, len(boxes)):
+            assert not _overlaps(a, boxes[j]), (kind, name, texts[i], texts[j])
+    for legend in fig.legends:
+        box = legend.get_window_extent(renderer)
+        for ax, frame in frames:
+            assert not _overlaps(box, frame), (kind, name, legend, ax)
 
 
 @pytest.mark.parametrize(
@@ -233,3 +273,20 @@ def test_parse_figure_formats():
     for bad in ("", "gif", "png,none"):
         with pytest.raises(ValueError):
             figures.parse_figure_formats(bad)
+
+
+def test_png_files_hold_the_drawn_pixels_and_the_resolution(tmp_path):
+    from PIL import Image
+
+    from hpfcan.output.png import write_png
+
+    rng = np.random.default_rng(7)
+    pixels = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    pixels[5:20, 10:40] = (255, 255, 255, 255)  # a flat region, as in a figure
+    write_png(tmp_path / "a.png", pixels, dpi=150)
+    with Image.open(tmp_path / "a.png") as image:
+        assert image.mode == "RGB" and image.size == (53, 37)
+        np.testing.assert_array_equal(np.asarray(image), pixels[:, :, :3])
+        assert image.info["dpi"] == pytest.approx((150, 150), abs=0.02)  # whole dots per metre
+    with pytest.raises(ValueError, match="uint8"):
+        write_png(tmp_path / "b.png", pixels.astype(float), dpi=150)

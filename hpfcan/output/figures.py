@@ -20,11 +20,25 @@ House rules, shared by every figure:
 
 from __future__ import annotations
 
+import functools
+import gc
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from hpfcan.output.sheet import (
+    AXIS_BOTTOM_IN,
+    COLORBAR_GAP_IN,
+    COLORBAR_LABELS_IN,
+    COLORBAR_WIDTH_IN,
+    EDGE_IN,
+    MAP_LEFT_IN,
+    PLOT_LEFT_IN,
+    SUPTITLE_IN,
+    TITLE_IN,
+)
 
 __all__ = [
     "FIGURE_FORMATS",
@@ -56,9 +70,6 @@ FIGURE_FORMATS = ("png", "pdf")
 DEFAULT_FORMATS = ("png",)
 #: Resolution of PNG files [dots per inch]: sharp on screen, a 10 in figure is 1500 px wide.
 PNG_DPI = 150
-#: zlib level of the PNG files: level 1 writes about 4 times faster than the default 6 for
-#: files some 20 % larger.
-PNG_COMPRESS_LEVEL = 1
 #: Rounding step of the SNR colour limits [dB] and the percentile the lower limit starts from.
 SNR_STEP_DB = 5.0
 SNR_LOW_PERCENTILE = 1.0
@@ -143,6 +154,28 @@ LABELS = {
 OBSTACLE_STYLE = {"facecolor": "#c9c9c9", "edgecolor": "black", "linewidth": 0.7}
 
 
+def without_cyclic_gc(make):
+    """Run `make` with Python's cyclic garbage collector paused (restored on return).
+
+    Building and drawing a figure allocates some 10^5 short-lived objects; each allocation
+    burst triggers collections, and the full ones traverse every object a solve holds (its
+    tables, maps, paths). Paused, the figures cost about a fifth less CPU. A figure's own
+    reference cycles are freed by the first collection after `make` returns.
+    """
+
+    @functools.wraps(make)
+    def paused(*args, **kwargs):
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return make(*args, **kwargs)
+        finally:
+            if enabled:
+                gc.enable()
+
+    return paused
+
+
 def method_style(method: str) -> LineStyle:
     """The style of `method` (a neutral one for methods registered later)."""
     return METHOD_STYLES.get(method, _FALLBACK_STYLE)
@@ -168,15 +201,17 @@ def pyplot():
     return plt
 
 
+@without_cyclic_gc
 def save_figure(
     fig, path_without_suffix: str | Path, formats: Sequence[str] = ("pdf", "png")
 ) -> list[Path]:
     """Write `fig` in each of `formats` (:data:`FIGURE_FORMATS`); return the paths, in order.
 
     The figure is laid out and drawn once: a PNG is the Agg canvas of that one draw (at
-    :data:`PNG_DPI`), and any further format reuses the layout it computed.
+    :data:`PNG_DPI`, written by :func:`hpfcan.output.png.write_png`), and a PDF reuses the
+    layout it computed.
     """
-    from PIL import Image
+    from hpfcan.output.png import write_png
 
     base = Path(path_without_suffix)
     base.parent.mkdir(parents=True, exist_ok=True)
@@ -189,9 +224,7 @@ def save_figure(
         if suffix == "png":
             fig.set_dpi(PNG_DPI)
             fig.canvas.draw()
-            width, height = fig.canvas.get_width_height()
-            image = Image.frombuffer("RGBA", (width, height), fig.canvas.buffer_rgba())
-            image.save(path, compress_level=PNG_COMPRESS_LEVEL)
+            write_png(path, np.asarray(fig.canvas.buffer_rgba()), PNG_DPI)
         else:
             fig.savefig(path)
         fig.set_layout_engine("none")  # keep the positions the first draw computed
@@ -258,17 +291,26 @@ def room_layout(ctx) -> RoomLayout:
 
 
 def draw_obstacles(ax, cfg) -> None:
-    """Filled obstacle outlines from the scenario's exact shapes."""
+    """Filled obstacle outlines from the scenario's exact shapes, as one collection.
+
+    One artist for all obstacles: drawn in one call, and no data limits to update (the map's
+    axes limits are the room's).
+    """
+    from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle, Polygon
 
     from hpfcan.scenario.config import CircleObstacle
     from hpfcan.scenario.geometry import polygon_vertices
 
-    for shape in cfg.workspace.obstacles:
-        if isinstance(shape, CircleObstacle):
-            ax.add_patch(Circle(shape.center_m, shape.radius_m, zorder=3, **OBSTACLE_STYLE))
-        else:
-            ax.add_patch(Polygon(polygon_vertices(shape), closed=True, zorder=3, **OBSTACLE_STYLE))
+    shapes = [
+        Circle(shape.center_m, shape.radius_m)
+        if isinstance(shape, CircleObstacle)
+        else Polygon(polygon_vertices(shape), closed=True)
+        for shape in cfg.workspace.obstacles
+    ]
+    if shapes:
+        style = {f"{key}s": value for key, value in OBSTACLE_STYLE.items()}
+        ax.add_collection(PatchCollection(shapes, zorder=3, **style), autolim=False)
 
 
 def _halo(width: float, color: str = "white"):
@@ -333,26 +375,38 @@ def draw_snr_map(
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(title)
+    ax.set_title(title, y=1.0)  # a fixed place: no search for tick labels above the axes
     return image
 
 
-#: Width of a colour bar [in] and the share of its maps' height it spans.
-COLORBAR_WIDTH_IN = 0.14
-COLORBAR_SPAN = 0.8
+def _sheet(width_in: float):
+    """A :class:`~hpfcan.output.sheet.Sheet` at the PNG resolution, with the project's fonts."""
+    from hpfcan.output.sheet import Sheet
+
+    pyplot()  # the font sizes
+    return Sheet(width_in, PNG_DPI)
 
 
-def _map_colorbar(fig, image, axes, extend: str, label: str, maps_w_in: float, maps_h_in: float):
-    """A colour bar beside `axes` (maps_w_in wide, maps_h_in tall together) of fixed width."""
-    return fig.colorbar(
-        image,
-        ax=axes,
-        label=label,
-        extend=extend,
-        pad=0.02,
-        fraction=COLORBAR_WIDTH_IN / maps_w_in,
-        aspect=COLORBAR_SPAN * maps_h_in / COLORBAR_WIDTH_IN,
-    )
+def _plain_log_ticks(axis) -> None:
+    """Tick labels of a log or symlog `axis` as plain numbers (30, 100, 0.9), not 10^x.
+
+    matplotlib's log formatter decides which minor ticks get a label (more of them over a
+    short range); only its number format is replaced. No mathtext: its parser costs about a
+    tenth of a second per process.
+    """
+    from matplotlib.ticker import FuncFormatter, LogFormatter
+
+    class PlainLogFormatter(LogFormatter):
+        def __call__(self, value, pos=None):
+            return f"{value:g}" if super().__call__(value, pos) else ""
+
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False, minor_thresholds=(1.5, 0.5)))
+
+
+def _map_bar_box(left: float, top: float, span: float) -> tuple[float, float, float, float]:
+    """(left, top, width, height) [in] of a vertical colour bar beside maps spanning `span`."""
+    return left + COLORBAR_GAP_IN, top + 0.1 * span, COLORBAR_WIDTH_IN, 0.8 * span
 
 
 def _mark_start_goal(ax, pair) -> None:
@@ -428,44 +482,57 @@ def _method_label(method: str, result) -> str:
     return f"{name}: mean {m['mean_snr_db']:.1f} dB, DCZ {100 * m['dcz_fraction']:.0f} %"
 
 
-def _legend_cell(fig, spec, handles, ncol: int = 1):
-    ax = fig.add_subplot(spec)
-    ax.axis("off")
-    ax.legend(handles=handles, loc="center", ncol=ncol, frameon=False, handlelength=3.2)
-    return ax
-
-
 # ------------------------------------------------------------------------ solve figures
 
+#: Width of the line plot beside the maps [in] and its height when the maps are tall or stacked.
+PLOT_W_IN = 4.6
+PLOT_H_IN = 3.0
+#: Gap between a colour bar's labels and the next panel, and between map panels in a row [in].
+PANEL_GAP_IN = 0.2
+#: Vertical gap between a panel's x labels and a legend below it [in].
+LEGEND_GAP_IN = 0.1
+#: Legend handles long enough to show every dash pattern [font size units].
+HANDLE_LENGTH = 3.2
 
+
+@without_cyclic_gc
 def solve_figure(ctx, pair):
-    """The paper's Fig. 3 for one pair: paths on the SNR map, SNR along them, paths from S."""
+    """The paper's Fig. 3 for one pair: paths on the SNR map, SNR along them, paths from S.
+
+    Geometry (:mod:`hpfcan.output.sheet`): the two maps above each other, with one colour bar,
+    beside the SNR plot and the legend below it; for a tall room the maps side by side; for a
+    wide room full-width rows (maps, SNR plot, legend).
+    """
+    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    plt = pyplot()
     layout = room_layout(ctx)
     map_w, map_h = layout.map_size_in
     threshold = ctx.cfg.planner.dcz_threshold_db
     plan_map = ctx.channel.planning_snr_db("reference")
     limits = snr_color_limits([plan_map], ~ctx.workspace.blocked)
-    if layout.stacked:
-        fig = plt.figure(figsize=(FULL_WIDTH_IN, 2 * map_h + 1.6 + 3.0 + 1.8), layout="constrained")
-        grid = fig.add_gridspec(4, 1, height_ratios=[map_h + 0.8, map_h + 0.8, 3.0, 1.8])
-        ax_map, ax_s = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
-        ax_snr, legend_spec, ncol = fig.add_subplot(grid[2]), grid[3], 2
-    elif layout.tall:
-        plot_w = 4.6
-        fig = plt.figure(figsize=(2 * map_w + 1.6 + plot_w, map_h + 0.8), layout="constrained")
-        grid = fig.add_gridspec(2, 3, width_ratios=[map_w, map_w, plot_w])
-        ax_map, ax_s = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[:, 1])
-        ax_snr, legend_spec, ncol = fig.add_subplot(grid[0, 2]), grid[1, 2], 1
+
+    x_map, top = EDGE_IN + MAP_LEFT_IN, EDGE_IN + TITLE_IN
+    if layout.tall:
+        x_s, top_s = x_map + map_w + MAP_LEFT_IN + PANEL_GAP_IN, top
+        maps_right, maps_span = x_s + map_w, map_h
     else:
-        plot_w = 4.6
-        fig = plt.figure(figsize=(map_w + 1.0 + plot_w, 2 * map_h + 0.6), layout="constrained")
-        grid = fig.add_gridspec(2, 2, width_ratios=[map_w, plot_w])
-        ax_map, ax_s = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
-        ax_snr, legend_spec, ncol = fig.add_subplot(grid[0, 1]), grid[1, 1], 1
-    cbar_w, cbar_h = (2 * map_w, map_h) if layout.tall else (map_w, 2 * map_h)
+        x_s, top_s = x_map, top + map_h + AXIS_BOTTOM_IN + TITLE_IN
+        maps_right, maps_span = x_map + map_w, top_s + map_h - top
+    bar = _map_bar_box(maps_right, top, maps_span)
+    after_bar = bar[0] + COLORBAR_WIDTH_IN + COLORBAR_LABELS_IN + PANEL_GAP_IN
+    if layout.stacked:
+        snr_box = (EDGE_IN + PLOT_LEFT_IN, top_s + map_h + AXIS_BOTTOM_IN + TITLE_IN)
+        snr_box += (maps_right - snr_box[0], PLOT_H_IN)
+        legend_at, ncol = {"x": None, "loc": "upper center"}, 2
+    else:
+        height = PLOT_H_IN if layout.tall else map_h
+        snr_box = (after_bar + PLOT_LEFT_IN, top, PLOT_W_IN, height)
+        legend_at, ncol = {"x": after_bar + 0.3, "loc": "upper left"}, 1
+    sheet = _sheet(snr_box[0] + snr_box[2] + EDGE_IN)
+    ax_map = sheet.axes(x_map, top, map_w, map_h)
+    ax_s = sheet.axes(x_s, top_s, map_w, map_h)
+    ax_snr = sheet.axes(*snr_box)
 
     title = "paths on the SNR map"
     if ctx.channel.plan_map == "local_mean":
@@ -493,27 +560,38 @@ def solve_figure(ctx, pair):
     )
     ax_snr.set_xlabel("arc length along the path s [m]")
     ax_snr.set_ylabel("instantaneous SNR [dB]")
-    ax_snr.set_title("SNR along the paths")
+    ax_snr.set_title("SNR along the paths", y=1.0)
     ax_snr.grid(alpha=0.3)
 
     draw_snr_map(ax_s, ctx, plan_map, "aware paths from points of S", limits, dcz_contour=False)
     aware = pair.planners["aware"]
     step = max(1, len(aware.candidates) // 12)
-    for path in aware.candidates[::step]:
-        if path.status != "start_blocked":
-            ax_s.plot(*path.xy_m.T, color="white", linewidth=0.9, alpha=0.9, zorder=4)
+    others = [p.xy_m for p in aware.candidates[::step] if p.status != "start_blocked"]
+    ax_s.add_collection(
+        LineCollection(others, colors="white", linewidths=0.9, alpha=0.9, zorder=4)
+    )
     if _reached(aware.trajectory):
         _path_line(ax_s, aware.trajectory.xy_m, METHOD_STYLES["aware"])
     _mark_start_goal(ax_s, pair)
     other = Line2D([], [], color="white", linewidth=0.9, label="aware path from another point of S")
     other.set_path_effects(_halo(1.8, "0.4"))
-    _map_colorbar(
-        fig, image, [ax_map, ax_s], limits[2], "SNR, reference antenna [dB]", cbar_w, cbar_h
+    sheet.colorbar(image, *bar, label="SNR, reference antenna [dB]", extend=limits[2])
+    sheet.legend(
+        [*handles, other, *_marker_handles(threshold)],
+        top=snr_box[1] + snr_box[3] + AXIS_BOTTOM_IN + LEGEND_GAP_IN,
+        ncol=ncol,
+        handlelength=HANDLE_LENGTH,
+        **legend_at,
     )
-    _legend_cell(fig, legend_spec, [*handles, other, *_marker_handles(threshold)], ncol)
-    return fig
+    return sheet.finish()
 
 
+#: The Upsilon axis of the start-circle figure is logarithmic when Upsilon spans more than this
+#: ratio (linear ticks say more within a decade).
+UPSILON_LOG_RATIO = 10.0
+
+
+@without_cyclic_gc
 def start_circle_figure(candidates, title: str):
     """The paper's Fig. 4 view: rho on S and the Upsilon of the path each point starts.
 
@@ -521,9 +599,13 @@ def start_circle_figure(candidates, title: str):
     rho is drawn relative to each planner's maximum (aware and blind rho differ by orders of
     magnitude); Upsilon only for paths that reached the goal.
     """
-    plt = pyplot()
-    fig = plt.figure(figsize=(FULL_WIDTH_IN, 4.4), layout="constrained")
-    ax_rho, ax_ups = fig.subplots(1, 2)
+    plot_w, plot_h = 3.9, 3.0
+    top = EDGE_IN + SUPTITLE_IN + TITLE_IN
+    x_rho = EDGE_IN + PLOT_LEFT_IN
+    x_ups = x_rho + plot_w + PANEL_GAP_IN + PLOT_LEFT_IN
+    sheet = _sheet(x_ups + plot_w + EDGE_IN)
+    ax_rho = sheet.axes(x_rho, top, plot_w, plot_h)
+    ax_ups = sheet.axes(x_ups, top, plot_w, plot_h)
     handles = []
     for planner, rows in candidates.groupby("planner", sort=False):
         rows = rows.sort_values("start_angle_deg")
@@ -592,130 +674,146 @@ def start_circle_figure(candidates, title: str):
         ax.set_xticks(range(0, 361, 60))
         ax.grid(alpha=0.3)
     ax_rho.set_ylabel("rho / max rho on S")
-    ax_rho.set_title("rho = gamma |grad phi| on the start circle S")
+    ax_rho.set_title("rho = gamma |grad phi| on the start circle S", y=1.0)
     ax_ups.set_ylabel("Upsilon of the path [m / (bit/s/Hz)]")
-    ax_ups.set_yscale("log")
-    ax_ups.set_title("Upsilon of the path started there (reached paths)")
-    fig.legend(handles=handles, loc="outside lower center", ncol=2, frameon=False)
-    fig.suptitle(title)
-    return fig
+    drawn = np.concatenate([[np.nan], *(line.get_ydata() for line in ax_ups.get_lines())])
+    if np.nanmax(drawn, initial=0) > UPSILON_LOG_RATIO * np.nanmin(drawn, initial=np.inf) > 0:
+        ax_ups.set_yscale("log")  # Upsilon over S spans decades
+        _plain_log_ticks(ax_ups.yaxis)
+    ax_ups.set_title("Upsilon of the path started there (reached paths)", y=1.0)
+    sheet.legend(handles, top=top + plot_h + AXIS_BOTTOM_IN + LEGEND_GAP_IN, ncol=2)
+    sheet.suptitle(title)
+    return sheet.finish()
 
 
 #: Widest a row of maps may be [in]; wider rows are scaled down.
 MAX_ROW_WIDTH_IN = 13.0
+#: Width a colour bar takes beside its map, its labels and the gap to the next panel [in].
+_BAR_IN = COLORBAR_GAP_IN + COLORBAR_WIDTH_IN + COLORBAR_LABELS_IN + PANEL_GAP_IN
 
 
-def _row_map_size_in(layout: RoomLayout, panels: int, extra_w: float = 1.1):
-    """(width, height) of each of `panels` maps in one row, the row fitting MAX_ROW_WIDTH_IN."""
-    map_w, map_h = layout.map_size_in
-    if layout.stacked:
-        return map_w, map_h
-    scale = min(1.0, (MAX_ROW_WIDTH_IN - extra_w * panels) / (panels * map_w))
-    return map_w * scale, map_h * scale
-
-
-def _map_grid(plt, layout: RoomLayout, panels: int, extra_w: float = 1.1):
-    """A figure with `panels` map axes side by side (or stacked for a wide room)."""
-    map_w, map_h = _row_map_size_in(layout, panels, extra_w)
-    if layout.stacked:
-        fig = plt.figure(
-            figsize=(FULL_WIDTH_IN, panels * (map_h + 0.7) + 0.3), layout="constrained"
-        )
-        axes = fig.subplots(panels, 1, squeeze=False)[:, 0]
-    else:
-        fig = plt.figure(figsize=(panels * (map_w + extra_w), map_h + 1.0), layout="constrained")
-        axes = fig.subplots(1, panels, squeeze=False)[0]
-    return fig, list(axes)
-
-
+@without_cyclic_gc
 def channel_figure(ctx):
     """The channel maps: reference-antenna SNR, ZF SNR, and the obstacles crossed by the BS ray.
 
     A map from outside (``channel.model: file``) shows only what it holds: no wall count, and
-    no ZF map without per-antenna columns.
+    no ZF map without per-antenna columns. The SNR maps share one colour bar, in one row
+    (scaled to :data:`MAX_ROW_WIDTH_IN`) or, for a wide room, in full-width rows.
     """
-    plt = pyplot()
     channel = ctx.channel
     outside = ctx.cfg.channel.model == "file"
-    panels = 1 + channel.has_zf + (not outside)
-    fig, axes = _map_grid(plt, room_layout(ctx), panels)
-    maps = [channel.snr_db, *([channel.snr_zf_db] if channel.has_zf else [])]
-    limits = snr_color_limits(maps, ~ctx.workspace.blocked)
-    image = draw_snr_map(axes[0], ctx, channel.snr_db, "SNR, reference antenna", limits)
-    snr_axes = [axes[0]]
-    if channel.has_zf:
-        draw_snr_map(axes[1], ctx, channel.snr_zf_db, "SNR, ZF beamforming (eq. 20)", limits)
-        snr_axes.append(axes[1])
     layout = room_layout(ctx)
-    map_w, map_h = _row_map_size_in(layout, panels)
-    stacked = layout.stacked
-    _map_colorbar(
-        fig,
-        image,
-        snr_axes,
-        limits[2],
-        "SNR [dB]",
-        map_w * (1 if stacked else len(snr_axes)),
-        map_h * (len(snr_axes) if stacked else 1),
-    )
+    snr_maps = [channel.snr_db, *([channel.snr_zf_db] if channel.has_zf else [])]
+    titles = ["SNR, reference antenna", "SNR, ZF beamforming (eq. 20)"]
+    panels = len(snr_maps) + (not outside)
+    map_w, map_h = layout.map_size_in
+    top = EDGE_IN + TITLE_IN
+    boxes = []  # (left, top) of each map
+    if layout.stacked:
+        for k in range(panels):
+            boxes.append((EDGE_IN + MAP_LEFT_IN, top + k * (map_h + AXIS_BOTTOM_IN + TITLE_IN)))
+        snr_right = walls_right = EDGE_IN + MAP_LEFT_IN + map_w
+        snr_span = boxes[len(snr_maps) - 1][1] + map_h - top
+    else:
+        fixed = 2 * EDGE_IN + panels * MAP_LEFT_IN + (len(snr_maps) - 1) * PANEL_GAP_IN
+        fixed += (1 + (not outside)) * _BAR_IN
+        scale = min(1.0, (MAX_ROW_WIDTH_IN - fixed) / (panels * map_w))
+        map_w, map_h = map_w * scale, map_h * scale
+        x = EDGE_IN + MAP_LEFT_IN
+        for _ in snr_maps:
+            boxes.append((x, top))
+            x += map_w + PANEL_GAP_IN + MAP_LEFT_IN
+        snr_right, snr_span = boxes[-1][0] + map_w, map_h
+        if not outside:
+            boxes.append((snr_right + _BAR_IN + MAP_LEFT_IN, top))
+        walls_right = boxes[-1][0] + map_w
+    sheet = _sheet(walls_right + _BAR_IN)
+    axes = [sheet.axes(left, top_k, map_w, map_h) for left, top_k in boxes]
+    limits = snr_color_limits(snr_maps, ~ctx.workspace.blocked)
+    for ax, snr, title in zip(axes, snr_maps, titles, strict=False):
+        image = draw_snr_map(ax, ctx, snr, title, limits)
+    sheet.colorbar(image, *_map_bar_box(snr_right, top, snr_span), label="SNR [dB]",
+                   extend=limits[2])
     if not outside:
         ax = axes[-1]
         width, height = ctx.workspace.size_m
         walls = np.where(ctx.workspace.blocked, np.nan, channel.walls.astype(float))
-        top = max(1, int(np.nanmax(walls)))
+        top_walls = max(1, int(np.nanmax(walls)))
+        from matplotlib import colormaps
+
         wall_image = ax.imshow(
             walls,
             origin="lower",
             extent=(0, width, 0, height),
-            cmap=plt.get_cmap("magma_r", top + 1),
+            cmap=colormaps["magma_r"].resampled(top_walls + 1),
             vmin=-0.5,
-            vmax=top + 0.5,
+            vmax=top_walls + 0.5,
             interpolation="nearest",
         )
         draw_obstacles(ax, ctx.cfg)
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.set_title("obstacles crossed by the BS ray (0 = LOS)")
-        bar = _map_colorbar(fig, wall_image, ax, "neither", "crossed obstacles", map_w, map_h)
-        bar.set_ticks(range(top + 1))
-    fig.legend(
-        handles=_marker_handles(ctx.cfg.planner.dcz_threshold_db, pair=False),
-        loc="outside lower center",
+        ax.set_title("obstacles crossed by the BS ray (0 = LOS)", y=1.0)
+        bar = sheet.colorbar(
+            wall_image, *_map_bar_box(walls_right, boxes[-1][1], map_h), label="crossed obstacles"
+        )
+        bar.set_ticks(range(top_walls + 1))
+    sheet.legend(
+        _marker_handles(ctx.cfg.planner.dcz_threshold_db, pair=False),
+        top=sheet.bottom_in + LEGEND_GAP_IN,
         ncol=3,
-        frameon=False,
     )
-    return fig
+    return sheet.finish()
 
 
 def _truncated(cmap_name: str, top: float):
+    from matplotlib import colormaps
     from matplotlib.colors import ListedColormap
 
-    plt = pyplot()
-    return ListedColormap(plt.get_cmap(cmap_name)(np.linspace(0.0, top, 256)))
+    return ListedColormap(colormaps[cmap_name](np.linspace(0.0, top, 256)))
 
 
+#: The robot figure's map is this much larger than the solve figure's; its signal plots are
+#: SIGNAL_W_IN wide beside the map, at least SIGNAL_H_IN tall; under a wide room's map they
+#: leave SIGNAL_LEGEND_W_IN of its width to their legends.
+ROBOT_MAP_SCALE = 1.15
+SIGNAL_W_IN = 4.2
+SIGNAL_H_IN = 1.25
+SIGNAL_LEGEND_W_IN = 1.5
+SIGNAL_GAP_IN = 0.12
+#: Maps at least this wide [in] get a two-column legend below them.
+ROBOT_TWO_COLUMN_LEGEND_IN = 4.0
+
+
+@without_cyclic_gc
 def robot_figure(ctx, pair):
     """The paper's Fig. 8: the robot's realised trajectory over the map and its signals.
 
-    The map is drawn in grey so that the speed colours of the trajectory stay readable.
+    The map is drawn in grey so that the speed colours of the trajectory stay readable. The
+    four signals are stacked beside the map (below it for a wide room), each with its legend.
     """
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    plt = pyplot()
     run = pair.extras["aware_robot"]
     limits = ctx.cfg.robot
     layout = room_layout(ctx)
-    map_w, map_h = layout.map_size_in
+    map_w, map_h = (ROBOT_MAP_SCALE * v for v in layout.map_size_in)
     if layout.stacked:
-        fig = plt.figure(figsize=(FULL_WIDTH_IN, map_h + 2.4 + 5.0), layout="constrained")
-        left, right = fig.subfigures(2, 1, height_ratios=[map_h + 2.4, 5.0])
+        map_w, map_h = layout.map_size_in
+    x_map, top = EDGE_IN + MAP_LEFT_IN, EDGE_IN + TITLE_IN
+    speed_bar = _map_bar_box(x_map + map_w, top, map_h)
+    after_bar = speed_bar[0] + COLORBAR_WIDTH_IN + COLORBAR_LABELS_IN
+    if layout.stacked:  # the signals below the map, their legends within its width
+        x_signals = EDGE_IN + PLOT_LEFT_IN
+        signal_w = x_map + map_w - x_signals - SIGNAL_LEGEND_W_IN
+        sheet = _sheet(after_bar + EDGE_IN)
     else:
-        fig = plt.figure(figsize=(map_w + 1.8 + 5.2, max(map_h + 2.4, 6.4)), layout="constrained")
-        left, right = fig.subfigures(1, 2, width_ratios=[map_w + 1.8, 5.2])
-    ax_map = left.subplots()
-    axes = right.subplots(4, 1, sharex=True)
+        x_signals = after_bar + PANEL_GAP_IN + PLOT_LEFT_IN
+        signal_w = SIGNAL_W_IN
+        sheet = _sheet(x_signals + signal_w + EDGE_IN)
+    ax_map = sheet.axes(x_map, top, map_w, map_h)
     snr = ctx.channel.snr_db
     snr_limits = snr_color_limits([snr], ~ctx.workspace.blocked)
     image = draw_snr_map(
@@ -741,19 +839,18 @@ def robot_figure(ctx, pair):
         trail.set_array(run.column("v_m_s")[:-1])
         trail.set_clim(0.0, limits.max_speed_m_s)
         ax_map.add_collection(trail)
-        left.colorbar(
-            trail, ax=ax_map, label="robot speed v [m/s]", fraction=0.05, aspect=30, pad=0.02
-        )
+        sheet.colorbar(trail, *speed_bar, label="robot speed v [m/s]")
     _mark_start_goal(ax_map, pair)
-    left.colorbar(
+    snr_bar_top = top + map_h + AXIS_BOTTOM_IN
+    sheet.colorbar(
         image,
-        ax=ax_map,
+        x_map,
+        snr_bar_top,
+        map_w,
+        COLORBAR_WIDTH_IN,
         label="SNR, reference antenna [dB]",
         extend=snr_limits[2],
-        location="bottom",
-        fraction=0.05,
-        aspect=40,
-        pad=0.02,
+        orientation="horizontal",
     )
     planned_handle = Line2D(
         [], [], color="white", linewidth=1.0, linestyle="--", label="planned streamline (eq. 10)"
@@ -763,29 +860,35 @@ def robot_figure(ctx, pair):
         [], [], color=speed_cmap(0.7), linewidth=2.6, label="realised trajectory (colour: speed)"
     )
     realised.set_path_effects(_halo(4.2, "black"))
-    left.legend(
-        handles=[planned_handle, realised, *_marker_handles(ctx.cfg.planner.dcz_threshold_db)],
-        loc="outside lower center",
-        ncol=2,
-        frameon=False,
+    sheet.legend(
+        [planned_handle, realised, *_marker_handles(ctx.cfg.planner.dcz_threshold_db)],
+        top=snr_bar_top + COLORBAR_WIDTH_IN + AXIS_BOTTOM_IN + LEGEND_GAP_IN,
+        x=x_map + map_w / 2,
+        ncol=2 if map_w >= ROBOT_TWO_COLUMN_LEGEND_IN else 1,
     )
 
+    if layout.stacked:
+        signals_top, signal_h = sheet.bottom_in + TITLE_IN, SIGNAL_H_IN
+    else:
+        signals_top = top
+        signal_h = (sheet.bottom_in - top - AXIS_BOTTOM_IN - 3 * SIGNAL_GAP_IN) / 4
+        signal_h = max(SIGNAL_H_IN, signal_h)
     t = run.t_s
     signals = (
-        ("u_rad_s", "turn rate", "u [rad/s]", limits.max_turn_rate_rad_s),
-        ("a_m_s2", "acceleration", "a [m/s$^2$]", limits.max_accel_m_s2),
-        ("v_m_s", "speed", "v [m/s]", limits.max_speed_m_s),
-        ("theta_rad", "heading", "$\\theta$ [rad]", None),
+        ("u_rad_s", "turn rate u", "u [rad/s]", limits.max_turn_rate_rad_s),
+        ("a_m_s2", "acceleration a", "a [m/s²]", limits.max_accel_m_s2),
+        ("v_m_s", "speed v", "v [m/s]", limits.max_speed_m_s),
+        ("theta_rad", "heading θ", "θ [rad]", None),
     )
-    for ax, (column, name, label, bound) in zip(axes, signals, strict=True):
+    axes = []
+    for k, (column, name, label, bound) in enumerate(signals):
+        ax_top = signals_top + k * (signal_h + SIGNAL_GAP_IN)
+        share = {"sharex": axes[0]} if axes else {}
+        ax = sheet.axes(x_signals, ax_top, signal_w, signal_h, **share)
+        axes.append(ax)
         drawstyle = "steps-post" if column in ("u_rad_s", "a_m_s2") else "default"
         handles = ax.plot(
-            t,
-            run.column(column),
-            color="#6a3d9a",
-            linewidth=1.1,
-            drawstyle=drawstyle,
-            label=f"{name} {label.split(' [')[0]}",
+            t, run.column(column), color="#6a3d9a", linewidth=1.1, drawstyle=drawstyle, label=name
         )
         if column == "v_m_s":
             handles += ax.plot(
@@ -794,7 +897,7 @@ def robot_figure(ctx, pair):
                 color="#ff7f00",
                 linewidth=1.0,
                 linestyle=":",
-                label="desired speed $v_d$",
+                label="desired speed v_d",
             )
         if bound is not None:
             low = 0.0 if column == "v_m_s" else -bound
@@ -805,28 +908,40 @@ def robot_figure(ctx, pair):
             )
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(
-            handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False
-        )
+        if k < len(signals) - 1:
+            ax.tick_params(labelbottom=False)
+        sheet.legend(handles, top=ax_top, x=x_signals + signal_w + 0.08, loc="upper left",
+                     fontsize=8)
     axes[-1].set_xlabel("time t [s]")
-    right.suptitle(f"control signals (Law A, dt = {run.control_period_s:g} s)")
-    return fig
+    axes[0].set_title(f"control signals (Law A, dt = {run.control_period_s:g} s)", y=1.0)
+    return sheet.finish()
 
 
+#: The Upsilon plot of the geodesic figure [in]: beside the map, or below a wide room's map.
+UPSILON_W_IN = 5.0
+UPSILON_H_STACKED_IN = 3.4
+
+
+@without_cyclic_gc
 def geodesic_figure(ctx, pair):
     """The least-Upsilon geodesic against the HPF paths: map and Upsilon along the path."""
     from matplotlib.lines import Line2D
 
-    plt = pyplot()
     geodesic = pair.extras["geodesic"]
     layout = room_layout(ctx)
     map_w, map_h = layout.map_size_in
+    x_map, top = EDGE_IN + MAP_LEFT_IN, EDGE_IN + TITLE_IN
+    bar = _map_bar_box(x_map + map_w, top, map_h)
     if layout.stacked:
-        fig = plt.figure(figsize=(FULL_WIDTH_IN, map_h + 1.0 + 3.4 + 1.2), layout="constrained")
-        ax_map, ax_ups = fig.subplots(2, 1, height_ratios=[map_h + 1.0, 3.4])
+        x_ups = EDGE_IN + PLOT_LEFT_IN
+        ups_box = (x_ups, top + map_h + AXIS_BOTTOM_IN + TITLE_IN, x_map + map_w - x_ups)
+        ups_box += (UPSILON_H_STACKED_IN,)
     else:
-        fig = plt.figure(figsize=(map_w + 1.2 + 5.0, map_h + 1.6), layout="constrained")
-        ax_map, ax_ups = fig.subplots(1, 2, width_ratios=[map_w + 1.2, 5.0])
+        x_ups = bar[0] + COLORBAR_WIDTH_IN + COLORBAR_LABELS_IN + PANEL_GAP_IN + PLOT_LEFT_IN
+        ups_box = (x_ups, top, UPSILON_W_IN, map_h)
+    sheet = _sheet(ups_box[0] + ups_box[2] + EDGE_IN)
+    ax_map = sheet.axes(x_map, top, map_w, map_h)
+    ax_ups = sheet.axes(*ups_box)
     metric = "eta" if geodesic.metric == "eta" else "gamma"
     snr = ctx.channel.snr_db
     limits = snr_color_limits([snr], ~ctx.workspace.blocked)
@@ -836,16 +951,16 @@ def geodesic_figure(ctx, pair):
     width, height = ctx.workspace.size_m
     rows, cols = geodesic.T.shape  # the march's (refined) grid
     finite = np.isfinite(geodesic.T)
+    level_style = {"colors": "white", "linewidths": 0.6, "alpha": 0.85}
     if finite.sum() > 4:
-        ax_map.contour(
+        levels = ax_map.contour(
             (np.arange(cols) + 0.5) * width / cols,
             (np.arange(rows) + 0.5) * height / rows,
             geodesic.T,
             levels=12,
-            colors="white",
-            linewidths=0.5,
-            alpha=0.7,
+            **level_style,
         )
+        levels.set_path_effects(_halo(1.5, "0.3"))
     column = "upsilon" if metric == "eta" else "upsilon_gamma"
     handles = []
     for method in [m for m in ("blind", "aware", "geodesic") if m in pair.methods]:
@@ -871,22 +986,22 @@ def geodesic_figure(ctx, pair):
             **style.kwargs(),
         )
     _mark_start_goal(ax_map, pair)
-    level = Line2D([], [], color="white", linewidth=0.5, label="level lines of the travel cost T")
+    level = Line2D([], [], color="white", linewidth=0.6, label="level lines of the travel cost T")
     level.set_path_effects(_halo(1.5, "0.3"))
-    _map_colorbar(fig, image, ax_map, limits[2], "SNR, reference antenna [dB]", map_w, map_h)
+    sheet.colorbar(image, *bar, label="SNR, reference antenna [dB]", extend=limits[2])
     unit = "m/(bit/s/Hz)" if metric == "eta" else "m"
     ax_ups.set_xlabel("arc length along the path s [m]")
     ax_ups.set_ylabel(f"running Upsilon [{unit}]")
     ax_ups.set_yscale("symlog", linthresh=1.0)
-    ax_ups.set_title(f"Upsilon along each path (fast marching: {geodesic.travel_time:.4g})")
+    _plain_log_ticks(ax_ups.yaxis)
+    ax_ups.set_title(f"Upsilon along each path (fast marching: {geodesic.travel_time:.4g})", y=1.0)
     ax_ups.grid(alpha=0.3)
-    fig.legend(
-        handles=[*handles, level, *_marker_handles(0.0, contour=False)],
-        loc="outside lower center",
+    sheet.legend(
+        [*handles, level, *_marker_handles(0.0, contour=False)],
+        top=sheet.bottom_in + LEGEND_GAP_IN,
         ncol=3,
-        frameon=False,
     )
-    return fig
+    return sheet.finish()
 
 
 # --------------------------------------------------------------------- report figures
@@ -896,6 +1011,7 @@ PDF_BIN_DB = 0.5
 CDF_POINTS = 1500
 
 
+@without_cyclic_gc
 def snr_distribution_figure(
     snr_by_method: dict[str, np.ndarray],
     threshold_db: float,
@@ -961,6 +1077,7 @@ def snr_distribution_figure(
     return fig
 
 
+@without_cyclic_gc
 def paired_figure(tables: dict[tuple[str, str], object], title: str):
     """Pair by pair: the DCZ fraction of each method against its baseline, and the length ratio.
 
