@@ -78,7 +78,7 @@ SNR_LOW_PERCENTILE = 1.0
 WIDE_ROOM_ASPECT = 0.5
 TALL_ROOM_ASPECT = 1.3
 #: Maps and line plots in a side-by-side layout are this tall [in].
-PANEL_HEIGHT_IN = 3.6
+PANEL_HEIGHT_IN = 3.2
 #: Width of a full-width figure [in].
 FULL_WIDTH_IN = 10.0
 
@@ -775,12 +775,11 @@ def _truncated(cmap_name: str, top: float):
 
 
 #: The robot figure's map is this much larger than the solve figure's; its signal plots are
-#: SIGNAL_W_IN wide beside the map, at least SIGNAL_H_IN tall; under a wide room's map they
-#: leave SIGNAL_LEGEND_W_IN of its width to their legends.
+#: SIGNAL_W_IN wide beside the map (as wide as a wide room's map below it), at least
+#: SIGNAL_H_IN tall.
 ROBOT_MAP_SCALE = 1.15
-SIGNAL_W_IN = 4.2
+SIGNAL_W_IN = 5.0
 SIGNAL_H_IN = 1.25
-SIGNAL_LEGEND_W_IN = 1.5
 SIGNAL_GAP_IN = 0.12
 #: Maps at least this wide [in] get a two-column legend below them.
 ROBOT_TWO_COLUMN_LEGEND_IN = 4.0
@@ -805,9 +804,9 @@ def robot_figure(ctx, pair):
     x_map, top = EDGE_IN + MAP_LEFT_IN, EDGE_IN + TITLE_IN
     speed_bar = _map_bar_box(x_map + map_w, top, map_h)
     after_bar = speed_bar[0] + COLORBAR_WIDTH_IN + COLORBAR_LABELS_IN
-    if layout.stacked:  # the signals below the map, their legends within its width
+    if layout.stacked:  # the signals below the map, as wide as it
         x_signals = EDGE_IN + PLOT_LEFT_IN
-        signal_w = x_map + map_w - x_signals - SIGNAL_LEGEND_W_IN
+        signal_w = x_map + map_w - x_signals
         sheet = _sheet(after_bar + EDGE_IN)
     else:
         x_signals = after_bar + PANEL_GAP_IN + PLOT_LEFT_IN
@@ -875,45 +874,45 @@ def robot_figure(ctx, pair):
         signal_h = max(SIGNAL_H_IN, signal_h)
     t = run.t_s
     signals = (
-        ("u_rad_s", "turn rate u", "u [rad/s]", limits.max_turn_rate_rad_s),
-        ("a_m_s2", "acceleration a", "a [m/s²]", limits.max_accel_m_s2),
-        ("v_m_s", "speed v", "v [m/s]", limits.max_speed_m_s),
-        ("theta_rad", "heading θ", "θ [rad]", None),
+        ("u_rad_s", "u [rad/s]", limits.max_turn_rate_rad_s),
+        ("a_m_s2", "a [m/s²]", limits.max_accel_m_s2),
+        ("v_m_s", "v [m/s]", limits.max_speed_m_s),
+        ("theta_rad", "θ [rad]", None),
     )
     axes = []
-    for k, (column, name, label, bound) in enumerate(signals):
+    signal_style = {"color": "#6a3d9a", "linewidth": 1.1}
+    desired_style = {"color": "#ff7f00", "linewidth": 1.0, "linestyle": ":"}
+    limit_style = {"color": "grey", "linestyle": "--", "linewidth": 0.8}
+    for k, (column, label, bound) in enumerate(signals):
         ax_top = signals_top + k * (signal_h + SIGNAL_GAP_IN)
         share = {"sharex": axes[0]} if axes else {}
         ax = sheet.axes(x_signals, ax_top, signal_w, signal_h, **share)
         axes.append(ax)
         drawstyle = "steps-post" if column in ("u_rad_s", "a_m_s2") else "default"
-        handles = ax.plot(
-            t, run.column(column), color="#6a3d9a", linewidth=1.1, drawstyle=drawstyle, label=name
-        )
+        ax.plot(t, run.column(column), drawstyle=drawstyle, **signal_style)
         if column == "v_m_s":
-            handles += ax.plot(
-                t,
-                run.column("v_desired_m_s"),
-                color="#ff7f00",
-                linewidth=1.0,
-                linestyle=":",
-                label="desired speed v_d",
-            )
+            ax.plot(t, run.column("v_desired_m_s"), **desired_style)
         if bound is not None:
             low = 0.0 if column == "v_m_s" else -bound
             for level in (low, bound):
-                ax.axhline(level, color="grey", linestyle="--", linewidth=0.8)
-            handles.append(
-                Line2D([], [], color="grey", linestyle="--", linewidth=0.8, label="limit")
-            )
+                ax.axhline(level, **limit_style)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         if k < len(signals) - 1:
             ax.tick_params(labelbottom=False)
-        sheet.legend(handles, top=ax_top, x=x_signals + signal_w + 0.08, loc="upper left",
-                     fontsize=8)
     axes[-1].set_xlabel("time t [s]")
     axes[0].set_title(f"control signals (Law A, dt = {run.control_period_s:g} s)", y=1.0)
+    sheet.legend(  # one legend for the four panels, each named by its axis label
+        [
+            Line2D([], [], label="turn rate u, acceleration a, speed v, heading θ",
+                   **signal_style),
+            Line2D([], [], label="desired speed v_d", **desired_style),
+            Line2D([], [], label="limit", **limit_style),
+        ],
+        top=sheet.bottom_in + LEGEND_GAP_IN,
+        x=x_signals + signal_w / 2,
+        ncol=2,
+    )
     return sheet.finish()
 
 
