@@ -290,3 +290,20 @@ def test_png_files_hold_the_drawn_pixels_and_the_resolution(tmp_path):
         assert image.info["dpi"] == pytest.approx((150, 150), abs=0.02)  # whole dots per metre
     with pytest.raises(ValueError, match="uint8"):
         write_png(tmp_path / "b.png", pixels.astype(float), dpi=150)
+
+
+def test_a_solve_without_figures_never_imports_matplotlib(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from hpfcan.cli import app\n"
+        f"app(['solve', {str(CONFIGS / 'smoke.yaml')!r}, '--out', {str(tmp_path / 'out')!r},"
+        " '--figures', 'none'], standalone_mode=False)\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "out" / "summary.parquet").exists()

@@ -5,7 +5,10 @@
 - :mod:`.staging`: output folders filled atomically, replacing only what hpfcan wrote.
 - :mod:`.marker`: the ``.hpfcan`` marker, the seal (SHA-256 of every file) and the folder lock.
 - :mod:`.atomic`: files replaced atomically (JSON).
-- :mod:`.figures`: every matplotlib figure (matplotlib is imported only here).
+- :mod:`.figures`: every matplotlib figure (matplotlib is imported only here and in the
+  figure modules beside it, and only when a figure is made).
+- :mod:`.sheet`: fixed figure geometry: axes, colour bars and legends placed in inches.
+- :mod:`.png`: PNG files written from a drawn figure's pixels.
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
 hpfcan.robot, hpfcan.pipeline

@@ -1,6 +1,8 @@
 """Figures for people: every function returns a matplotlib Figure; :func:`save_figure` writes it.
 
-matplotlib is imported only in this module (and only when a figure is made).
+matplotlib is imported only by the figure modules of :mod:`hpfcan.output` (this one,
+:mod:`.sheet`, the team and prediction figures), and only when a figure is made: a run with
+``--figures none`` never imports it.
 
 House rules, shared by every figure:
 
@@ -16,6 +18,11 @@ House rules, shared by every figure:
   cells lie beyond it.
 - **Layouts follow the room's aspect ratio** (:func:`room_layout`): maps side by side with the
   line plots for rooms up to about twice as wide as tall, stacked in full-width rows beyond.
+  The solve figures place every panel at fixed positions in inches
+  (:class:`~hpfcan.output.sheet.Sheet`), so no layout engine runs and each is drawn once.
+- **Cheap to draw**: one artist per map image, per obstacle set and per bundle of S paths; no
+  mathtext; the cyclic garbage collector paused while a figure is made
+  (:func:`without_cyclic_gc`).
 """
 
 from __future__ import annotations
