@@ -12,6 +12,7 @@ from hpfcan.output.figures import (
     draw_obstacles,
     draw_snr_map,
     pyplot,
+    without_cyclic_gc,
 )
 
 __all__ = ["prediction_figure"]
@@ -25,6 +26,7 @@ _PATH_STYLES = {
 }
 
 
+@without_cyclic_gc
 def prediction_figure(ctx, pair, prediction):
     """Three panels over the room: the true planning map with the full-CSI paths, the
     predicted mean with the partial-CSI paths, and the predicted std with the measurements."""

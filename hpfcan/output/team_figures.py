@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpfcan.output.figures import draw_snr_map, pyplot, snr_color_limits
+from hpfcan.output.figures import (
+    _dcz_contour_style,
+    _halo,
+    draw_snr_map,
+    pyplot,
+    snr_color_limits,
+    without_cyclic_gc,
+)
 
 __all__ = ["team_figure", "team_rate_figure", "team_sinr_figure"]
 
@@ -21,6 +28,7 @@ _SHOWN = (
 )
 
 
+@without_cyclic_gc
 def team_figure(ctx, result):
     """Left: the single-user ZF SNR map with every robot's aware and coupled path.
     Right: each robot's SINR [dB] along the joint trajectories, per method, against time."""
@@ -76,14 +84,16 @@ def team_figure(ctx, result):
     map_handles += [
         Line2D([], [], marker="o", color="grey", linestyle="none", label="start"),
         Line2D([], [], marker="*", color="grey", linestyle="none", markersize=10, label="goal"),
-        Line2D([], [], color="white", linestyle="--", label="DCZ boundary"),
+        Line2D([], [], label="DCZ boundary", **_dcz_contour_style()),
     ]
+    map_handles[-1].set_path_effects(_halo(2.0, "black"))  # as drawn on the map
     ax_map.legend(
         handles=map_handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8
     )
     return fig
 
 
+@without_cyclic_gc
 def team_rate_figure(per_draw, title: str):
     """CDFs over the draws of the sum rate and of the worst robot's rate, per team method.
 
@@ -128,6 +138,7 @@ def _style(method: str) -> dict:
     }
 
 
+@without_cyclic_gc
 def team_sinr_figure(sinr_by_method: dict, threshold_db: float, dcz_share: dict, title: str):
     """PDF and CDF of every robot's SINR [dB] along the joint trajectories, per team method.
 
