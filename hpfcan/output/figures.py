@@ -923,6 +923,8 @@ def robot_figure(ctx, pair):
     return sheet.finish()
 
 
+#: Labelled minor ticks of the symlog Upsilon axis in each decade (2, 5, 20, 50, ...).
+SYMLOG_MINOR_SUBS = (2.0, 5.0)
 #: The Upsilon plot of the geodesic figure [in]: beside the map, or below a wide room's map.
 UPSILON_W_IN = 5.0
 UPSILON_H_STACKED_IN = 3.4
@@ -932,6 +934,7 @@ UPSILON_H_STACKED_IN = 3.4
 def geodesic_figure(ctx, pair):
     """The least-Upsilon geodesic against the HPF paths: map and Upsilon along the path."""
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter
 
     geodesic = pair.extras["geodesic"]
     layout = room_layout(ctx)
@@ -998,8 +1001,10 @@ def geodesic_figure(ctx, pair):
     unit = "m/(bit/s/Hz)" if metric == "eta" else "m"
     ax_ups.set_xlabel("arc length along the path s [m]")
     ax_ups.set_ylabel(f"running Upsilon [{unit}]")
-    ax_ups.set_yscale("symlog", linthresh=1.0)
-    _plain_log_ticks(ax_ups.yaxis)
+    ax_ups.set_yscale("symlog", linthresh=1.0, subs=SYMLOG_MINOR_SUBS)
+    plain = FuncFormatter(lambda value, _: f"{value:g}")
+    ax_ups.yaxis.set_major_formatter(plain)
+    ax_ups.yaxis.set_minor_formatter(plain)  # 2, 5, 20, 50: every labelled tick a number
     ax_ups.set_title(f"Upsilon along each path (fast marching: {geodesic.travel_time:.4g})", y=1.0)
     ax_ups.grid(alpha=0.3)
     sheet.legend(
