@@ -61,9 +61,8 @@ def write_yaml(tmp_path):
 def _fresh_loky_workers():
     """Each test that starts joblib's reusable loky workers also stops them.
 
-    A later test would otherwise reuse processes that sat idle through the tests in between
-    and may have reached loky's idle timeout while being handed new work: once, on a loaded
-    machine, a study then waited for ever on a result nobody read. Tests stay independent.
+    A later test would otherwise reuse processes that sat idle through the tests in between,
+    with loky's idle timeout and memory baseline from another test: tests stay independent.
     """
     yield
     from joblib.externals.loky import reusable_executor

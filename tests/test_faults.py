@@ -548,6 +548,29 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in found.stdout.split()]
 
 
+def _worker_processes(pid: int) -> list[int]:
+    """The children of `pid` that run chunks (multiprocessing's and loky's trackers left out)."""
+    workers = []
+    for child in _children(pid):
+        try:
+            command = Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:  # gone meanwhile
+            continue
+        if b"resource_tracker" not in command:
+            workers.append(child)
+    return workers
+
+
+def _handles_sigint(pid: int) -> bool:
+    """Whether `pid` has a SIGINT handler installed (Python's: it is past its first moments)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text(encoding="ascii")
+    except OSError:
+        return False
+    caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+
+
 def _running(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
@@ -633,13 +656,13 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
 @pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("after_chunks", [0, 2])
 def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
-    """SIGINT to the whole process group, as a terminal sends it; 0: while workers start."""
-    if backend == "loky" and not after_chunks:
-        pytest.skip(
-            "loky workers are no longer pre-started with SIGINT blocked (that pre-start left the "
-            "first two-worker study of a fresh clone waiting for ever); a Ctrl-C while they "
-            "import can print their tracebacks again: open, see the README"
-        )
+    """SIGINT to the whole process group, as a terminal sends it.
+
+    0: as soon as both worker processes run Python (their SIGINT handler is installed), while
+    they still import, before their first chunk (where
+    :func:`~hpfcan.study.workers.guard_worker` ignores SIGINT): without the mask inherited from
+    the main process they would print KeyboardInterrupt tracebacks.
+    """
     config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=400, workers=2)
     out = tmp_path / "mc"
     proc = _start_study(config, out, "--backend", backend)
@@ -647,8 +670,12 @@ def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
         _wait_for_chunks(proc, out, after_chunks)
     else:
         deadline = time.monotonic() + START_TIMEOUT_S
-        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+        while sum(map(_handles_sigint, _worker_processes(proc.pid))) < 2:
+            if time.monotonic() > deadline:
+                os.killpg(proc.pid, signal.SIGKILL)
+                pytest.fail("the run started no two workers in time")
             time.sleep(0.01)
+        assert not list((out / "chunks").glob("trajectories-*.parquet"))
     workers = _children(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)

@@ -8,10 +8,13 @@
   dask is the optional extra ``pip install 'hpfcan[dask]'``, imported only here.
 
 A scheduler address that is not ``[SCHEME://]HOST[:PORT]`` is refused before anything
-starts. Local Dask workers are started with SIGINT blocked
-(:func:`hpfcan.study.workers.sigint_blocked`); loky workers ignore SIGINT from their first chunk
-on (:func:`hpfcan.study.workers.guard_worker`). Loky workers are not pre-started with SIGINT
-blocked: on a fresh clone that pre-start left the first two-worker study waiting for ever.
+starts. Workers are started with SIGINT blocked (:func:`hpfcan.study.workers.sigint_blocked`),
+so a Ctrl-C reaches only the main process: local Dask workers while the cluster starts, loky
+workers while the run's first tasks are handed out (:meth:`BackendInfo.starting_workers`; loky
+starts its processes and its manager thread then, and both keep the mask). Loky workers are not
+started ahead with a throw-away task: loky takes a worker's memory baseline after its first
+task, and a baseline taken before the imports and numba compilations of a first chunk (several
+hundred MB on a cold numba cache) made it replace the worker as "leaking".
 
 Nothing here changes any number: every chunk is a pure function of the scenario and its
 index (:func:`hpfcan.study.montecarlo.compute_chunk`).
@@ -22,7 +25,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager
+from contextlib import AbstractContextManager, ExitStack, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -49,6 +52,10 @@ class BackendInfo:
     workers: int
     scheduler: str | None
     parallel_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def starting_workers(self) -> AbstractContextManager[None]:
+        """Wrap the call that hands out a run's first tasks: loky workers start in it."""
+        return sigint_blocked() if self.name == "loky" and self.workers > 1 else nullcontext()
 
     def describe(self) -> str:
         """One line for the CLI."""

@@ -36,7 +36,7 @@ import sys
 import time
 import warnings
 from collections import Counter
-from contextlib import closing
+from contextlib import ExitStack, closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,6 +67,8 @@ __all__ = ["failure_notes", "MonteCarloOutcome", "run_montecarlo", "CHUNKS_PER_W
 
 #: joblib's warning when a generator is closed early (its text starts with one of these).
 _UNUSED_TASKS_WARNING = "[0-9]+ tasks (have been successfully executed|which were still being)"
+#: loky replaced a worker (idle timeout, or its memory grew by 300 MB since its first task).
+_WORKER_REPLACED_WARNING = "A worker stopped while some jobs were given to the executor"
 #: Each worker should get at least this many chunks, so that the load balances.
 CHUNKS_PER_WORKER = 4
 
@@ -230,9 +232,14 @@ def _compute_missing(store, plan, spec, backend, done, progress: bool | None) ->
                 return_as="generator_unordered", batch_size=1, **backend.parallel_kwargs
             )
             # closing cancels what is left on an error or a Ctrl-C, and joblib's warning
-            # about the unused or cancelled tasks is not shown: one message, not two
-            with warnings.catch_warnings(), closing(parallel(tasks)) as results:
+            # about the unused or cancelled tasks is not shown: one message, not two; nor is
+            # loky's note that it replaced a worker (raised as an error, as under pytest, it
+            # would end loky's manager thread and leave the run waiting for ever)
+            with warnings.catch_warnings(), ExitStack() as stack:
                 warnings.filterwarnings("ignore", _UNUSED_TASKS_WARNING)
+                warnings.filterwarnings("ignore", _WORKER_REPLACED_WARNING, UserWarning)
+                with backend.starting_workers():  # a Ctrl-C meanwhile lands after `closing`
+                    results = stack.enter_context(closing(parallel(tasks)))
                 for result in results:
                     t_write = time.perf_counter()
                     store.write_chunk(plan, result.chunk, result.trajectories, result.samples, meta)
