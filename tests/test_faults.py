@@ -48,6 +48,8 @@ REPO = Path(__file__).resolve().parents[1]
 WORKER_GRACE_S = 5.0
 #: Give up waiting for a subprocess to write its first chunks after this long [s].
 START_TIMEOUT_S = 120.0
+#: A run that has not ended after this long waits for ever [s] (generous: a loaded machine).
+HANG_TIMEOUT_S = 300.0
 
 
 @pytest.fixture
@@ -683,6 +685,48 @@ def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
     assert proc.returncode == 130 and len(lines) == 1, err.decode()
     assert lines[0].startswith("interrupted: ") and "--resume" in lines[0]
     assert _wait_gone(workers) == []
+
+
+#: A 2-worker study in a process where every warning is an error (as under pytest), whose loky
+#: workers were first told to count any memory growth as a leak: loky replaces each of them
+#: after a chunk and warns from its manager thread. Prints the worker pids that sent chunks.
+_REPLACED_WORKERS_STUDY = """
+import json, sys, time, warnings
+from joblib import Parallel, delayed
+from tests.montecarlo_scenarios import tiny_config
+from hpfcan.study.montecarlo import run_montecarlo
+
+def leak_on_any_growth():
+    from joblib.externals.loky import process_executor
+    process_executor._MAX_MEMORY_LEAK_SIZE = -1
+    time.sleep(0.5)  # both workers take one
+
+warnings.simplefilter("error")
+Parallel(n_jobs=2, backend="loky")(delayed(leak_on_any_growth)() for _ in range(2))
+outcome = run_montecarlo(
+    tiny_config(trajectories=40, chunk_size=2, workers=2), sys.argv[1], progress=False
+)
+print(json.dumps(sorted(outcome.manifest["peak_rss_mb"]["workers"])))
+"""
+
+
+def test_a_study_outlives_loky_replacing_its_workers(tmp_path, reference_study):
+    """loky's "a worker stopped" warning, an error here, must not end its manager thread.
+
+    It did with workers started ahead by a throw-away task (loky took their memory baseline
+    before the first chunk's imports and compiles): the study then waited for ever.
+    """
+    out = tmp_path / "mc"
+    done = subprocess.run(
+        [sys.executable, "-c", _REPLACED_WORKERS_STUDY, str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=HANG_TIMEOUT_S,
+    )
+    assert done.returncode == 0, done.stderr
+    assert len(json.loads(done.stdout)) > 2, "loky replaced no worker: the test did not bite"
+    _assert_same_tables(out, reference_study)
 
 
 def test_a_malformed_scheduler_fails_before_anything_starts(runner, tmp_path):
