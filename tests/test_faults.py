@@ -46,10 +46,9 @@ from tests.montecarlo_scenarios import TINY_SCENARIO, tiny_config, write_tiny_co
 REPO = Path(__file__).resolve().parents[1]
 #: A worker must be gone this long after its main process died [s] (issue 11).
 WORKER_GRACE_S = 5.0
-#: Give up waiting for a subprocess to write its first chunks after this long [s].
-START_TIMEOUT_S = 120.0
-#: A run that has not ended after this long waits for ever [s] (generous: a loaded machine).
-HANG_TIMEOUT_S = 300.0
+#: Give up waiting for a subprocess to write its first chunks (or to end) after this long [s]:
+#: generous, a cold numba cache on a heavily loaded machine took 190 s to the first chunk.
+START_TIMEOUT_S = 300.0
 
 
 @pytest.fixture
@@ -600,14 +599,21 @@ def _start_study(config: Path, out: Path, *options: str) -> subprocess.Popen:
     )
 
 
+def _give_up(proc: subprocess.Popen, why: str) -> None:
+    """Fail the test, leaving no process and no open pipe behind (later tests would see them)."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+    _, err = proc.communicate()
+    pytest.fail(f"{why}: {err.decode()}")
+
+
 def _wait_for_chunks(proc, out: Path, count: int) -> None:
     deadline = time.monotonic() + START_TIMEOUT_S
     while len(list((out / "chunks").glob("trajectories-*.parquet"))) < count:
         if proc.poll() is not None:
-            pytest.fail(f"the run ended before the signal: {proc.stderr.read().decode()}")
+            _give_up(proc, "the run ended before the signal")
         if time.monotonic() > deadline:
-            os.killpg(proc.pid, signal.SIGKILL)
-            pytest.fail("the run wrote no chunks in time")
+            _give_up(proc, "the run wrote no chunks in time")
         time.sleep(0.01)
 
 
@@ -674,8 +680,7 @@ def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
         deadline = time.monotonic() + START_TIMEOUT_S
         while sum(map(_handles_sigint, _worker_processes(proc.pid))) < 2:
             if time.monotonic() > deadline:
-                os.killpg(proc.pid, signal.SIGKILL)
-                pytest.fail("the run started no two workers in time")
+                _give_up(proc, "the run started no two workers in time")
             time.sleep(0.01)
         assert not list((out / "chunks").glob("trajectories-*.parquet"))
     workers = _children(proc.pid)
@@ -722,7 +727,7 @@ def test_a_study_outlives_loky_replacing_its_workers(tmp_path, reference_study):
         capture_output=True,
         text=True,
         cwd=REPO,
-        timeout=HANG_TIMEOUT_S,
+        timeout=START_TIMEOUT_S,
     )
     assert done.returncode == 0, done.stderr
     assert len(json.loads(done.stdout)) > 2, "loky replaced no worker: the test did not bite"
