@@ -46,8 +46,9 @@ from tests.montecarlo_scenarios import TINY_SCENARIO, tiny_config, write_tiny_co
 REPO = Path(__file__).resolve().parents[1]
 #: A worker must be gone this long after its main process died [s] (issue 11).
 WORKER_GRACE_S = 5.0
-#: Give up waiting for a subprocess to write its first chunks after this long [s].
-START_TIMEOUT_S = 120.0
+#: Give up waiting for a subprocess to write its first chunks (or to end) after this long [s]:
+#: generous, a cold numba cache on a heavily loaded machine took 190 s to the first chunk.
+START_TIMEOUT_S = 300.0
 
 
 @pytest.fixture
@@ -548,6 +549,29 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in found.stdout.split()]
 
 
+def _worker_processes(pid: int) -> list[int]:
+    """The children of `pid` that run chunks (multiprocessing's and loky's trackers left out)."""
+    workers = []
+    for child in _children(pid):
+        try:
+            command = Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:  # gone meanwhile
+            continue
+        if b"resource_tracker" not in command:
+            workers.append(child)
+    return workers
+
+
+def _handles_sigint(pid: int) -> bool:
+    """Whether `pid` has a SIGINT handler installed (Python's: it is past its first moments)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text(encoding="ascii")
+    except OSError:
+        return False
+    caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+
+
 def _running(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
@@ -575,14 +599,21 @@ def _start_study(config: Path, out: Path, *options: str) -> subprocess.Popen:
     )
 
 
+def _give_up(proc: subprocess.Popen, why: str) -> None:
+    """Fail the test, leaving no process and no open pipe behind (later tests would see them)."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+    _, err = proc.communicate()
+    pytest.fail(f"{why}: {err.decode()}")
+
+
 def _wait_for_chunks(proc, out: Path, count: int) -> None:
     deadline = time.monotonic() + START_TIMEOUT_S
     while len(list((out / "chunks").glob("trajectories-*.parquet"))) < count:
         if proc.poll() is not None:
-            pytest.fail(f"the run ended before the signal: {proc.stderr.read().decode()}")
+            _give_up(proc, "the run ended before the signal")
         if time.monotonic() > deadline:
-            os.killpg(proc.pid, signal.SIGKILL)
-            pytest.fail("the run wrote no chunks in time")
+            _give_up(proc, "the run wrote no chunks in time")
         time.sleep(0.01)
 
 
@@ -633,13 +664,13 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
 @pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("after_chunks", [0, 2])
 def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
-    """SIGINT to the whole process group, as a terminal sends it; 0: while workers start."""
-    if backend == "loky" and not after_chunks:
-        pytest.skip(
-            "loky workers are no longer pre-started with SIGINT blocked (that pre-start left the "
-            "first two-worker study of a fresh clone waiting for ever); a Ctrl-C while they "
-            "import can print their tracebacks again: open, see the README"
-        )
+    """SIGINT to the whole process group, as a terminal sends it.
+
+    0: as soon as both worker processes run Python (their SIGINT handler is installed), while
+    they still import, before their first chunk (where
+    :func:`~hpfcan.study.workers.guard_worker` ignores SIGINT): without the mask inherited from
+    the main process they would print KeyboardInterrupt tracebacks.
+    """
     config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=400, workers=2)
     out = tmp_path / "mc"
     proc = _start_study(config, out, "--backend", backend)
@@ -647,8 +678,11 @@ def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
         _wait_for_chunks(proc, out, after_chunks)
     else:
         deadline = time.monotonic() + START_TIMEOUT_S
-        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+        while sum(map(_handles_sigint, _worker_processes(proc.pid))) < 2:
+            if time.monotonic() > deadline:
+                _give_up(proc, "the run started no two workers in time")
             time.sleep(0.01)
+        assert not list((out / "chunks").glob("trajectories-*.parquet"))
     workers = _children(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -656,6 +690,48 @@ def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
     assert proc.returncode == 130 and len(lines) == 1, err.decode()
     assert lines[0].startswith("interrupted: ") and "--resume" in lines[0]
     assert _wait_gone(workers) == []
+
+
+#: A 2-worker study in a process where every warning is an error (as under pytest), whose loky
+#: workers were first told to count any memory growth as a leak: loky replaces each of them
+#: after a chunk and warns from its manager thread. Prints the worker pids that sent chunks.
+_REPLACED_WORKERS_STUDY = """
+import json, sys, time, warnings
+from joblib import Parallel, delayed
+from tests.montecarlo_scenarios import tiny_config
+from hpfcan.study.montecarlo import run_montecarlo
+
+def leak_on_any_growth():
+    from joblib.externals.loky import process_executor
+    process_executor._MAX_MEMORY_LEAK_SIZE = -1
+    time.sleep(0.5)  # both workers take one
+
+warnings.simplefilter("error")
+Parallel(n_jobs=2, backend="loky")(delayed(leak_on_any_growth)() for _ in range(2))
+outcome = run_montecarlo(
+    tiny_config(trajectories=40, chunk_size=2, workers=2), sys.argv[1], progress=False
+)
+print(json.dumps(sorted(outcome.manifest["peak_rss_mb"]["workers"])))
+"""
+
+
+def test_a_study_outlives_loky_replacing_its_workers(tmp_path, reference_study):
+    """loky's "a worker stopped" warning, an error here, must not end its manager thread.
+
+    It did with workers started ahead by a throw-away task (loky took their memory baseline
+    before the first chunk's imports and compiles): the study then waited for ever.
+    """
+    out = tmp_path / "mc"
+    done = subprocess.run(
+        [sys.executable, "-c", _REPLACED_WORKERS_STUDY, str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=START_TIMEOUT_S,
+    )
+    assert done.returncode == 0, done.stderr
+    assert len(json.loads(done.stdout)) > 2, "loky replaced no worker: the test did not bite"
+    _assert_same_tables(out, reference_study)
 
 
 def test_a_malformed_scheduler_fails_before_anything_starts(runner, tmp_path):
