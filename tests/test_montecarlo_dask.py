@@ -71,3 +71,37 @@ def test_unreachable_scheduler_is_one_clear_error(tmp_path, monkeypatch):
     cfg = tiny_config(trajectories=4, backend="dask", scheduler="tcp://127.0.0.1:9")
     with pytest.raises(BackendError, match=r"--scheduler tcp://127.0.0.1:9: cannot reach"):
         run_montecarlo(cfg, tmp_path / "out", progress=False)
+
+
+def test_a_server_that_is_no_scheduler_is_one_line_and_no_late_traceback(tmp_path):
+    """A port that answers with something else (here an HTTP error) is one error line; the
+    half-built client is closed, so no TimeoutError traceback follows 20 s later."""
+    import socket
+    import subprocess
+    import sys
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+
+    def answer_everything():
+        with server:
+            while True:
+                try:
+                    conn, _ = server.accept()
+                except OSError:
+                    return
+                conn.recv(1024)
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n" * 4)
+
+    threading.Thread(target=answer_everything, daemon=True).start()
+    config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=4, chunk_size=4)
+    command = [sys.executable, "-m", "hpfcan", "montecarlo", str(config)]
+    command += ["--out", str(tmp_path / "out"), "--scheduler", f"tcp://127.0.0.1:{port}"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    server.close()
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: --scheduler tcp://127.0.0.1:{port}")
+    assert "Traceback" not in done.stderr + done.stdout
+    assert not (tmp_path / "out").exists()

@@ -25,7 +25,13 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Iterator
-from contextlib import AbstractContextManager, ExitStack, contextmanager, nullcontext
+from contextlib import (
+    AbstractContextManager,
+    ExitStack,
+    contextmanager,
+    nullcontext,
+    suppress,
+)
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -104,6 +110,7 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
                         )
                     )
                 except Exception as err:  # noqa: BLE001 - distributed raises many kinds here
+                    _close_half_built_client(err, distributed.Client)
                     raise BackendError(
                         f"--scheduler {mc.scheduler}: cannot reach a Dask scheduler there ({err}); "
                         "check the address (tcp://HOST:PORT) and that `dask scheduler` is running"
@@ -133,3 +140,20 @@ def parallel_backend(mc: MonteCarloConfig) -> Iterator[BackendInfo]:
         workers = sum(client.nthreads().values())  # task slots: processes x threads
         stack.enter_context(parallel_config(backend="dask", client=client))
         yield BackendInfo("dask", workers, mc.scheduler, {"n_jobs": -1})
+
+
+def _close_half_built_client(err: BaseException, client_type: type) -> None:
+    """Close the Client whose constructor raised `err` (found in the traceback's frames).
+
+    A Client that failed to connect (e.g. to a server that is no Dask scheduler) keeps its
+    event loop; left to its ``__del__``, it tries to close for 20 s and then prints a
+    TimeoutError traceback after hpfcan's one-line error. Closed here, briefly, it does not.
+    """
+    tb = err.__traceback__
+    while tb is not None:
+        candidate = tb.tb_frame.f_locals.get("self")
+        if isinstance(candidate, client_type):
+            with suppress(Exception):  # best effort: the error is reported anyway
+                candidate.close(timeout=1)
+            return
+        tb = tb.tb_next
