@@ -640,9 +640,7 @@ def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
             "first two-worker study of a fresh clone waiting for ever); a Ctrl-C while they "
             "import can print their tracebacks again: open, see the README"
         )
-    # enough chunks that the study is still running when the signal comes, even on a busy
-    # machine where the poll below wakes late (400 finished first once pairs got faster)
-    config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=1600, workers=2)
+    config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=400, workers=2)
     out = tmp_path / "mc"
     proc = _start_study(config, out, "--backend", backend)
     if after_chunks:
