@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -37,11 +38,14 @@ def test_study_configs_validate_and_build_on_the_default_room(path):
 
 
 def test_shipped_configs_extend_the_default_instead_of_copying_it():
-    """Only files with a room of their own list obstacles; the rest extend a file that does."""
-    own_room = {"paper-cluttered.yaml", "office-rooms.yaml", "smoke.yaml"}
+    """Only files with a room of their own list obstacles or read a robot map; the rest extend
+    a file that does."""
+    own_room = {"paper-cluttered.yaml", "office-rooms.yaml", "smoke.yaml", "warehouse.yaml"}
     for path in sorted(CONFIGS.glob("*.yaml")):
         cfg = load_config(path)
-        assert ("shape:" in path.read_text()) == (path.name in own_room), path.name
+        text = path.read_text()
+        own = "shape:" in text or re.search(r"^\s*map:", text, re.MULTILINE) is not None
+        assert own == (path.name in own_room), path.name
         assert bool(cfg.bases) == (path.name not in own_room), path.name
         if cfg.bases:
             room = load_config(CONFIGS / "paper-cluttered.yaml").workspace.obstacles
