@@ -179,3 +179,11 @@ def test_missing_and_unreadable_files(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(binary)
+
+
+def test_the_packaged_default_is_the_shipped_one():
+    """`hpfcan solve` without a config (an installed package has no configs/) runs the same
+    scenario as configs/paper-cluttered.yaml."""
+    packaged = load_config()
+    shipped = load_config(CONFIGS / "paper-cluttered.yaml")
+    assert packaged.to_dict() == shipped.to_dict()

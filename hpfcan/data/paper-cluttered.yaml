@@ -8,13 +8,19 @@ seed: 2016
 workspace:
   size_m: [10.0, 10.0]
   resolution_m: 0.05
+  # 3 m high, concrete; `material` and `height_m` are read by the ray tracer only
+  # (channel.model: sionna_rt): the block at (1.5..3, 5.6..6.2) is a 1 m high chipboard
+  # cabinet, the pillar wood, the triangle brick; the other blocks reach the ceiling
+  height_m: 3.0
+  material: concrete
   obstacles:
-    - {shape: rectangle, min_m: [1.0, 2.0], max_m: [4.0, 2.6], loss_db: 12}
-    - {shape: rectangle, min_m: [4.4, 4.6], max_m: [5.6, 5.4], loss_db: 12}
-    - {shape: rectangle, min_m: [1.5, 5.6], max_m: [3.0, 6.2], loss_db: 12}
-    - {shape: rectangle, min_m: [2.2, 7.6], max_m: [2.6, 10.0], loss_db: 12}
-    - {shape: circle, center_m: [7.0, 7.0], radius_m: 0.5, loss_db: 5}
-    - {shape: polygon, vertices_m: [[6, 4], [8, 4], [7, 5.5]], loss_db: 12}
+    - {shape: rectangle, min_m: [1.0, 2.0], max_m: [4.0, 2.6], loss_db: 12, material: concrete}
+    - {shape: rectangle, min_m: [4.4, 4.6], max_m: [5.6, 5.4], loss_db: 12, material: concrete}
+    - {shape: rectangle, min_m: [1.5, 5.6], max_m: [3.0, 6.2], loss_db: 12, material: chipboard,
+       height_m: 1.0}
+    - {shape: rectangle, min_m: [2.2, 7.6], max_m: [2.6, 10.0], loss_db: 12, material: concrete}
+    - {shape: circle, center_m: [7.0, 7.0], radius_m: 0.5, loss_db: 5, material: wood}
+    - {shape: polygon, vertices_m: [[6, 4], [8, 4], [7, 5.5]], loss_db: 12, material: brick}
 base_station:
   position_m: [5.0, 0.0]
   antennas: 4
