@@ -21,6 +21,7 @@ import argparse
 import dataclasses
 import importlib.util
 import json
+import os
 import shutil
 import sys
 import time
@@ -106,7 +107,8 @@ def _result_path(name: str) -> Path:
 
 def _save_result(result: StudyResult, opts: Options) -> None:
     data = {**dataclasses.asdict(result), "quick": opts.quick}
-    data["figures"] = [str(f) for f in result.figures]
+    # relative to experiments/, so that a saved result names no folder outside the repository
+    data["figures"] = [os.path.relpath(Path(f).resolve(), HERE) for f in result.figures]
     path = _result_path(result.name)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
@@ -116,7 +118,7 @@ def _load_result(name: str) -> tuple[StudyResult, bool]:
     data = json.loads(_result_path(name).read_text(encoding="utf-8"))
     quick = data.pop("quick")
     data["findings"] = [Finding(**f) for f in data["findings"]]
-    data["figures"] = [Path(f) for f in data["figures"]]
+    data["figures"] = [HERE / f for f in data["figures"]]  # an absolute path stays as it is
     return StudyResult(**data), quick
 
 
