@@ -11,10 +11,16 @@ found() {
 if [ -n "${DRJIT_LIBLLVM_PATH:-}" ] || found; then
     exit 0
 fi
-if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+AS_ROOT=""
+if [ "$(id -u)" != 0 ]; then
+    # not root: a password-less sudo will do (CI images), anything else gets the message below
+    if command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then AS_ROOT="sudo -n"; else AS_ROOT="no"; fi
+fi
+if command -v apt-get >/dev/null 2>&1 && [ "$AS_ROOT" != no ]; then
     echo "installing libllvm19 (Dr.Jit needs LLVM >= 16 for sionna_rt)"
-    apt-get update -qq >/dev/null
-    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends libllvm19 >/dev/null
+    $AS_ROOT apt-get update -qq >/dev/null
+    $AS_ROOT env DEBIAN_FRONTEND=noninteractive \
+        apt-get install -y --no-install-recommends libllvm19 >/dev/null
     found && exit 0
 fi
 echo "error: sionna_rt needs libLLVM >= 16: run 'sudo apt-get install libllvm19' (Debian 12)," >&2
