@@ -12,7 +12,8 @@ Usage: ``python experiments/paper.py [--only NAME ...] [--quick] [--report]`` (`
 the Monte-Carlo studies with fewer trajectories, for a smoke test; the report says so). Every
 study also saves what it found in ``experiments/<name>/out/result.json``; ``--report`` writes
 REPORT.md from those files without running anything, so studies can run in separate processes
-(``--only``) and be reported together.
+(``--only``) and be reported together (a study without a saved result keeps its section of the
+previous REPORT.md).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import dataclasses
 import importlib.util
 import json
 import os
+import re
 import shutil
 import sys
 import time
@@ -122,6 +124,37 @@ def _load_result(name: str) -> tuple[StudyResult, bool]:
     return StudyResult(**data), quick
 
 
+@dataclasses.dataclass
+class _Section:
+    """One study's part of REPORT.md: its row of the summary table, its section, its time."""
+
+    row: str
+    text: str
+    seconds: float
+
+
+def _report_sections_of(text: str) -> dict[str, _Section]:
+    """The studies' sections of a report written by :func:`_report`, by study name."""
+    rows = {
+        m.group(1): m.group(0)
+        for m in re.finditer(r"^\| \[.*?\]\(#([\w-]+)\) \|.*$", text, re.MULTILINE)
+    }
+    parts = re.split(r'\n(?=\n<a id="[\w-]+"></a>\n)', text)
+    sections = {}
+    for part in parts[1:]:
+        name = re.search(r'<a id="([\w-]+)"></a>', part).group(1)
+        took = re.search(r"Study: \[.*?\]\(.*?\), (\d+) s\.", part)
+        sections[name] = _Section(
+            rows[name], part.rstrip("\n"), float(took.group(1)) if took else 0
+        )
+    return sections
+
+
+def _report_sections(path: Path) -> dict[str, _Section]:
+    """:func:`_report_sections_of` the report at `path` (none when there is no report)."""
+    return _report_sections_of(path.read_text(encoding="utf-8")) if path.is_file() else {}
+
+
 def discover_studies() -> dict[str, ModuleType]:
     """Every ``experiments/<name>/study.py``, in the order of their ``RANK``."""
     modules = {}
@@ -143,15 +176,26 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     if args.report:
-        missing = [name for name in studies if not _result_path(name).is_file()]
+        saved = [name for name in studies if _result_path(name).is_file()]
+        kept = _report_sections(HERE / "REPORT.md")
+        missing = [name for name in studies if name not in saved and name not in kept]
         if missing:
             parser.error(f"no saved result for {', '.join(missing)}: run them with --only first")
-        loaded = [_load_result(name) for name in studies]
-        results = [result for result, _ in loaded]
-        opts = Options(quick=any(quick for _, quick in loaded))
-        total = sum(result.seconds for result in results)
-        (HERE / "REPORT.md").write_text(_report(results, opts, total), encoding="utf-8")
-        print(f"[paper] wrote {HERE / 'REPORT.md'} from the saved results")
+        loaded = {name: _load_result(name) for name in saved}
+        opts = Options(quick=any(quick for _, quick in loaded.values()))
+        fresh = _report([result for result, _ in loaded.values()], opts, 0.0)
+        fresh_sections = _report_sections_of(fresh)
+        sections = [fresh_sections[n] if n in loaded else kept[n] for n in studies]
+        total = sum(section.seconds for section in sections)
+        head = _report([], opts, total).rstrip("\n")
+        rows = [section.row for section in sections]
+        body = "\n".join([head, *rows, *(section.text for section in sections)]) + "\n"
+        (HERE / "REPORT.md").write_text(body, encoding="utf-8")
+        old = ", ".join(n for n in studies if n not in loaded)
+        print(
+            f"[paper] wrote {HERE / 'REPORT.md'} from the saved results"
+            + (f" (kept the sections of {old} from the previous report)" if old else "")
+        )
         return 0
     opts = Options(quick=args.quick)
     names = args.only or list(studies)
