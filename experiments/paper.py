@@ -29,6 +29,7 @@ import sys
 import time
 from pathlib import Path
 from types import ModuleType
+from typing import NamedTuple
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # the studies import studylib
@@ -124,8 +125,7 @@ def _load_result(name: str) -> tuple[StudyResult, bool]:
     return StudyResult(**data), quick
 
 
-@dataclasses.dataclass
-class _Section:
+class _Section(NamedTuple):
     """One study's part of REPORT.md: its row of the summary table, its section, its time."""
 
     row: str
