@@ -25,7 +25,6 @@ The machine is shared, so every wall time comes with the CPU time the workers re
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -37,6 +36,7 @@ from hpfcan.pipeline import STAGES, build_context, solve_pairs
 from hpfcan.scenario.config import WorkspaceConfig, load_config
 from hpfcan.study.tasks import draw_pair
 
+from .measured_run import run_measured
 from .naive_baseline import naive_context
 
 OUT_DIR = Path(__file__).resolve().parents[2] / "bench" / "out"
@@ -58,34 +58,8 @@ MEMORY_PERIOD_S = 0.1
 RESULTS: dict = {}
 
 
-def _run_measured(args: list[str]) -> dict:
-    """Run a command; return its wall time and the peak RSS of its process tree."""
-    import psutil
-
-    t0 = time.perf_counter()
-    proc = psutil.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    peak_total = peak_single = 0
-    while proc.poll() is None:
-        try:
-            rss = [p.memory_info().rss for p in [proc, *proc.children(recursive=True)]]
-        except psutil.Error:
-            continue
-        peak_total = max(peak_total, sum(rss))
-        peak_single = max(peak_single, max(rss))
-        time.sleep(MEMORY_PERIOD_S)
-    wall = time.perf_counter() - t0
-    out, err = proc.communicate()
-    assert proc.returncode == 0, err.decode()
-    return {
-        "wall_s": wall,
-        "peak_rss_tree_mb": peak_total / 2**20,
-        "peak_rss_process_mb": peak_single / 2**20,
-        "stdout": out.decode(),
-    }
-
-
 def _montecarlo_cli(out: Path, trajectories: int, workers: int = WORKERS) -> dict:
-    run = _run_measured(
+    run = run_measured(
         [
             sys.executable,
             "-m",
@@ -97,7 +71,8 @@ def _montecarlo_cli(out: Path, trajectories: int, workers: int = WORKERS) -> dic
             str(trajectories),
             "--workers",
             str(workers),
-        ]
+        ],
+        MEMORY_PERIOD_S,
     )
     manifest = json.loads((out / "manifest.json").read_text())
     timings = manifest["timings_s"]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,6 +29,8 @@ import pytest
 from hpfcan.pipeline import STAGES, build_context, solve_pairs
 from hpfcan.scenario.config import load_config, parse_config
 from hpfcan.study.tasks import draw_pair
+
+from .measured_run import run_measured
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "configs" / "warehouse.yaml"
@@ -46,43 +47,12 @@ MEMORY_PERIOD_S = 0.2
 RESULTS: dict = {}
 
 
-def _run_measured(args: list[str]) -> dict:
-    """Run a command; its wall and CPU time (the tree's, from rusage) and peak RSS."""
-    import psutil
-
-    before = os.times()
-    t0 = time.perf_counter()
-    proc = psutil.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
-    peak_total = peak_single = 0
-    while proc.poll() is None:
-        try:
-            rss = [p.memory_info().rss for p in [proc, *proc.children(recursive=True)]]
-        except psutil.Error:
-            continue
-        peak_total = max(peak_total, sum(rss))
-        peak_single = max(peak_single, max(rss))
-        time.sleep(MEMORY_PERIOD_S)
-    wall = time.perf_counter() - t0
-    out, err = proc.communicate()
-    after = os.times()
-    assert proc.returncode == 0, err.decode()
-    cpu = (after.children_user - before.children_user) + (
-        after.children_system - before.children_system
-    )
-    return {
-        "wall_s": wall,
-        "cpu_s": cpu,
-        "peak_rss_tree_mb": peak_total / 2**20,
-        "peak_rss_process_mb": peak_single / 2**20,
-        "load_average": os.getloadavg(),
-        "stdout": out.decode(),
-    }
-
-
 def test_bench_warehouse_solve(benchmark, tmp_path):
     out = tmp_path / "solve"
     args = [sys.executable, "-m", "hpfcan", "solve", str(SCENARIO), "--out", str(out)]
-    run = benchmark.pedantic(_run_measured, args=(args,), rounds=1, iterations=1)
+    run = benchmark.pedantic(
+        run_measured, args=(args, MEMORY_PERIOD_S), kwargs={"cwd": ROOT}, rounds=1, iterations=1
+    )
     manifest = json.loads((out / "manifest.json").read_text())
     run["timings_s"] = manifest["timings_s"]
     run["summary"] = run.pop("stdout").splitlines()[:12]
@@ -105,7 +75,9 @@ def test_bench_warehouse_montecarlo(benchmark, tmp_path):
         "--workers",
         str(WORKERS),
     ]
-    run = benchmark.pedantic(_run_measured, args=(args,), rounds=1, iterations=1)
+    run = benchmark.pedantic(
+        run_measured, args=(args, MEMORY_PERIOD_S), kwargs={"cwd": ROOT}, rounds=1, iterations=1
+    )
     manifest = json.loads((out / "manifest.json").read_text())
     timings = manifest["timings_s"]
     run.pop("stdout")
