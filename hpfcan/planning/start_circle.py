@@ -52,31 +52,68 @@ of the continuum streamline from the same point (Hausdorff 24, 12, 6 mm at 0.1, 
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
+from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.lattice_green import potential_kernel
 from hpfcan.planning.potential import PointSource, PotentialField
-from hpfcan.planning.trajectory import _rays_free, gradient_at, interpolate_face_gradients
+from hpfcan.planning.trajectory import (
+    Trajectory,
+    _rays_free,
+    gradient_at,
+    interpolate_face_gradients,
+    segment_is_free,
+    trace_from_best_start,
+)
 from hpfcan.scenario.grid import cell_index
 
-__all__ = ["StartCircle", "sample_start_circle", "near_field_gradient", "MAX_OFFSET_CELLS"]
+__all__ = [
+    "StartCircle",
+    "sample_start_circle",
+    "near_field_gradient",
+    "near_best_arc",
+    "route_spread",
+    "MAX_OFFSET_CELLS",
+    "RHO_ACCURACY_MAP",
+    "RHO_ACCURACY_UNIFORM",
+    "merit_tolerance",
+]
 
 #: Sources farther than this from the S window [cells] keep their lattice field: there the
 #: anisotropy, ``1 / (6 r^2)`` of the gradient, is below 4e-5.
 MAX_OFFSET_CELLS = 64
 #: Cells of margin around the points in the window of the regular part.
 _MARGIN = 3
+#: Relative accuracy of rho on S, uniform conductivity (blind): rho / mean within 2e-4 of the
+#: Neumann rectangle's image series at 0.1, 0.05 and 0.025 m (tests/test_start_circle.py).
+RHO_ACCURACY_UNIFORM = 2e-4
+#: Relative accuracy of rho on S on a conductivity map (aware): the median over random pairs
+#: of the largest change of rho / mean on S from the 0.025 m to the 0.0125 m grid, 0.007 on
+#: paper-winner (local-mean fading map), 0.0008 on office-rooms (log-distance); the larger.
+RHO_ACCURACY_MAP = 0.007
+_UNIFORM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True, eq=False)
 class StartCircle:
-    """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked)."""
+    """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked).
+
+    `arc_deg` (lo, hi) is the near-best arc around the best sample (:func:`near_best_arc`,
+    ``hi`` may exceed 360), `chosen_deg` its centre, the start direction, and `chosen_rho`
+    rho there; without them (NaN) the start is the best sample.
+    """
 
     angles_deg: np.ndarray
     points_m: np.ndarray
     rho: np.ndarray
+    start_m: np.ndarray | None = None
+    radius_m: float = float("nan")
+    arc_deg: tuple[float, float] = (float("nan"), float("nan"))
+    chosen_deg: float = float("nan")
+    chosen_rho: float = float("nan")
 
     @property
     def best(self) -> int:
@@ -84,6 +121,11 @@ class StartCircle:
         if not np.any(np.isfinite(self.rho)):
             return -1
         return int(np.nanargmax(self.rho))
+
+    def point_at(self, angle_deg: float) -> np.ndarray:
+        """The point (2,) [m] of S at `angle_deg`."""
+        theta = np.deg2rad(angle_deg)
+        return np.asarray(self.start_m) + self.radius_m * np.array([np.cos(theta), np.sin(theta)])
 
 
 def _singular_gradient(sources: list[PointSource], xy: np.ndarray) -> np.ndarray:
@@ -164,10 +206,70 @@ def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
         return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
 
 
+def _rho_at(field: PotentialField, points: np.ndarray) -> np.ndarray:
+    """rho = gamma |grad phi| (k,) at points (k, 2) (near the start: singular parts exact)."""
+    grad = near_field_gradient(field, points)
+    return conductivity_at(field, points) * np.hypot(grad[:, 0], grad[:, 1])
+
+
+def merit_tolerance(rho: np.ndarray, accuracy: float) -> float:
+    """delta: the merit difference that rho on S, accurate to `accuracy` relative, cannot
+    resolve: ``accuracy max(rho) / (max(rho) - min(rho))`` (inf without spread in rho)."""
+    high, low = np.nanmax(rho), np.nanmin(rho)
+    return float(accuracy * high / (high - low)) if high > low else float("inf")
+
+
+def _rho_accuracy(field: PotentialField) -> float:
+    """:data:`RHO_ACCURACY_UNIFORM` for a uniform conductivity, else :data:`RHO_ACCURACY_MAP`."""
+    op = field.operator
+    if op not in _UNIFORM:
+        gamma = op.gamma[op.in_region]
+        _UNIFORM[op] = bool(gamma.size == 0 or np.ptp(gamma) == 0)
+    return RHO_ACCURACY_UNIFORM if _UNIFORM[op] else RHO_ACCURACY_MAP
+
+
+def near_best_arc(
+    angles_deg: np.ndarray, rho: np.ndarray, tolerance: float
+) -> tuple[float, float]:
+    """The arc (lo, hi) [deg] of S around the best sample where the merit is >= 1 - tolerance.
+
+    Merit ``m = (rho - min rho) / (max rho - min rho)`` on the samples (NaN: blocked, outside);
+    the arc runs from the best sample over its neighbours while ``m >= 1 - tolerance``, its
+    ends linearly interpolated to where m crosses ``1 - tolerance`` (``hi`` may exceed 360).
+    A single sample gives (best, best); a circle with every free sample near-best, or one
+    without spread in rho, gives (best, best) too (no direction is preferred).
+    """
+    finite = np.isfinite(rho)
+    if not finite.any():
+        return float("nan"), float("nan")
+    best = int(np.nanargmax(rho))
+    n = len(rho)
+    step = 360.0 / n
+    span = np.nanmax(rho) - np.nanmin(rho)
+    centre = float(angles_deg[best])
+    if span <= 0 or not tolerance < 1:
+        return centre, centre
+    merit = np.where(finite, (rho - np.nanmin(rho)) / span, -1.0)
+    level = 1.0 - tolerance
+    ends = []
+    for direction in (-1, 1):
+        inside = 0
+        while inside < n - 1 and merit[(best + direction * (inside + 1)) % n] >= level:
+            inside += 1
+        if inside == n - 1:
+            return centre, centre
+        last = merit[(best + direction * inside) % n]
+        out = merit[(best + direction * (inside + 1)) % n]
+        fraction = (last - level) / (last - out) if out >= 0 else 0.0
+        ends.append(centre + direction * (inside + fraction) * step)
+    return ends[0], ends[1]
+
+
 def sample_start_circle(
     field: PotentialField, start_m, radius_m: float, directions: int
 ) -> StartCircle:
-    """rho = gamma |grad phi| at `directions` equally spaced points of S (eq. 9)."""
+    """rho = gamma |grad phi| at `directions` equally spaced points of S (eq. 9), and the start
+    direction: the centre of the near-best arc (:func:`near_best_arc`, module docstring)."""
     op = field.operator
     angles = np.arange(directions) * 360.0 / directions
     rad = np.deg2rad(angles)
@@ -177,6 +279,63 @@ def sample_start_circle(
     # a point of S counts only if the straight segment from the start to it stays in the region
     blocked = ~op.in_region
     free = _rays_free(blocked, h, float(start[0]), float(start[1]), points)
-    grad = near_field_gradient(field, points)
-    rho = np.where(free, conductivity_at(field, points) * np.hypot(grad[:, 0], grad[:, 1]), np.nan)
-    return StartCircle(angles, points, rho)
+    rho = np.where(free, _rho_at(field, points), np.nan)
+    circle = StartCircle(angles, points, rho, start, float(radius_m))
+    best = circle.best
+    if best < 0:
+        return circle
+    lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)))
+    # an end (or the centre) between two free samples may still cut a blocked corner: pull
+    # it back to the free sample next to it
+    fallback = float(angles[best])
+    lo, hi = (
+        end if segment_is_free(op.in_region, h, start, circle.point_at(end)) else fallback
+        for end in (lo, hi)
+    )
+    # the centre; an arc symmetric about the best sample to round-off gives that sample exactly
+    offset = 0.5 * (lo + hi) - fallback
+    chosen = fallback + (offset if abs(offset) > 1e-9 else 0.0)
+    if not segment_is_free(op.in_region, h, start, circle.point_at(chosen)):
+        chosen = fallback
+    chosen_rho = float(_rho_at(field, circle.point_at(chosen)[None, :])[0])
+    return StartCircle(
+        angles, points, rho, start, float(radius_m), (lo, hi), chosen % 360, chosen_rho
+    )
+
+
+def route_spread(
+    field: PotentialField,
+    goal_m,
+    circle: StartCircle,
+    step_m: float,
+    goal_tolerance_m: float,
+    max_length_m: float,
+) -> tuple[float, tuple[Trajectory, ...]]:
+    """(spread [m], the two edge paths) of the near-best arc of S (`circle.arc_deg`).
+
+    The paths from the arc's two ends bound every path from inside it (streamlines do not
+    cross), so their Hausdorff distance is how far rho on S, to its accuracy, leaves the path
+    undecided. 0 for an arc of one point; NaN when an edge path does not reach the goal (the
+    arc then holds a fork, reported by :mod:`hpfcan.planning.routes`) or no point is free.
+    """
+    lo, hi = circle.arc_deg
+    if not np.isfinite(lo):
+        return float("nan"), ()
+    if lo == hi:
+        return 0.0, ()
+    edges = tuple(
+        trace_from_best_start(
+            field,
+            circle.start_m,
+            goal_m,
+            circle,
+            step_m,
+            goal_tolerance_m,
+            max_length_m,
+            angle_deg=end,
+        )
+        for end in (lo, hi)
+    )
+    if not all(edge.reached for edge in edges):
+        return float("nan"), edges
+    return hausdorff_m(edges[0].xy_m, edges[1].xy_m), edges

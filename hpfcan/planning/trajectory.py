@@ -346,21 +346,27 @@ def trace_from_best_start(
     goal_tolerance_m: float,
     max_length_m: float,
     index: int | None = None,
+    angle_deg: float | None = None,
 ) -> Trajectory:
-    """The path from point `index` of S (default: the rho maximum), prefixed with the start."""
-    index = circle.best if index is None else index
+    """The path from point `index` of S, or from S at `angle_deg`, prefixed with the start.
+
+    Default: the circle's start direction (``circle.chosen_deg``, the centre of its near-best
+    arc), or its rho maximum when the circle has none.
+    """
     start = np.asarray(start_m, dtype=float)
-    if index < 0 or not np.isfinite(circle.rho[index]):
-        return Trajectory(start[None, :], "start_blocked", float("nan"), float("nan"))
-    points, status = trace_streamline(
-        field, circle.points_m[index], goal_m, step_m, goal_tolerance_m, max_length_m
-    )
-    return Trajectory(
-        np.vstack([start, points]),
-        status,
-        float(circle.angles_deg[index]),
-        float(circle.rho[index]),
-    )
+    if index is None and angle_deg is None and np.isfinite(circle.chosen_deg):
+        angle_deg = circle.chosen_deg
+    if angle_deg is not None:
+        point, angle = circle.point_at(angle_deg), float(angle_deg) % 360
+        rho = circle.chosen_rho if angle_deg == circle.chosen_deg else float("nan")
+    else:
+        index = circle.best if index is None else index
+        if index < 0 or not np.isfinite(circle.rho[index]):
+            return Trajectory(start[None, :], "start_blocked", float("nan"), float("nan"))
+        point, angle = circle.points_m[index], float(circle.angles_deg[index])
+        rho = float(circle.rho[index])
+    points, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
+    return Trajectory(np.vstack([start, points]), status, angle, rho)
 
 
 def arc_length_m(xy_m: np.ndarray) -> np.ndarray:
