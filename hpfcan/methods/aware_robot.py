@@ -83,6 +83,7 @@ def solve_aware_robot(
         aware.trajectory.rho_start,
         aware.trajectory.start_angle_deg,
         len(aware.branches),
+        route_spread_m=aware.route_spread_m,
     )
     return result, run
 

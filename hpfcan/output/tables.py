@@ -29,6 +29,7 @@ __all__ = [
     "candidates_frame",
     "branches_frame",
     "fork_notes",
+    "spread_notes",
     "write_table",
     "read_table_metadata",
     "write_config",
@@ -46,6 +47,7 @@ SUMMARY_COLUMNS = (
     "planner",
     "snr_kind",
     "n_samples",
+    "route_spread_m",
 )
 
 
@@ -94,6 +96,7 @@ def summary_rows(pair, extra: dict[str, Any] | None = None) -> list[dict[str, An
                 "planner": result.planner,
                 "snr_kind": result.snr_kind,
                 "n_samples": len(result.s_m),
+                "route_spread_m": result.route_spread_m,
             }
         )
     return rows
@@ -180,6 +183,24 @@ def fork_notes(ctx, pair) -> list[str]:
             "other side of a split of the field); "
             + "; ".join(parts)
             + " (branches.parquet)"
+        )
+    return notes
+
+
+def spread_notes(ctx, pair) -> list[str]:
+    """One line per planner whose route spread (the paths from the two ends of the near-best
+    arc of S, :func:`~hpfcan.planning.start_circle.route_spread`) exceeds two cells."""
+    tolerance = 2 * ctx.workspace.resolution_m
+    notes = []
+    for planner, result in pair.planners.items():
+        if not result.route_spread_m > tolerance:
+            continue
+        lo, hi = result.circle.arc_deg
+        notes.append(
+            f"spread: the {planner} start directions {lo % 360:.1f} to {hi % 360:.1f} deg on S "
+            "are not told apart by rho (equal to its accuracy) and lead along paths up to "
+            f"{result.route_spread_m:.2f} m apart (route_spread_m); the path is decided only "
+            "to within this band"
         )
     return notes
 

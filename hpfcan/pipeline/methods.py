@@ -77,6 +77,11 @@ class PlannerResult:
     candidates: list[Trajectory] = field(default_factory=list)
     #: branches of the near-best points of S, the chosen path's first (more than one: a fork)
     branches: list[Branch] = field(default_factory=list)
+    #: Hausdorff distance [m] of the paths from the two ends of the near-best arc of S
+    #: (:func:`~hpfcan.planning.start_circle.route_spread`): what rho on S leaves undecided
+    route_spread_m: float = float("nan")
+    #: those two paths (empty for an arc of one point)
+    edge_paths: tuple[Trajectory, ...] = ()
 
     @property
     def fork(self) -> bool:
@@ -103,6 +108,8 @@ class MethodResult:
     clearance_m: float = float("nan")
     #: branches of its planner's near-best starts (1: no fork; 1 for the single geodesic)
     branches: int = 1
+    #: its planner's route spread [m] (:attr:`PlannerResult.route_spread_m`; NaN: none)
+    route_spread_m: float = float("nan")
 
 
 def resample_path(ctx: PlanningContext, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,13 +142,15 @@ def method_result(
     branches: int = 1,
     resampled=None,
     clearance_m: float | None = None,
+    route_spread_m: float = float("nan"),
 ) -> MethodResult:
     """Evaluate one method's path (samples, DCZ flags, metrics, clearance of the polyline
     `xy_m`) into a :class:`MethodResult`.
 
     A path whose `status` is not :data:`REACHED` gets NaN metrics (clearance too) and no
     samples. `resampled` as in :func:`evaluate_path`; `clearance_m`, if given, is
-    ``ctx.workspace.clearance_m(xy_m)`` already computed (shared like the samples).
+    ``ctx.workspace.clearance_m(xy_m)`` already computed (shared like the samples);
+    `route_spread_m` its planner's :attr:`PlannerResult.route_spread_m`.
     """
     if status == REACHED:
         s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind, resampled)
@@ -164,6 +173,7 @@ def method_result(
         start_angle_deg=start_angle_deg,
         clearance_m=clearance,
         branches=branches,
+        route_spread_m=route_spread_m,
     )
 
 

@@ -34,7 +34,7 @@ from hpfcan.pipeline.methods import (
 )
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.routes import find_branches
-from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.start_circle import route_spread, sample_start_circle
 from hpfcan.planning.trajectory import trace_from_best_start
 
 __all__ = ["PairResult", "STAGES", "plan_path", "solve_pair", "solve_pairs"]
@@ -76,7 +76,8 @@ def _plan_on_field(
     goal: np.ndarray,
     with_candidates: bool,
 ) -> PlannerResult:
-    """Everything of :func:`plan_path` after the potential: rho on S, paths, branches."""
+    """Everything of :func:`plan_path` after the potential: rho on S, paths, branches, the
+    route spread of the near-best arc."""
     planner_cfg = ctx.cfg.planner
     circle = sample_start_circle(
         potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
@@ -99,7 +100,10 @@ def _plan_on_field(
     branches = find_branches(
         **trace, anchors=ctx.anchors, chosen=chosen, candidates=candidates or None
     )
-    return PlannerResult(planner, potential, circle, chosen, candidates, branches)
+    spread, edges = route_spread(
+        potential, goal, circle, ctx.step_m, ctx.goal_tolerance_m, ctx.max_length_m
+    )
+    return PlannerResult(planner, potential, circle, chosen, candidates, branches, spread, edges)
 
 
 def solve_pair(
@@ -220,6 +224,7 @@ def _evaluate_pair(
                 len(planners[planner].branches),
                 resampled=samples.get(planner),
                 clearance_m=clearances.get(planner),
+                route_spread_m=planners[planner].route_spread_m,
             )
     extras: dict[str, object] = {}
     with clock("extra_methods"):

@@ -42,6 +42,7 @@ from hpfcan.output.tables import (
     candidates_frame,
     fork_notes,
     samples_frame,
+    spread_notes,
     summary_frame,
     write_config,
     write_table,
@@ -151,6 +152,7 @@ def run_solve(
             + tuple(ctx.notes())
             + _pair_notes(pair)
             + tuple(fork_notes(ctx, pair))
+            + tuple(spread_notes(ctx, pair))
         )
 
         t0 = time.perf_counter()
