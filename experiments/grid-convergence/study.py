@@ -36,7 +36,7 @@ from studylib import (
 
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.analysis import hausdorff_m
-from hpfcan.planning.trajectory import trace_from_best_start
+from hpfcan.planning.trajectory import segment_is_free, trace_from_best_start
 from hpfcan.scenario.config import load_config, parse_config
 
 RANK = 70
@@ -59,10 +59,12 @@ class Route(NamedTuple):
 
     xy_m: np.ndarray
     reached: bool
-    start_index: int
     start_angle_deg: float
     fork: bool
     signature: tuple[int, ...]
+    #: the planner's route spread [m] and the two edge paths of its near-best arc of S
+    spread_m: float
+    edges: tuple[np.ndarray, ...]
 
 
 def _levels(cfg) -> tuple[float, ...]:
@@ -78,8 +80,10 @@ def _on_grid(cfg, h: float):
     return parse_config(data, source=f"{cfg.name} at {h} m")
 
 
-def _routes(ctx, pairs, indices=None) -> tuple[list[dict[str, Route]], list[dict[str, np.ndarray]]]:
-    """Each pair's routes and its paths from the points of S `indices` (default: its own)."""
+def _routes(ctx, pairs, angles=None) -> tuple[list[dict[str, Route]], list[dict[str, np.ndarray]]]:
+    """Each pair's routes and its paths from the start directions `angles` (default: its own)."""
+    in_region = ctx.workspace.region == ctx.region_label
+    h = ctx.workspace.resolution_m
     routes, common = [], []
     for k, (start, goal) in enumerate(pairs):
         pair = solve_pair(ctx, start, goal)
@@ -89,13 +93,15 @@ def _routes(ctx, pairs, indices=None) -> tuple[list[dict[str, Route]], list[dict
             routes[k][p] = Route(
                 r.trajectory.xy_m,
                 r.trajectory.reached,
-                r.circle.best,
                 r.trajectory.start_angle_deg,
                 r.fork,
                 r.branches[0].signature if r.branches else (),
+                r.route_spread_m,
+                tuple(edge.xy_m for edge in r.edge_paths),
             )
-            index = r.circle.best if indices is None else indices[k][p]
-            if index == r.circle.best or not np.isfinite(r.circle.rho[index]):
+            angle = r.trajectory.start_angle_deg if angles is None else angles[k][p]
+            own = angle == r.trajectory.start_angle_deg or not np.isfinite(angle)
+            if own or not segment_is_free(in_region, h, start, r.circle.point_at(angle)):
                 common[k][p] = r.trajectory.xy_m
             else:
                 common[k][p] = trace_from_best_start(
@@ -106,22 +112,45 @@ def _routes(ctx, pairs, indices=None) -> tuple[list[dict[str, Route]], list[dict
                     ctx.step_m,
                     ctx.goal_tolerance_m,
                     ctx.max_length_m,
-                    index=index,
+                    angle_deg=angle,
                 ).xy_m
     return routes, common
 
 
+def _within_family(path_m: np.ndarray, family: Route, limit_m: float) -> bool:
+    """True when every point of `path_m` lies in the band between `family`'s two edge paths
+    (streamlines do not cross: every path of its near-best arc lies there) or within
+    `limit_m` of its edges or chosen path."""
+    from matplotlib.path import Path as Polygon
+    from scipy.spatial import cKDTree
+
+    lines = [family.xy_m, *family.edges]
+    near = cKDTree(np.vstack(lines)).query(path_m)[0] <= limit_m
+    if len(family.edges) == 2:
+        band = Polygon(np.vstack([family.edges[0], family.edges[1][::-1]]))
+        near |= band.contains_points(path_m)
+    return bool(near.all())
+
+
 def _compare(a: Route, b: Route, limit_m: float) -> tuple[float, str]:
-    """Hausdorff distance of the chosen paths and the verdict: agree / fork / unexplained.
+    """Hausdorff distance of the chosen paths and the verdict: agree / fork / spread /
+    unexplained.
 
     A pair that does not agree is a *fork* when either grid's planner reports one (more than
     one branch among its near-best starts, :mod:`hpfcan.planning.routes`): the planner has
     said that the choice between corridors is not the physics', and reported every branch.
+    Otherwise it *agrees within the reported spread* when one grid's path lies inside the
+    other grid's reported family (the band of its near-best arc of S, `route_spread_m`,
+    within `limit_m`): the planner said that rho on S does not decide the path finer.
     """
     distance = hausdorff_m(a.xy_m, b.xy_m)
     if distance <= limit_m:
         return distance, "agree"
-    return distance, "fork" if a.fork or b.fork else "unexplained"
+    if a.fork or b.fork:
+        return distance, "fork"
+    if _within_family(b.xy_m, a, limit_m) or _within_family(a.xy_m, b, limit_m):
+        return distance, "spread"
+    return distance, "unexplained"
 
 
 def _cause(a: Route, b: Route, common_m: float, limit_m: float) -> str:
@@ -166,9 +195,9 @@ def _scenario(path: Path, pair_count: int) -> dict:
     pairs = [(tuple(base.agent.start_m), tuple(base.agent.goal_m)), *usable]
     routes, common = {}, {}
     routes[levels[-1]], common[levels[-1]] = _routes(finest, pairs)
-    indices = [{p: r[p].start_index for p in PLANNERS} for r in routes[levels[-1]]]
+    angles = [{p: r[p].start_angle_deg for p in PLANNERS} for r in routes[levels[-1]]]
     for h in levels[:-1]:
-        routes[h], common[h] = _routes(contexts[h], pairs, indices)
+        routes[h], common[h] = _routes(contexts[h], pairs, angles)
     steps, disagreements = [], []
     for a, b in zip(levels[:-1], levels[1:], strict=True):
         limit = AGREE_CELLS * a
@@ -213,6 +242,10 @@ def _scenario(path: Path, pair_count: int) -> dict:
                     "p90_m": float(np.percentile(distance[1:], 90)) if len(rows) > 1 else np.nan,
                     "agree": float(np.mean([v == "agree" for v in verdicts[1:]])),
                     "fork": float(np.mean([v == "fork" for v in verdicts[1:]])),
+                    "spread": float(np.mean([v == "spread" for v in verdicts[1:]])),
+                    "spread_median_m": float(
+                        np.nanmedian([routes[b][k][p].spread_m for k in range(1, len(pairs))])
+                    ),
                     "unexplained": float(np.mean([v == "unexplained" for v in verdicts[1:]])),
                     "common_agree": float(np.mean(fixed[1:] <= limit)),
                     "pairs": len(rows) - 1,
@@ -238,8 +271,8 @@ def _table(studies: list[dict]) -> str:
     lines = [
         "| scenario | grids [m] | planner | agent's pair [m] | agent, common start [m] | "
         f"pairs: median [m] | 90th pct [m] | agree (<= {AGREE_CELLS} cells) | fork | "
-        "unexplained | agree, common start |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "within spread | unexplained | agree, common start | route spread, median [m] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for study in studies:
         for s in study["steps"]:
@@ -247,7 +280,8 @@ def _table(studies: list[dict]) -> str:
                 f"| {s['scenario']} | {s['step']} | {s['planner']} | {s['agent_m']:.3f} "
                 f"({s['agent_verdict']}) | {s['agent_common_m']:.3f} | {s['median_m']:.3f} | "
                 f"{s['p90_m']:.3f} | {pct(s['agree'])} | {pct(s['fork'])} | "
-                f"{pct(s['unexplained'])} | {pct(s['common_agree'])} |"
+                f"{pct(s['spread'])} | {pct(s['unexplained'])} | {pct(s['common_agree'])} | "
+                f"{s['spread_median_m']:.3f} |"
             )
     return "\n".join(lines)
 
@@ -288,11 +322,13 @@ def run(opts: Options) -> StudyResult:
         Finding(
             "(our check, issue 9) Blind and aware paths agree within "
             f"{AGREE_CELLS} cells of the coarser grid at the two finest levels, or the "
-            "planner reports a fork, on every shipped scenario and on random pairs.",
+            "planner reports a fork or a route spread that holds the other grid's path, on "
+            "every shipped scenario and on random pairs.",
             "; ".join(
                 f"{s['scenario']} {s['planner']} ({s['step']} m): agent's pair "
                 f"{s['agent_m']:.3f} m ({s['agent_verdict']}), {pct(s['agree'])} of "
                 f"{s['pairs']} pairs agree, {pct(s['fork'])} flagged forks, "
+                f"{pct(s['spread'])} within the reported spread, "
                 f"{pct(s['unexplained'])} unexplained"
                 for s in finest_steps
             ),
@@ -319,7 +355,9 @@ def run(opts: Options) -> StudyResult:
     notes = [
         "Hausdorff distance between the chosen paths of successive grids (the agent's own "
         "pair, and random pairs); 'common start': every grid traced from the finest grid's "
-        "point of S.",
+        "start direction; 'within spread': not within 2 cells, no fork, but one grid's path "
+        "lies in the band the other grid reports (the paths from the two ends of its "
+        "near-best arc of S, route_spread_m, within 2 cells).",
         "",
         _table(studies),
         "",
