@@ -70,7 +70,8 @@ def test_solve_writes_robot_table_rows_and_figures(tmp_path):
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"]["aware_robot"] == "reached"
     assert manifest["robot"]["control_period_s"] == pytest.approx(0.02)
-    assert manifest["notes"] == []
+    # no warnings; the aware route's spread on S (0.25 m at 0.1 m cells) is a note of its own
+    assert [note for note in manifest["notes"] if not note.startswith("spread: ")] == []
 
 
 def test_solve_skips_an_unavailable_extra_method_with_a_note(tmp_path, monkeypatch):

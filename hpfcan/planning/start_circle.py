@@ -44,10 +44,35 @@ Neumann rectangle's image series and the argmax within half a direction step at 
 0.025 m; aware (gamma = exp(2 x / m)), within 3.4 %, 0.85 %, 0.2 % of the closed form (S is a
 single cell wide at 0.1 m). Before, 10 to 60 % and start directions snapped to the axes.
 
-The path starts from the rho-maximising point of S and follows -grad phi of the (lattice)
-field from there, without a near-source correction: the traced path stays within about h/4
-of the continuum streamline from the same point (Hausdorff 24, 12, 6 mm at 0.1, 0.05,
-0.025 m, blind rectangle), first-order convergent, well inside the grid's own resolution.
+The path follows -grad phi of the (lattice) field from its point of S, without a near-source
+correction: the traced path stays within about h/4 of the continuum streamline from the same
+point (Hausdorff 24, 12, 6 mm at 0.1, 0.05, 0.025 m, blind rectangle), first-order
+convergent, well inside the grid's own resolution.
+
+Start rule: the centre of the near-best arc. The paper starts at the rho maximum (eq. 8).
+On the aware maps that maximum is flat: the *merit* ``m = (rho - min) / (max - min)`` falls
+like ``1 - dtheta^2 / 4`` from it, while the path moves about 0.1 m per 5 deg of start, so
+two cells (0.05 m at 0.025 m) need the direction to about 2.5 deg, i.e. the merit to 5e-4.
+Measured between the 0.025 m and 0.0125 m grids on random pairs, the merit on S changes by
+0.02 (median of the largest change over S, paper-winner; 0.002 on office-rooms), which moves
+the maximum by 4 to 20 deg on one continuous branch (gamma on S: the local-mean map itself
+changes by 1 to 2 % between grids and decides the shift in most of these pairs; evaluating the
+channel model exactly on S does not apply to a local-mean map, and changes nothing on the
+log-distance maps, where ln-gamma interpolation is already exact to 1e-4). A maximum
+is ill-conditioned under such errors; the centre of the set where the merit is within delta
+of the best is not (its ends move by the error over the merit's slope, not its curvature).
+So the start direction is the centre of the arc of S around the best sample where
+``m >= 1 - delta`` (:func:`near_best_arc`, ends interpolated between samples), with delta
+the accuracy of rho in merit units (:func:`merit_tolerance`: ``eps max / (max - min)``, eps
+:data:`RHO_ACCURACY_UNIFORM` or :data:`RHO_ACCURACY_MAP`). A sharp or symmetric maximum
+gives the rho maximum itself (the arc shrinks to the best sample, or is centred on it); on the
+study's pairs the start directions of the two finest grids differ by more than 2.5 deg in 5 of
+31 paper-winner pairs instead of 13 (arg max), and in 2 of 31 office-rooms pairs instead of 4.
+
+Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
+ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
+(:func:`route_spread`, the tables' ``route_spread_m``) is how far the route stays undecided by
+the physics the planner sees, reported instead of being resolved silently by the grid.
 """
 
 from __future__ import annotations
