@@ -66,7 +66,7 @@ So the start direction is the centre of the arc of S around the best sample wher
 the accuracy of rho in merit units (:func:`merit_tolerance`: ``eps max / (max - min)``, eps
 :data:`RHO_ACCURACY_UNIFORM` or :data:`RHO_ACCURACY_MAP`). A sharp or symmetric maximum
 gives the rho maximum itself (the arc shrinks to the best sample, or is centred on it); on the
-study's pairs the start directions of the two finest grids differ by more than 2.5 deg in 5 of
+study's pairs the start directions of the two finest grids differ by more than 2.5 deg in 6 of
 31 paper-winner pairs instead of 13 (arg max), and in 2 of 31 office-rooms pairs instead of 4.
 
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
