@@ -81,6 +81,7 @@ def test_solve_skips_an_unavailable_extra_method_with_a_note(tmp_path, monkeypat
     outcome = run_solve(load_config(CONFIGS / "smoke.yaml"), tmp_path / "solve", figures=False)
     assert "geodesic" not in set(outcome.summary["method"])
     assert "aware_robot" in set(outcome.summary["method"])
-    assert outcome.notes == (
+    # the smoke pair's aware route spread (0.25 m at 0.1 m cells) follows as its own note
+    assert [note for note in outcome.notes if not note.startswith("spread: ")] == [
         "method geodesic skipped: its optional dependencies are not installed",
-    )
+    ]
