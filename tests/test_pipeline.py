@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from hpfcan.pipeline import METHODS, build_context, solve_pair
-from hpfcan.planning.start_circle import RHO_ACCURACY_MAP, RHO_ACCURACY_UNIFORM, merit_tolerance
 from hpfcan.scenario.config import load_config
 from tests.conftest import CONFIGS
 
@@ -50,23 +49,11 @@ def test_samples_are_spaced_as_configured(paper_pair):
         assert np.array_equal(result.in_dcz, result.snr_db <= ctx.cfg.planner.dcz_threshold_db)
 
 
-def test_chosen_start_is_the_centre_of_the_near_best_arc(paper_pair):
-    """The arc holds the rho maximum, the start is its centre, and rho there is near-best
-    (its merit within the tolerance of the best; the arc never spans a worse sample)."""
+def test_chosen_start_maximises_rho(paper_pair):
     _, pair = paper_pair
     for result in pair.planners.values():
-        circle = result.circle
-        rho = circle.rho
-        lo, hi = circle.arc_deg
-        assert lo <= circle.angles_deg[circle.best] <= hi
-        assert result.trajectory.start_angle_deg == pytest.approx((0.5 * (lo + hi)) % 360)
-        accuracy = RHO_ACCURACY_UNIFORM if result.planner == "blind" else RHO_ACCURACY_MAP
-        delta = merit_tolerance(rho, accuracy)
-        merit = (rho - np.nanmin(rho)) / (np.nanmax(rho) - np.nanmin(rho))
-        inside = (circle.angles_deg - lo) % 360 <= hi - lo
-        assert np.all(merit[inside] >= 1 - delta)
-        start_merit = (result.trajectory.rho_start - np.nanmin(rho)) / np.ptp(rho[np.isfinite(rho)])
-        assert start_merit >= 1 - delta
+        rho = result.circle.rho
+        assert result.trajectory.rho_start == np.nanmax(rho)
         assert len(result.candidates) == len(rho)
 
 

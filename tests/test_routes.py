@@ -86,23 +86,11 @@ def test_a_symmetric_obstacle_forks_the_blind_route_into_two_mirror_branches(dia
     first, second = blind.branches
     assert first.index == blind.circle.best and first.trajectory is blind.trajectory
     assert first.signature != second.signature
-    # mirror images: equal rho (to round-off), equal length, the second branch's path is the
-    # mirror of the path from the first branch's best sample (the chosen path itself starts
-    # at the centre of the near-best arc, between samples)
+    # mirror images: equal rho (to round-off), equal length, the second is the first mirrored
     assert second.rho_share == pytest.approx(1.0, abs=1e-9)
     assert second.merit == pytest.approx(1.0, abs=1e-6)
-    first_sample = trace_from_best_start(
-        blind.field,
-        ctx.cfg.agent.start_m,
-        ctx.cfg.agent.goal_m,
-        blind.circle,
-        ctx.step_m,
-        ctx.goal_tolerance_m,
-        ctx.max_length_m,
-        index=first.index,
-    )
-    assert second.trajectory.length_m == pytest.approx(first_sample.length_m, abs=1e-6)
-    mirrored = first_sample.xy_m[:, ::-1]
+    assert second.trajectory.length_m == pytest.approx(first.trajectory.length_m, abs=1e-6)
+    mirrored = first.trajectory.xy_m[:, ::-1]
     assert np.abs(mirrored - second.trajectory.xy_m).max() < 1e-6
     # the methods of the blind planner carry the branch count
     assert pair.methods["blind"].branches == 2

@@ -1,9 +1,9 @@
-"""The start rule (centre of the near-best arc of S) and the route spread it reports.
+"""The near-best arc of S (merit within rho's accuracy of the best) and the route spread.
 
 References: a smooth peak rho = A + B cos(theta - theta0) sampled at 72 directions, theta0
-between samples (the centre recovers theta0, the best sample is up to half a step off); a
-sharp peak (a tolerance below the neighbours' merit: the arc shrinks to the best sample, the
-paper's argmax); and the paths from the arc's ends bounding the paths from inside it.
+between samples (the arc is centred on theta0, the best sample is up to half a step off); a
+sharp peak (a tolerance below the neighbours' merit: the arc shrinks to the best sample);
+and the paths from the arc's ends bounding the paths from inside it.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def test_the_edge_paths_bound_the_paths_from_inside_the_arc(wall_pair):
     for planner in ("blind", "aware"):
         result = pair.planners[planner]
         lo, hi = result.circle.arc_deg
-        assert lo <= result.circle.chosen_deg % 360 or lo < 0
+        assert lo <= result.circle.angles_deg[result.circle.best] <= hi
         first, last = result.edge_paths
         assert first.start_angle_deg == pytest.approx(lo % 360)
         assert last.start_angle_deg == pytest.approx(hi % 360)

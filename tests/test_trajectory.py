@@ -38,7 +38,7 @@ def test_blind_path_in_a_symmetric_empty_room_is_straight():
     pair = solve_pair(ctx, cfg.agent.start_m, cfg.agent.goal_m)
     path = pair.planners["blind"].trajectory
     assert path.status == "reached"
-    assert path.start_angle_deg == pytest.approx(0.0, abs=1e-9)  # rho is largest towards the goal
+    assert path.start_angle_deg == 0.0  # rho is largest towards the goal
     assert np.abs(path.xy_m[:, 1] - 2.025).max() < STRAIGHTNESS_TOL_M
     assert path.length_m == pytest.approx(1.95, abs=1e-6)
     assert np.allclose(path.xy_m[-1], cfg.agent.goal_m)

@@ -49,25 +49,24 @@ correction: the traced path stays within about h/4 of the continuum streamline f
 point (Hausdorff 24, 12, 6 mm at 0.1, 0.05, 0.025 m, blind rectangle), first-order
 convergent, well inside the grid's own resolution.
 
-Start rule: the centre of the near-best arc. The paper starts at the rho maximum (eq. 8).
-On the aware maps that maximum is flat: the *merit* ``m = (rho - min) / (max - min)`` falls
-like ``1 - dtheta^2 / 4`` from it, while the path moves about 0.1 m per 5 deg of start, so
-two cells (0.05 m at 0.025 m) need the direction to about 2.5 deg, i.e. the merit to 5e-4.
+Start rule: the rho maximum (eq. 8), and how well it is determined. On the aware maps that
+maximum is flat: the *merit* ``m = (rho - min) / (max - min)`` falls like
+``1 - dtheta^2 / 4`` from it, while the path moves about 0.1 m per 5 deg of start, so two
+cells (0.05 m at 0.025 m) need the direction to about 2.5 deg, i.e. the merit to 5e-4.
 Measured between the 0.025 m and 0.0125 m grids on random pairs, the merit on S changes by
 0.02 (median of the largest change over S, paper-winner; 0.002 on office-rooms), which moves
-the maximum by 4 to 20 deg on one continuous branch (gamma on S: the local-mean map itself
-changes by 1 to 2 % between grids and decides the shift in most of these pairs; evaluating the
-channel model exactly on S does not apply to a local-mean map, and changes nothing on the
-log-distance maps, where ln-gamma interpolation is already exact to 1e-4). A maximum
-is ill-conditioned under such errors; the centre of the set where the merit is within delta
-of the best is not (its ends move by the error over the merit's slope, not its curvature).
-So the start direction is the centre of the arc of S around the best sample where
-``m >= 1 - delta`` (:func:`near_best_arc`, ends interpolated between samples), with delta
-the accuracy of rho in merit units (:func:`merit_tolerance`: ``eps max / (max - min)``, eps
-:data:`RHO_ACCURACY_UNIFORM` or :data:`RHO_ACCURACY_MAP`). A sharp or symmetric maximum
-gives the rho maximum itself (the arc shrinks to the best sample, or is centred on it); on the
-study's pairs the start directions of the two finest grids differ by more than 2.5 deg in 6 of
-31 paper-winner pairs instead of 13 (arg max), and in 2 of 31 office-rooms pairs instead of 4.
+the maximum by 4 to 20 deg on one continuous branch. The cause on paper-winner is gamma on S:
+its local-mean map changes by 1 to 2 % between grids (the disc average over cell centres) and
+decides the shift in 8 of the 9 unexplained pairs (swapping one grid's gamma on S for the
+other's moves the maximum with it); evaluating the channel model exactly on S does not apply
+to a local-mean map, and changes nothing on the log-distance maps (ln-gamma interpolation is
+exact there to 1e-4), where the maxima of the two grids lie 1 to 2 deg apart and the 5 deg
+sampling makes 5 of it. :func:`near_best_arc` gives the arc of S around the best sample where
+``m >= 1 - delta``, delta the accuracy of rho in merit units (:func:`merit_tolerance`:
+``eps max / (max - min)``, eps :data:`RHO_ACCURACY_UNIFORM` or :data:`RHO_ACCURACY_MAP`).
+(Starting at the arc's centre instead converged better on the grid study's pairs, aware agree
+66.7 -> 83.3 % on paper-winner, but its start can sit where the robot's path leaves the arc's
+band on the default room with every wall charged; not adopted.)
 
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
 ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
@@ -127,8 +126,8 @@ class StartCircle:
     """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked).
 
     `arc_deg` (lo, hi) is the near-best arc around the best sample (:func:`near_best_arc`,
-    ``hi`` may exceed 360), `chosen_deg` its centre, the start direction, and `chosen_rho`
-    rho there; without them (NaN) the start is the best sample.
+    ``hi`` may exceed 360). `chosen_deg` / `chosen_rho`: a start direction between samples
+    and rho there (NaN, the default: the start is the best sample, the paper's rule).
     """
 
     angles_deg: np.ndarray
@@ -293,8 +292,8 @@ def near_best_arc(
 def sample_start_circle(
     field: PotentialField, start_m, radius_m: float, directions: int
 ) -> StartCircle:
-    """rho = gamma |grad phi| at `directions` equally spaced points of S (eq. 9), and the start
-    direction: the centre of the near-best arc (:func:`near_best_arc`, module docstring)."""
+    """rho = gamma |grad phi| at `directions` equally spaced points of S (eq. 9), and the
+    near-best arc around its maximum (:func:`near_best_arc`, for :func:`route_spread`)."""
     op = field.operator
     angles = np.arange(directions) * 360.0 / directions
     rad = np.deg2rad(angles)
@@ -310,22 +309,14 @@ def sample_start_circle(
     if best < 0:
         return circle
     lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)))
-    # an end (or the centre) between two free samples may still cut a blocked corner: pull
-    # it back to the free sample next to it
+    # an end between two free samples may still cut a blocked corner: pull it back to the
+    # best sample
     fallback = float(angles[best])
     lo, hi = (
         end if segment_is_free(op.in_region, h, start, circle.point_at(end)) else fallback
         for end in (lo, hi)
     )
-    # the centre; an arc symmetric about the best sample to round-off gives that sample exactly
-    offset = 0.5 * (lo + hi) - fallback
-    chosen = fallback + (offset if abs(offset) > 1e-9 else 0.0)
-    if not segment_is_free(op.in_region, h, start, circle.point_at(chosen)):
-        chosen = fallback
-    chosen_rho = float(_rho_at(field, circle.point_at(chosen)[None, :])[0])
-    return StartCircle(
-        angles, points, rho, start, float(radius_m), (lo, hi), chosen % 360, chosen_rho
-    )
+    return StartCircle(angles, points, rho, start, float(radius_m), (lo, hi))
 
 
 def route_spread(

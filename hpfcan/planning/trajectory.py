@@ -8,9 +8,7 @@ velocity vanishes on every wall face (except within half a cell of a convex corn
 tracer slides).
 
 Start point (eqs. 7-9): rho on the start circle S is sampled by
-:mod:`hpfcan.planning.start_circle`; the path starts at its start direction, the centre of the
-near-best arc around the free point of S with the largest rho (the rho maximum itself when that
-is sharp).
+:mod:`hpfcan.planning.start_circle`; the path starts at the free point of S with the largest rho.
 
 Streamline (eq. 10): ``dp/ds = -grad phi / |grad phi|`` in arc length s, classical RK4 with a
 fixed step (`step_m`, default h/4). A step whose straight segment would enter a blocked cell
@@ -352,9 +350,9 @@ def trace_from_best_start(
 ) -> Trajectory:
     """The path from point `index` of S, or from S at `angle_deg`, prefixed with the start.
 
-    Default: the circle's start direction (``circle.chosen_deg``, the centre of its near-best
-    arc), or its rho maximum when the circle has none. The path's `rho_start` is NaN at an
-    `angle_deg` other than the chosen one (rho is sampled there only for the choice).
+    Default: the circle's rho maximum (eq. 8), or its ``chosen_deg`` when it has one. The
+    path's `rho_start` is NaN at an `angle_deg` other than ``chosen_deg`` (the edge paths of
+    :func:`~hpfcan.planning.start_circle.route_spread`).
     """
     start = np.asarray(start_m, dtype=float)
     if index is None and angle_deg is None and np.isfinite(circle.chosen_deg):
