@@ -126,8 +126,7 @@ class StartCircle:
     """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked).
 
     `arc_deg` (lo, hi) is the near-best arc around the best sample (:func:`near_best_arc`,
-    ``hi`` may exceed 360). `chosen_deg` / `chosen_rho`: a start direction between samples
-    and rho there (NaN, the default: the start is the best sample, the paper's rule).
+    ``hi`` may exceed 360), `start_m` and `radius_m` the circle's centre and radius.
     """
 
     angles_deg: np.ndarray
@@ -136,8 +135,6 @@ class StartCircle:
     start_m: np.ndarray | None = None
     radius_m: float = float("nan")
     arc_deg: tuple[float, float] = (float("nan"), float("nan"))
-    chosen_deg: float = float("nan")
-    chosen_rho: float = float("nan")
 
     @property
     def best(self) -> int:

@@ -350,16 +350,12 @@ def trace_from_best_start(
 ) -> Trajectory:
     """The path from point `index` of S, or from S at `angle_deg`, prefixed with the start.
 
-    Default: the circle's rho maximum (eq. 8), or its ``chosen_deg`` when it has one. The
-    path's `rho_start` is NaN at an `angle_deg` other than ``chosen_deg`` (the edge paths of
-    :func:`~hpfcan.planning.start_circle.route_spread`).
+    Default: the circle's rho maximum (eq. 8). A path from `angle_deg` (the edge paths of
+    :func:`~hpfcan.planning.start_circle.route_spread`) has a NaN `rho_start`.
     """
     start = np.asarray(start_m, dtype=float)
-    if index is None and angle_deg is None and np.isfinite(circle.chosen_deg):
-        angle_deg = circle.chosen_deg
     if angle_deg is not None:
-        point, angle = circle.point_at(angle_deg), float(angle_deg) % 360
-        rho = circle.chosen_rho if angle_deg == circle.chosen_deg else float("nan")
+        point, angle, rho = circle.point_at(angle_deg), float(angle_deg) % 360, float("nan")
     else:
         index = circle.best if index is None else index
         if index < 0 or not np.isfinite(circle.rho[index]):
