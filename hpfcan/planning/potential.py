@@ -381,6 +381,10 @@ class LDLFactor:
         """``A^-1 b`` (n,) for a dense right-hand side."""
         return self._solve(np.asarray(b, dtype=float), np.arange(self.d.size, dtype=np.int64))
 
+    def max_of_solve(self, b: np.ndarray) -> float:
+        """An upper bound on ``max(A^-1 b)`` for ``b > 0``: here the value itself."""
+        return float(self.solve(b).max())
+
     def _solve(self, b, columns):
         return _ldl_solve(self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, b, columns)
 
@@ -559,9 +563,10 @@ class PotentialOperator:
         """``max(A^-1 d)`` for the grounded matrix A and its diagonal d (one solve per map).
 
         A is a non-singular M-matrix, so ``A^-1 >= 0`` entrywise: a residual with
-        ``|r_c| <= rho d_c`` leaves an error ``|A^-1 r| <= rho A^-1 d``.
+        ``|r_c| <= rho d_c`` leaves an error ``|A^-1 r| <= rho A^-1 d``. A solver that only
+        iterates returns an upper bound instead (``max_of_solve``), which keeps the check safe.
         """
-        return float(self.factor.solve(np.delete(self.laplacian.diagonal(), self.ground)).max())
+        return self.factor.max_of_solve(np.delete(self.laplacian.diagonal(), self.ground))
 
     @cached_property
     def conductance(self) -> np.ndarray:

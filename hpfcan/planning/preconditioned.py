@@ -45,6 +45,7 @@ import scipy.sparse as sp
 from hpfcan.planning.potential import LDLFactor, PotentialOperator
 
 __all__ = [
+    "GAIN_TOLERANCE",
     "MAX_ITERATIONS",
     "MAX_KAPPA",
     "RELATIVE_RESIDUAL",
@@ -58,6 +59,9 @@ __all__ = [
 RELATIVE_RESIDUAL = 1e-12
 #: Iterations before a solve counts as not converged (kappa up to about 60).
 MAX_ITERATIONS = 100
+#: Relative accuracy of the bound on ``max(A'^-1 d)`` of the a-posteriori check
+#: (:meth:`PreconditionedSolver.max_of_solve`): the bound is at most this share too high.
+GAIN_TOLERANCE = 1e-3
 #: Largest :func:`condition_bound` for which solving by iteration beats a new factor.
 MAX_KAPPA = 2.0
 
@@ -103,20 +107,47 @@ class PreconditionedSolver:
         return self.preconditioner.lu_nnz
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """``A'^-1 b`` (n,) for a dense right-hand side.
+        """``A'^-1 b`` (n,) for a dense right-hand side, to :data:`RELATIVE_RESIDUAL`."""
+        b = np.asarray(b, dtype=float)
+        target = RELATIVE_RESIDUAL * _norm(b)
+        return self._iterate(b, lambda x, r: _norm(r) <= target)
+
+    def max_of_solve(self, b: np.ndarray) -> float:
+        """An upper bound on ``max(A'^-1 b)`` for ``b > 0`` (A' an M-matrix), to within
+        :data:`GAIN_TOLERANCE`.
+
+        With an approximation x and its true residual ``r = b - A' x``, ``A'^-1 >= 0`` gives
+        ``|A'^-1 b - x| = |A'^-1 r| <= eps A'^-1 b`` for ``eps = max_c |r_c| / b_c``, hence
+        ``A'^-1 b <= x / (1 - eps)`` entrywise: the iteration stops once
+        ``eps <= GAIN_TOLERANCE`` (about half the iterations of a full solve) and returns
+        ``max(x) / (1 - eps)``.
+        """
+        b = np.asarray(b, dtype=float)
+        if not np.all(b > 0):
+            return float(self.solve(b).max())
+        spread = {}
+
+        def bounded(x, r):
+            spread["eps"] = float(np.max(np.abs(b - self.matrix @ x) / b))
+            return spread["eps"] <= GAIN_TOLERANCE
+
+        x = self._iterate(b, bounded)
+        return float(x.max()) / (1.0 - spread["eps"])
+
+    def _iterate(self, b: np.ndarray, done) -> np.ndarray:
+        """Preconditioned conjugate gradients from x = 0 until ``done(x, r)`` (r the recursive
+        residual), checked before every step.
 
         The inner products are numpy reductions, not BLAS calls: a multi-threaded BLAS on a
         loaded machine spends more time waking its threads than the products take.
         """
-        b = np.asarray(b, dtype=float)
-        target = RELATIVE_RESIDUAL * _norm(b)
         x = np.zeros_like(b)
         r = b.copy()
         z = self.preconditioner.solve(r)
         p = z.copy()
         rz = _inner(r, z)
         for k in range(MAX_ITERATIONS + 1):
-            if _norm(r) <= target:
+            if done(x, r):
                 self.iterations.append(k)
                 return x
             if k == MAX_ITERATIONS:
