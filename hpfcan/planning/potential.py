@@ -309,12 +309,18 @@ class LDLFactor:
     lu_nnz: int
 
     @classmethod
-    def of(cls, A: sp.csc_matrix, label: str) -> LDLFactor:
-        """Factor `A` (its label names it in errors)."""
+    def of(cls, A: sp.csc_matrix, label: str, ordering: np.ndarray | None = None) -> LDLFactor:
+        """Factor `A` (its label names it in errors).
+
+        `ordering`: the permutation (``perm_c``) of a factor of a matrix with the same
+        sparsity pattern, reused instead of a new minimum-degree ordering (which depends on
+        the pattern only): A is permuted by it and factored in natural order.
+        """
+        inverse = None if ordering is None else np.argsort(ordering)
         try:
             lu = spla.splu(
-                A,
-                permc_spec="MMD_AT_PLUS_A",
+                A if inverse is None else A[inverse][:, inverse].tocsc(),
+                permc_spec="MMD_AT_PLUS_A" if inverse is None else "NATURAL",
                 diag_pivot_thresh=0.0,
                 options={"SymmetricMode": True},
             )
@@ -322,10 +328,11 @@ class LDLFactor:
             raise SolverError(f"the {label} potential system is singular ({err})") from None
         if not np.array_equal(lu.perm_r, lu.perm_c):
             raise SolverError(f"the {label} factorisation pivoted off the diagonal")
+        perm = lu.perm_c if ordering is None else lu.perm_c[ordering]
         L = lu.L.tocsc()
         L.sort_indices()
         Lp = L.indptr.astype(np.int64)
-        Li = L.indices.astype(np.int64)
+        Li = L.indices.astype(np.int32)  # half the index traffic of a solve: ~15 % faster
         n = A.shape[0]
         has_below = np.diff(Lp) > 1
         parent = np.full(n, -1, dtype=np.int64)
@@ -335,8 +342,8 @@ class LDLFactor:
             Li,
             L.data,
             lu.U.diagonal().copy(),
-            lu.perm_r.astype(np.int64),
-            lu.perm_c.astype(np.int64),
+            perm.astype(np.int64),
+            perm.astype(np.int64),
             parent,
             int(lu.L.nnz + lu.U.nnz),
         )
