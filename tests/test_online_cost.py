@@ -83,7 +83,8 @@ def test_aware_online_matches_the_reference_on_the_smoke_room(count):
     ctx = _context("configs/smoke.yaml", count, measure_every_m=0.2, replan_every_m=0.5)
     done = _assert_same_runs(ctx, _pairs(ctx, 4))
     assert done["replans"] >= 8  # the comparison covers re-plans, not just first plans
-    assert done["cg_iterations"] > 0
+    assert done["cg_iterations"] > 0  # re-plans by iteration on an earlier factor
+    assert done["factors"] > 0 or count == 100  # and new factors on its ordering (few counts)
 
 
 @pytest.mark.slow

@@ -44,6 +44,7 @@ from hpfcan.planning.preconditioned import (
     MAX_KAPPA,
     NotConvergedError,
     condition_bound,
+    factor_like,
     solve_on_factor,
 )
 from hpfcan.planning.start_circle import sample_start_circle
@@ -217,8 +218,8 @@ def solve_aware_online(
                 field = iterative.solve(position, goal)
             iterations += sum(iterative.factor.iterations)
         if field is None:
-            factored, factors = operator, factors + 1
-            field = operator.solve(position, goal)
+            factored, factors = factor_like(operator, factored), factors + 1
+            field = factored.solve(position, goal)
         t2 = time.process_time()
         path = _replan(ctx, field, position, goal, _heading(piece))
         timings["predict"] += t1 - t0

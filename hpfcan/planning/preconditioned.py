@@ -52,6 +52,7 @@ __all__ = [
     "NotConvergedError",
     "PreconditionedSolver",
     "condition_bound",
+    "factor_like",
     "solve_on_factor",
 ]
 
@@ -187,6 +188,26 @@ def condition_bound(operator: PotentialOperator, near: PotentialOperator) -> flo
     return float(ratios.max() / ratios.min())
 
 
+def factor_like(operator: PotentialOperator, near: PotentialOperator) -> PotentialOperator:
+    """A copy of `operator` factored now with the fill-reducing ordering and the grounded node
+    of the factored `near` (same grid and region: the same sparsity pattern), which saves the
+    ordering's share of a factorisation (about a sixth on the default grid)."""
+    _check_same_region(operator, near)
+    copy = dataclasses.replace(operator)
+    copy.__dict__["ground"] = near.ground
+    copy.__dict__["factor"] = LDLFactor.of(
+        copy.grounded_laplacian, copy.label, ordering=near.factor.perm_c
+    )
+    return copy
+
+
+def _check_same_region(operator: PotentialOperator, near: PotentialOperator) -> None:
+    if near.in_region.shape != operator.in_region.shape or not np.array_equal(
+        near.in_region, operator.in_region
+    ):
+        raise ValueError("the preconditioning operator must have the same region")
+
+
 def solve_on_factor(operator: PotentialOperator, near: PotentialOperator) -> PotentialOperator:
     """A copy of `operator` whose solves run by :class:`PreconditionedSolver` on the factor of
     `near` instead of a factor of its own (`operator` itself is left as it is).
@@ -194,10 +215,7 @@ def solve_on_factor(operator: PotentialOperator, near: PotentialOperator) -> Pot
     `near` must be an operator of the same grid and region; the copy is grounded at `near`'s
     grounded node (phi does not depend on which node is grounded).
     """
-    if near.in_region.shape != operator.in_region.shape or not np.array_equal(
-        near.in_region, operator.in_region
-    ):
-        raise ValueError("the preconditioning operator must have the same region")
+    _check_same_region(operator, near)
     copy = dataclasses.replace(operator)
     # set the copy's cached properties before first use (functools.cached_property keeps
     # its values in the instance dictionary)
