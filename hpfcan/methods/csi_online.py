@@ -11,9 +11,12 @@ the streamline). When the new map is close to the last factored one (at first th
 :data:`~hpfcan.planning.preconditioned.MAX_KAPPA`) its operator is not factored: the
 potential is solved by conjugate gradients preconditioned by that factor
 (:mod:`hpfcan.planning.preconditioned`, 10 to 20 iterations) and passes the same
-a-posteriori accuracy check as a factored solve. Otherwise (or when the iteration does not
-converge) the new map is factored and preconditions the following re-plans. Either way the
-field is the same to the solver's accuracy; only the cost differs.
+a-posteriori accuracy check as a factored solve (its ``max(A^-1 d)`` as an upper bound, a
+third of the iterations). Otherwise (or when the iteration does not converge) the new map is
+factored, on the fill-reducing ordering and grounded node of the last factor
+(:func:`~hpfcan.planning.preconditioned.factor_like`), and preconditions the following
+re-plans. Either way the field is the same to the solver's accuracy; only the cost differs
+(tests/test_online_cost.py checks the paths against a reference that factors every re-plan).
 It stops when a path ends within the ``replan_every_m`` it follows (its status is the run's)
 or after the planner's longest path (``max_steps``). The whole travelled polyline is scored
 on the true channel (reference antenna).

@@ -17,11 +17,16 @@ after k iterations (the residual criterion below takes a few more): measured on 
 partial-CSI study's maps, 10 to 14 iterations for kappa <= 1.5 and about 25 for kappa = 4 to
 a relative residual of 1e-12.
 
+The accuracy check's ``max(A'^-1 d)`` needs no solve to full accuracy, only a rigorous upper
+bound (:meth:`PreconditionedSolver.max_of_solve`: an iterate whose true residual is within
+:data:`GAIN_TOLERANCE` of d entrywise, since ``A'^-1 >= 0``): about 7 iterations instead of
+20.
+
 When it pays (:data:`MAX_KAPPA`): on the default 200 x 200 grid one iteration costs about
 2.5 ms of CPU (a dense solve on a factor of 0.75 M entries), a new SuperLU factor about
-0.11 s, i.e. some 40 iterations; a re-plan needs two solves (the pair's potential and the
-accuracy check's ``A^-1 d``), so the iteration is the cheaper choice up to about 20
-iterations a solve, kappa about 2.
+0.08 s on the ordering of the last one (:func:`factor_like`), i.e. some 30 iterations; a
+re-plan by iteration needs the pair's potential (10 to 25 iterations) and the bound, so the
+iteration is the cheaper choice up to kappa about 2.
 
 :class:`PreconditionedSolver` has the solve interface of
 :class:`~hpfcan.planning.potential.LDLFactor` that
@@ -60,9 +65,11 @@ __all__ = [
 RELATIVE_RESIDUAL = 1e-12
 #: Iterations before a solve counts as not converged (kappa up to about 60).
 MAX_ITERATIONS = 100
-#: Relative accuracy of the bound on ``max(A'^-1 d)`` of the a-posteriori check
-#: (:meth:`PreconditionedSolver.max_of_solve`): the bound is at most this share too high.
-GAIN_TOLERANCE = 1e-3
+#: ``eps`` at which the bound on ``max(A'^-1 d)`` of the a-posteriori check stops
+#: (:meth:`PreconditionedSolver.max_of_solve`): at most ``1 / (1 - eps)``, a third, too high.
+#: The check's estimates are ~1e-9 against its tolerance of 1e-6, so a third is immaterial,
+#: and it saves four of the eleven iterations a bound to 1e-3 takes.
+GAIN_TOLERANCE = 0.25
 #: Largest :func:`condition_bound` for which solving by iteration beats a new factor.
 MAX_KAPPA = 2.0
 
@@ -120,8 +127,8 @@ class PreconditionedSolver:
         With an approximation x and its true residual ``r = b - A' x``, ``A'^-1 >= 0`` gives
         ``|A'^-1 b - x| = |A'^-1 r| <= eps A'^-1 b`` for ``eps = max_c |r_c| / b_c``, hence
         ``A'^-1 b <= x / (1 - eps)`` entrywise: the iteration stops once
-        ``eps <= GAIN_TOLERANCE`` (about half the iterations of a full solve) and returns
-        ``max(x) / (1 - eps)``.
+        ``eps <= GAIN_TOLERANCE`` (about a third of the iterations of a full solve) and
+        returns ``max(x) / (1 - eps)``.
         """
         b = np.asarray(b, dtype=float)
         if not np.all(b > 0):
