@@ -41,8 +41,9 @@ RANK = 95
 NAME = "partial-csi"
 COUNTS = (10, 30, 100, 300, 1000)
 #: Counts at which aware_online runs (each online pair re-fits and re-plans 3 to 6 times).
-ONLINE_COUNTS = (10, 100, 1000)
-#: Pairs per count of the re-plan cost comparison (iteration vs a new factor).
+ONLINE_COUNTS = COUNTS
+#: Counts and pairs per count of the re-plan cost comparison (iteration vs a new factor).
+COST_COUNTS = (10, 100, 1000)
 COST_PAIRS = 2
 STATIC = ("aware_predicted", "aware_cautious")
 SHOWN = ("blind", "aware", "aware_predicted", "aware_cautious", "aware_online")
@@ -58,9 +59,12 @@ LABELS = {
 def _rooms(quick: bool) -> dict[str, tuple]:
     """Room -> (scenario, static pairs, online pairs).
 
-    The sizes fit the study's budget (about half an hour of CPU on 2 cores): an online pair
-    costs 0.5 to 1 s of CPU (three to six re-fits and re-plans), a static pair on
-    paper-winner about 0.4 s (the exact fading evaluation along six paths).
+    The sizes fit the study's budget (about 40 minutes of CPU, 20 on each of 2 cores): a
+    static pair costs about 0.05 s of CPU on the default room and 0.1 s on paper-winner (the
+    exact fading evaluation along its paths), an online pair 0.5 to 1 s (three to six
+    re-fits and re-plans). aware_online runs on the first 200 pairs at every count; the
+    full size (1000 online pairs a count on both rooms) would take about 2.5 hours (README).
+    With as many online pairs as static ones aware_online runs in the static Monte-Carlo.
     """
     default = config(NAME)
     winner = load_config(HERE / NAME / "config-winner.yaml")
@@ -70,12 +74,12 @@ def _rooms(quick: bool) -> dict[str, tuple]:
     if quick:
         return {
             "default room": (default, 100, 4),
-            "paper-winner": (winner, 40, 2),
+            "paper-winner": (winner, 20, 20),  # online in the static runs, as at full size
             "default room, distance trend": (blind_site, 60, 0),
         }
     return {
         "default room": (default, 1000, 200),
-        "paper-winner": (winner, 400, 100),
+        "paper-winner": (winner, 1000, 200),
         "default room, distance trend": (blind_site, 300, 0),
     }
 
@@ -186,24 +190,36 @@ def _std_spread(prediction, in_region: np.ndarray) -> dict[str, float]:
     }
 
 
+def _online_with_static(count: int, pairs: int, online_pairs: int) -> bool:
+    """aware_online runs in the static Monte-Carlo (blind and aware solved once for all
+    methods) when it runs on all its pairs."""
+    return count in ONLINE_COUNTS and online_pairs == pairs
+
+
 def _run_room(room: str, cfg, pairs: int, online_pairs: int, timings: dict) -> dict:
     rows, boots, quality, same, spread, replan = {}, {}, {}, {}, {}, {}
     slug = room.replace(",", "").replace(" ", "-")
     base = build_context(cfg)
     in_region = base.workspace.region == base.region_label
     for count in COUNTS:
-        static = _variant(cfg, count, STATIC, pairs)
+        methods = STATIC + (
+            ("aware_online",) if _online_with_static(count, pairs, online_pairs) else ()
+        )
+        static = _variant(cfg, count, methods, pairs)
         outcome, _ = montecarlo(static, out(NAME, f"{slug}-{count}"))
         timings[room, count, "static"] = outcome.manifest
         table = pd.read_parquet(out(NAME, f"{slug}-{count}") / "trajectories.parquet")
         rows[count], boots[count] = _pooled(table, cfg.seed)
         same[count] = _same_path_share(table, "aware_cautious", "aware_predicted")
-        if online_pairs and count in ONLINE_COUNTS:
+        if _online_with_static(count, pairs, online_pairs):
+            stats, draws = dict(rows[count]), dict(boots[count])
+        elif online_pairs and count in ONLINE_COUNTS:
             online = _variant(cfg, count, ("aware_online",), online_pairs)
             outcome, _ = montecarlo(online, out(NAME, f"{slug}-{count}-online"))
             timings[room, count, "online"] = outcome.manifest
             table = pd.read_parquet(out(NAME, f"{slug}-{count}-online") / "trajectories.parquet")
             stats, draws = _pooled(table, cfg.seed)
+        if online_pairs and count in ONLINE_COUNTS:
             rows[count]["aware_online"] = stats["aware_online"]
             rows[count]["online_reference"] = {"blind": stats["blind"], "aware": stats["aware"]}
             boots[count]["online"] = draws
@@ -216,9 +232,9 @@ def _run_room(room: str, cfg, pairs: int, online_pairs: int, timings: dict) -> d
     if online_pairs:
         costs = Parallel(n_jobs=2, backend="loky")(
             delayed(_replan_costs)(cfg, count, min(COST_PAIRS, online_pairs))
-            for count in ONLINE_COUNTS
+            for count in COST_COUNTS
         )
-        replan = dict(zip(ONLINE_COUNTS, costs, strict=True))
+        replan = dict(zip(COST_COUNTS, costs, strict=True))
         get_reusable_executor().shutdown(wait=True)
     return {
         "rows": rows,
@@ -406,19 +422,24 @@ def _cost_notes(room: str, result: dict, timings: dict) -> list[str]:
     lines = []
     for count in COUNTS:
         static = timings[room, count, "static"]["timings_s"]
+        merged = (room, count, "online") not in timings and "aware_online" in result["rows"][count]
         line = (
             f"{room} n={count}: prediction (fit, mean and std on the grid, in this process) "
-            f"{timings[room, count, 'predict']:.2f} s CPU; a static pair (blind, aware, "
-            f"predicted, cautious; the prediction and its two factors shared) "
-            f"{static['worker_cpu_ms_per_trajectory']:.0f} ms CPU"
+            f"{timings[room, count, 'predict']:.2f} s CPU; a pair (blind, aware, predicted, "
+            f"cautious{', online' if merged else ''}; the prediction and its two factors "
+            f"shared) {static['worker_cpu_ms_per_trajectory']:.0f} ms CPU"
         )
         if (room, count, "online") in timings:
             online = timings[room, count, "online"]["timings_s"]
+            line += (
+                f"; an online pair (blind, aware, aware_online) "
+                f"{online['worker_cpu_ms_per_trajectory']:.0f} ms CPU"
+            )
+        if count in result["replan"]:
             cost = result["replan"][count]
             before, after = cost["factor"], cost["iterate"]
             line += (
-                f"; an online pair (blind, aware, aware_online) "
-                f"{online['worker_cpu_ms_per_trajectory']:.0f} ms CPU; a re-plan (first "
+                f"; a re-plan (first "
                 f"{COST_PAIRS} pairs, {after['replans']} re-plans): re-fit and re-predict "
                 f"{1e3 * after['predict_s']:.0f} ms, operator and potential "
                 f"{1e3 * after['solve_s']:.0f} ms by conjugate gradients "
@@ -519,18 +540,17 @@ def run(opts: Options) -> StudyResult:
                     f"[{st['mean_snr_db_low']:.1f}, {st['mean_snr_db_high']:.1f}]"
                 )
             table.append(f"| {c} | " + " | ".join(cells) + " |")
-        online_note = (
-            f" (aware_online on the first {online_pairs} pairs only; on those pairs blind and "
-            "full-CSI aware have DCZ "
-            + ", ".join(
-                f"{_pct(rows[c]['online_reference']['blind']['dcz_share'])} and "
-                f"{_pct(rows[c]['online_reference']['aware']['dcz_share'])}"
-                for c in COUNTS[:1]
+        if not online_pairs:
+            online_note = ""
+        elif online_pairs == pairs:
+            online_note = " (aware_online on the same pairs)"
+        else:
+            reference = rows[COUNTS[0]]["online_reference"]
+            online_note = (
+                f" (aware_online on the first {online_pairs} pairs only; on those pairs blind "
+                f"and full-CSI aware have DCZ {_pct(reference['blind']['dcz_share'])} and "
+                f"{_pct(reference['aware']['dcz_share'])})"
             )
-            + ")"
-            if online_pairs
-            else ""
-        )
         notes.append(
             f"{room}: DCZ share and mean SNR with 95 % bootstrap intervals{online_note}:\n\n"
             + "\n".join(table)
