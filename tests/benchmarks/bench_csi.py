@@ -1,8 +1,9 @@
 """Partial-CSI costs on the default room (10 m x 10 m at 0.05 m): the prediction (fit, mean
 and std on the 40,000-cell grid) against the measurement count, one re-plan of aware_online
 (re-fit, new mean map, new operator, solved on a new factor or by conjugate gradients on the
-prior map's factor, trace), and the per-pair cost of
-aware_predicted and aware_online. Run by `make bench`.
+prior map's factor, trace), the per-pair cost of aware_predicted and aware_online, and one
+aware_online pair against the reference that re-predicts by the original algebra and
+factors every re-plan (tests/online_reference.py). Run by `make bench`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.preconditioned import solve_on_factor
 from hpfcan.radio.prediction import fit_predictor
 from hpfcan.scenario.config import load_config, parse_config
+from tests.online_reference import reference_online
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
@@ -84,3 +86,25 @@ def test_bench_per_pair(benchmark, room, method):
         solve, args=(ctx, pair.planners, pair.start_m, pair.goal_m), rounds=2, iterations=1
     )
     assert result.status == "reached"
+
+
+@pytest.mark.parametrize("way", ["method", "reference"])
+@pytest.mark.parametrize("count", [10, 100, 1000])
+def test_bench_online_pair_against_reference(benchmark, room, count, way):
+    """One aware_online pair across the room (about four re-plans), the method's way and the
+    reference's; the method drives the reference's path."""
+    ctx = _with_csi(room, count)
+    csi_state(ctx).operator("aware_predicted")  # the map-level part, shared by every pair
+    start, goal = (1.0, 9.0), (9.0, 1.5)
+    if way == "method":
+        result, run = benchmark.pedantic(
+            solve_aware_online, args=(ctx, None, start, goal), rounds=2, iterations=1
+        )
+        expected, _, _ = reference_online(ctx, start, goal)
+        assert result.status == expected.status and result.xy_m.shape == expected.xy_m.shape
+        assert np.max(np.abs(result.xy_m - expected.xy_m)) < 1e-9 and run.replans >= 2
+    else:
+        expected, _, replans = benchmark.pedantic(
+            reference_online, args=(ctx, start, goal), rounds=2, iterations=1
+        )
+        assert expected.status == "reached" and len(replans) >= 2
