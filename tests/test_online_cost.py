@@ -96,4 +96,3 @@ def test_aware_online_matches_the_reference_on_the_study_rooms(config, count):
     ctx = _context(config, count, measure_every_m=0.25, replan_every_m=2.0)
     done = _assert_same_runs(ctx, _pairs(ctx, 3))
     assert done["replans"] >= 3
-
