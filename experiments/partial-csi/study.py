@@ -63,7 +63,7 @@ def _rooms(quick: bool) -> dict[str, tuple]:
     static pair costs about 0.05 s of CPU on the default room and 0.1 s on paper-winner (the
     exact fading evaluation along its paths), an online pair 0.5 to 1 s (three to six
     re-fits and re-plans). aware_online runs on the first 200 pairs at every count; the
-    full size (1000 online pairs a count on both rooms) would take about 2.5 hours (README).
+    full size (1000 online pairs a count on both rooms) would take about 2 hours (README).
     With as many online pairs as static ones aware_online runs in the static Monte-Carlo.
     """
     default = config(NAME)
