@@ -11,9 +11,12 @@ the streamline). When the new map is close to the last factored one (at first th
 :data:`~hpfcan.planning.preconditioned.MAX_KAPPA`) its operator is not factored: the
 potential is solved by conjugate gradients preconditioned by that factor
 (:mod:`hpfcan.planning.preconditioned`, 10 to 20 iterations) and passes the same
-a-posteriori accuracy check as a factored solve. Otherwise (or when the iteration does not
-converge) the new map is factored and preconditions the following re-plans. Either way the
-field is the same to the solver's accuracy; only the cost differs.
+a-posteriori accuracy check as a factored solve (its ``max(A^-1 d)`` as an upper bound, a
+third of the iterations). Otherwise (or when the iteration does not converge) the new map is
+factored, on the fill-reducing ordering and grounded node of the last factor
+(:func:`~hpfcan.planning.preconditioned.factor_like`), and preconditions the following
+re-plans. Either way the field is the same to the solver's accuracy; only the cost differs
+(tests/test_online_cost.py checks the paths against a reference that factors every re-plan).
 It stops when a path ends within the ``replan_every_m`` it follows (its status is the run's)
 or after the planner's longest path (``max_steps``). The whole travelled polyline is scored
 on the true channel (reference antenna).
@@ -44,6 +47,7 @@ from hpfcan.planning.preconditioned import (
     MAX_KAPPA,
     NotConvergedError,
     condition_bound,
+    factor_like,
     solve_on_factor,
 )
 from hpfcan.planning.start_circle import sample_start_circle
@@ -217,8 +221,8 @@ def solve_aware_online(
                 field = iterative.solve(position, goal)
             iterations += sum(iterative.factor.iterations)
         if field is None:
-            factored, factors = operator, factors + 1
-            field = operator.solve(position, goal)
+            factored, factors = factor_like(operator, factored), factors + 1
+            field = factored.solve(position, goal)
         t2 = time.process_time()
         path = _replan(ctx, field, position, goal, _heading(piece))
         timings["predict"] += t1 - t0

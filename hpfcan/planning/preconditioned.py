@@ -17,11 +17,16 @@ after k iterations (the residual criterion below takes a few more): measured on 
 partial-CSI study's maps, 10 to 14 iterations for kappa <= 1.5 and about 25 for kappa = 4 to
 a relative residual of 1e-12.
 
+The accuracy check's ``max(A'^-1 d)`` needs no solve to full accuracy, only a rigorous upper
+bound (:meth:`PreconditionedSolver.max_of_solve`: an iterate whose true residual is within
+:data:`GAIN_TOLERANCE` of d entrywise, since ``A'^-1 >= 0``): about 7 iterations instead of
+20.
+
 When it pays (:data:`MAX_KAPPA`): on the default 200 x 200 grid one iteration costs about
 2.5 ms of CPU (a dense solve on a factor of 0.75 M entries), a new SuperLU factor about
-0.11 s, i.e. some 40 iterations; a re-plan needs two solves (the pair's potential and the
-accuracy check's ``A^-1 d``), so the iteration is the cheaper choice up to about 20
-iterations a solve, kappa about 2.
+0.08 s on the ordering of the last one (:func:`factor_like`), i.e. some 30 iterations; a
+re-plan by iteration needs the pair's potential (10 to 25 iterations) and the bound, so the
+iteration is the cheaper choice up to kappa about 2.
 
 :class:`PreconditionedSolver` has the solve interface of
 :class:`~hpfcan.planning.potential.LDLFactor` that
@@ -45,12 +50,14 @@ import scipy.sparse as sp
 from hpfcan.planning.potential import LDLFactor, PotentialOperator
 
 __all__ = [
+    "GAIN_TOLERANCE",
     "MAX_ITERATIONS",
     "MAX_KAPPA",
     "RELATIVE_RESIDUAL",
     "NotConvergedError",
     "PreconditionedSolver",
     "condition_bound",
+    "factor_like",
     "solve_on_factor",
 ]
 
@@ -58,6 +65,11 @@ __all__ = [
 RELATIVE_RESIDUAL = 1e-12
 #: Iterations before a solve counts as not converged (kappa up to about 60).
 MAX_ITERATIONS = 100
+#: ``eps`` at which the bound on ``max(A'^-1 d)`` of the a-posteriori check stops
+#: (:meth:`PreconditionedSolver.max_of_solve`): at most ``1 / (1 - eps)``, a third, too high.
+#: The check's estimates are ~1e-9 against its tolerance of 1e-6, so a third is immaterial,
+#: and it saves four of the eleven iterations a bound to 1e-3 takes.
+GAIN_TOLERANCE = 0.25
 #: Largest :func:`condition_bound` for which solving by iteration beats a new factor.
 MAX_KAPPA = 2.0
 
@@ -103,20 +115,47 @@ class PreconditionedSolver:
         return self.preconditioner.lu_nnz
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """``A'^-1 b`` (n,) for a dense right-hand side.
+        """``A'^-1 b`` (n,) for a dense right-hand side, to :data:`RELATIVE_RESIDUAL`."""
+        b = np.asarray(b, dtype=float)
+        target = RELATIVE_RESIDUAL * _norm(b)
+        return self._iterate(b, lambda x, r: _norm(r) <= target)
+
+    def max_of_solve(self, b: np.ndarray) -> float:
+        """An upper bound on ``max(A'^-1 b)`` for ``b > 0`` (A' an M-matrix), to within
+        :data:`GAIN_TOLERANCE`.
+
+        With an approximation x and its true residual ``r = b - A' x``, ``A'^-1 >= 0`` gives
+        ``|A'^-1 b - x| = |A'^-1 r| <= eps A'^-1 b`` for ``eps = max_c |r_c| / b_c``, hence
+        ``A'^-1 b <= x / (1 - eps)`` entrywise: the iteration stops once
+        ``eps <= GAIN_TOLERANCE`` (about a third of the iterations of a full solve) and
+        returns ``max(x) / (1 - eps)``.
+        """
+        b = np.asarray(b, dtype=float)
+        if not np.all(b > 0):
+            return float(self.solve(b).max())
+        spread = {}
+
+        def bounded(x, r):
+            spread["eps"] = float(np.max(np.abs(b - self.matrix @ x) / b))
+            return spread["eps"] <= GAIN_TOLERANCE
+
+        x = self._iterate(b, bounded)
+        return float(x.max()) / (1.0 - spread["eps"])
+
+    def _iterate(self, b: np.ndarray, done) -> np.ndarray:
+        """Preconditioned conjugate gradients from x = 0 until ``done(x, r)`` (r the recursive
+        residual), checked before every step.
 
         The inner products are numpy reductions, not BLAS calls: a multi-threaded BLAS on a
         loaded machine spends more time waking its threads than the products take.
         """
-        b = np.asarray(b, dtype=float)
-        target = RELATIVE_RESIDUAL * _norm(b)
         x = np.zeros_like(b)
         r = b.copy()
         z = self.preconditioner.solve(r)
         p = z.copy()
         rz = _inner(r, z)
         for k in range(MAX_ITERATIONS + 1):
-            if _norm(r) <= target:
+            if done(x, r):
                 self.iterations.append(k)
                 return x
             if k == MAX_ITERATIONS:
@@ -156,6 +195,26 @@ def condition_bound(operator: PotentialOperator, near: PotentialOperator) -> flo
     return float(ratios.max() / ratios.min())
 
 
+def factor_like(operator: PotentialOperator, near: PotentialOperator) -> PotentialOperator:
+    """A copy of `operator` factored now with the fill-reducing ordering and the grounded node
+    of the factored `near` (same grid and region: the same sparsity pattern), which saves the
+    ordering's share of a factorisation (about a sixth on the default grid)."""
+    _check_same_region(operator, near)
+    copy = dataclasses.replace(operator)
+    copy.__dict__["ground"] = near.ground
+    copy.__dict__["factor"] = LDLFactor.of(
+        copy.grounded_laplacian, copy.label, ordering=near.factor.perm_c
+    )
+    return copy
+
+
+def _check_same_region(operator: PotentialOperator, near: PotentialOperator) -> None:
+    if near.in_region.shape != operator.in_region.shape or not np.array_equal(
+        near.in_region, operator.in_region
+    ):
+        raise ValueError("the preconditioning operator must have the same region")
+
+
 def solve_on_factor(operator: PotentialOperator, near: PotentialOperator) -> PotentialOperator:
     """A copy of `operator` whose solves run by :class:`PreconditionedSolver` on the factor of
     `near` instead of a factor of its own (`operator` itself is left as it is).
@@ -163,10 +222,7 @@ def solve_on_factor(operator: PotentialOperator, near: PotentialOperator) -> Pot
     `near` must be an operator of the same grid and region; the copy is grounded at `near`'s
     grounded node (phi does not depend on which node is grounded).
     """
-    if near.in_region.shape != operator.in_region.shape or not np.array_equal(
-        near.in_region, operator.in_region
-    ):
-        raise ValueError("the preconditioning operator must have the same region")
+    _check_same_region(operator, near)
     copy = dataclasses.replace(operator)
     # set the copy's cached properties before first use (functools.cached_property keeps
     # its values in the instance dictionary)
