@@ -33,15 +33,30 @@ def run(opts: Options) -> StudyResult:
         and v.max() <= rcfg.max_speed_m_s + 1e-9
     )
     deviation = hausdorff_m(robot.xy_m, pair.planners["aware"].trajectory.xy_m)
+    # the robot realises the streamline when it stays within its own turning radius at full
+    # speed, v_max / u_max, of it; a larger distance means another route (a branch of the fork)
+    turning_radius_m = rcfg.max_speed_m_s / rcfg.max_turn_rate_rad_s
+    branches = pair.planners["aware"].branches
+    to_branch = [hausdorff_m(robot.xy_m, b.trajectory.xy_m) for b in branches]
+    nearest = int(np.argmin(to_branch)) if to_branch else -1
+    route = (
+        f"; the planned route forks ({len(branches)} branches) and the robot follows branch "
+        f"{nearest} ({to_branch[nearest]:.3f} m)"
+        if len(branches) > 1
+        else ""
+    )
     free = bool(ctx.workspace.is_free(robot.xy_m).all())
     findings = [
         Finding(
             "A differential-drive robot (eq. 21) realises the aware path through the VVA.",
             f"status {robot.status} in {robot.duration_s:.1f} s; Hausdorff distance to the "
-            f"planned streamline {deviation:.3f} m; min clearance {robot.min_clearance_m:.3f} m; "
+            f"planned streamline {deviation:.3f} m (turning radius {turning_radius_m:.2f} m)"
+            f"{route}; min clearance {robot.min_clearance_m:.3f} m; "
             f"max |u| {np.abs(u).max():.2f} rad/s, max |a| {np.abs(a).max():.2f} m/s^2, "
             f"max v {v.max():.2f} m/s",
-            verdict(robot.status == "reached" and within and free),
+            verdict(
+                robot.status == "reached" and within and free and deviation <= turning_radius_m
+            ),
         ),
         Finding(
             "The realised path keeps the aware path's link quality.",

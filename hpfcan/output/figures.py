@@ -840,6 +840,10 @@ SIGNAL_GAP_IN = 0.12
 ROBOT_TWO_COLUMN_LEGEND_IN = 4.0
 
 
+#: The robot figure's planned streamline.
+PLANNED_STREAMLINE_STYLE = {"color": "#00d5ff", "linewidth": 1.0, "linestyle": "-"}
+
+
 @without_cyclic_gc
 def robot_figure(ctx, pair):
     """The paper's Fig. 8: the robot's realised trajectory over the map and its signals.
@@ -879,10 +883,10 @@ def robot_figure(ctx, pair):
         cmap="Greys_r",
     )
     planned = pair.planners["aware"].trajectory
-    planned_line = ax_map.plot(
-        *planned.xy_m.T, color="white", linewidth=1.0, linestyle="--", zorder=4
-    )[0]
-    planned_line.set_path_effects(_halo(2.2, "black"))
+    # solid cyan, unlike the white-dashed DCZ boundary and the plasma speed colours; above the
+    # trail, so a robot that leaves the planned route leaves it visibly
+    planned_line = ax_map.plot(*planned.xy_m.T, zorder=7, **PLANNED_STREAMLINE_STYLE)[0]
+    planned_line.set_path_effects(_halo(2.6, "black"))
     xy = run.xy_m
     speed_cmap = _truncated("plasma", 0.85)
     if len(xy) > 1:
@@ -907,9 +911,9 @@ def robot_figure(ctx, pair):
         orientation="horizontal",
     )
     planned_handle = Line2D(
-        [], [], color="white", linewidth=1.0, linestyle="--", label="planned streamline (eq. 10)"
+        [], [], label="planned streamline (eq. 10)", **PLANNED_STREAMLINE_STYLE
     )
-    planned_handle.set_path_effects(_halo(2.2, "black"))
+    planned_handle.set_path_effects(_halo(2.6, "black"))
     realised = Line2D(
         [], [], color=speed_cmap(0.7), linewidth=2.6, label="realised trajectory (colour: speed)"
     )
