@@ -114,30 +114,55 @@ def upsilon_phi_integral(field: PotentialField, xy_m: np.ndarray) -> tuple[float
     return by_length, by_potential
 
 
+#: Every this many points of a are scanned first (:func:`_directed_hausdorff_sq`).
+_HAUSDORFF_STRIDE = 16
+
+
+@njit(cache=True)
+def _nearest_sq(x, y, b, origin, bound):
+    """(squared distance, index) of the point of b nearest (x, y), scanning outwards from
+    `origin`; stops early at the first point within `bound` (squared)."""
+    m = b.shape[0]
+    if m == 0:
+        return np.inf, origin
+    nearest = (x - b[origin, 0]) ** 2 + (y - b[origin, 1]) ** 2
+    nearest_j = origin
+    if nearest <= bound:
+        return nearest, nearest_j
+    for t in range(1, m):
+        up, down = origin + t, origin - t
+        if up >= m and down < 0:
+            break
+        for j in (up, down):
+            if 0 <= j < m:
+                d = (x - b[j, 0]) ** 2 + (y - b[j, 1]) ** 2
+                if d < nearest:
+                    nearest = d
+                    nearest_j = j
+                    if d <= bound:
+                        return nearest, nearest_j
+    return nearest, nearest_j
+
+
 @njit(cache=True)
 def _directed_hausdorff_sq(a, b):
     """``max_i min_j |a_i - b_j|^2``, exact, with the early break of Taha & Hanbury.
 
     A point of a stops its scan of b as soon as some b_j is closer than the running maximum
-    (it cannot raise it); the scan starts at the previous point's nearest b_j, which for two
-    paths traversed in the same direction is usually next to this point's.
+    (it cannot raise it). The scan runs outwards from the previous point's nearest b_j, which
+    for two paths traversed in the same direction is usually next to this point's; every
+    :data:`_HAUSDORFF_STRIDE`-th point of a goes first, so the running maximum is near the
+    final one early (a point scanned before it would scan all of b). Neither order changes
+    the result: each point's minimum is exact whenever it can raise the maximum.
     """
     worst = 0.0
-    origin = 0
-    m = b.shape[0]
-    for i in range(a.shape[0]):
-        nearest = np.inf
-        nearest_j = origin
-        for t in range(m):
-            j = (origin + t) % m
-            d = (a[i, 0] - b[j, 0]) ** 2 + (a[i, 1] - b[j, 1]) ** 2
-            if d < nearest:
-                nearest = d
-                nearest_j = j
-                if d <= worst:
-                    break
-        origin = nearest_j
-        worst = max(worst, nearest)
+    for first in (True, False):
+        origin = 0
+        for i in range(a.shape[0]):
+            if (i % _HAUSDORFF_STRIDE == 0) != first:
+                continue
+            nearest, origin = _nearest_sq(a[i, 0], a[i, 1], b, origin, worst)
+            worst = max(worst, nearest)
     return worst
 
 
