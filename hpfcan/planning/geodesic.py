@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hpfcan.planning.fast_marching import MarchedField, march
+from hpfcan.planning.potential import interior_cells
 from hpfcan.planning.trajectory import _trace
 from hpfcan.scenario.grid import cell_index
 
@@ -194,6 +195,7 @@ def trace_geodesic(
     grad_x, grad_y = T.face_gradients()
     resolution_m = T.resolution_m
     blocked = ~np.isfinite(T.hi)
+    interior = interior_cells(~blocked)
     max_steps = int(math.ceil(max_length_m / step_m))
     out = np.empty((max_steps + 2, 2))
     pieces = []
@@ -204,6 +206,7 @@ def trace_geodesic(
             grad_x,
             grad_y,
             blocked,
+            interior,
             float(resolution_m),
             float(point[0]),
             float(point[1]),

@@ -499,6 +499,18 @@ class PotentialField:
     refinements: int = 0
 
 
+def interior_cells(free: np.ndarray) -> np.ndarray:
+    """Cells (ny, nx) bool whose 3 x 3 block of cells is all `free` (the room's border cells
+    never are): a segment shorter than a cell from such a cell meets no other cell."""
+    free = np.asarray(free, dtype=bool)
+    inner = np.zeros_like(free)
+    ny, nx = free.shape
+    inner[1:-1, 1:-1] = np.logical_and.reduce(
+        [free[1 + dy : ny - 1 + dy, 1 + dx : nx - 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)]
+    )
+    return inner
+
+
 @dataclass(frozen=True, eq=False)
 class PotentialOperator:
     """Factored finite-volume operator of one conductivity map over one free region.
@@ -533,6 +545,16 @@ class PotentialOperator:
     def nodes(self) -> int:
         """Number of unknowns (free cells of the region)."""
         return self.laplacian.shape[0]
+
+    @cached_property
+    def blocked(self) -> np.ndarray:
+        """Cells outside the region (ny, nx) bool."""
+        return ~self.in_region
+
+    @cached_property
+    def interior(self) -> np.ndarray:
+        """:func:`interior_cells` of the region (ny, nx) bool."""
+        return interior_cells(self.in_region)
 
     @cached_property
     def factor(self) -> LDLFactor:

@@ -229,7 +229,20 @@ def _direction(gx, gy, h, x, y):
 
 
 @njit(cache=True)
-def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
+def _step_free(blocked, interior, h, x0, y0, x1, y1):
+    """:func:`_path_free` of a streamline step, at once True for a step shorter than half a
+    cell from a cell of `interior` (it stays inside that cell's 3 x 3 block of free cells,
+    with half a cell to spare for the round-off of the cell index)."""
+    ny, nx = interior.shape
+    iy, ix = int(y0 / h), int(x0 / h)
+    short = (x1 - x0) ** 2 + (y1 - y0) ** 2 < 0.25 * h * h
+    if short and 0 <= iy < ny and 0 <= ix < nx and interior[iy, ix]:
+        return True
+    return _path_free(blocked, h, x0, y0, x1, y1)
+
+
+@njit(cache=True)
+def _trace(gx, gy, blocked, interior, h, x0, y0, xg, yg, step, tol, max_steps, out):
     """Fill `out` with the streamline; return (number of points, status code)."""
     out[0, 0] = x0
     out[0, 1] = y0
@@ -259,7 +272,7 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
             else:
                 xn = x + ds * (d1x + 2 * d2x + 2 * d3x + d4x) / 6
                 yn = y + ds * (d1y + 2 * d2y + 2 * d3y + d4y) / 6
-            if _path_free(blocked, h, x, y, xn, yn):
+            if _step_free(blocked, interior, h, x, y, xn, yn):
                 moved = True
                 break
             # slide along the wall: drop the component of the step that enters the blocked
@@ -268,11 +281,11 @@ def _trace(gx, gy, blocked, h, x0, y0, xg, yg, step, tol, max_steps, out):
                 first_x, first_y, second_x, second_y = xn, y, x, yn
             else:
                 first_x, first_y, second_x, second_y = x, yn, xn, y
-            if _path_free(blocked, h, x, y, first_x, first_y):
+            if _step_free(blocked, interior, h, x, y, first_x, first_y):
                 xn, yn = first_x, first_y
                 moved = True
                 break
-            if _path_free(blocked, h, x, y, second_x, second_y):
+            if _step_free(blocked, interior, h, x, y, second_x, second_y):
                 xn, yn = second_x, second_y
                 moved = True
                 break
@@ -323,7 +336,8 @@ def trace_streamline(
     n, code = _trace(
         field.grad_x,
         field.grad_y,
-        ~op.in_region,
+        op.blocked,
+        op.interior,
         op.resolution_m,
         float(from_m[0]),
         float(from_m[1]),
