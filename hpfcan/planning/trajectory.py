@@ -384,7 +384,11 @@ def arc_length_m(xy_m: np.ndarray) -> np.ndarray:
 
 def point_at_arc_length(xy_m: np.ndarray, s_m: np.ndarray) -> np.ndarray:
     """Points (K, 2) at arc lengths `s_m` (K,) along the polyline (T, 2); clamped to its ends."""
-    s_vertices = arc_length_m(xy_m)
+    return _points_at(xy_m, arc_length_m(xy_m), s_m)
+
+
+def _points_at(xy_m: np.ndarray, s_vertices: np.ndarray, s_m: np.ndarray) -> np.ndarray:
+    """:func:`point_at_arc_length` given the vertices' arc lengths `s_vertices` (T,)."""
     keep = np.concatenate([[True], np.diff(s_vertices) > 0])
     return np.column_stack(
         [
@@ -396,12 +400,13 @@ def point_at_arc_length(xy_m: np.ndarray, s_m: np.ndarray) -> np.ndarray:
 
 def resample_by_arc_length(xy_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Points every `spacing_m` of arc length, end point included: (s (K,), xy (K, 2))."""
-    total = arc_length_m(xy_m)[-1]
+    s_vertices = arc_length_m(xy_m)
+    total = s_vertices[-1]
     count = int(np.floor(total / spacing_m + 1e-9)) + 1
     s = np.arange(count) * spacing_m
     if total - s[-1] > 1e-9:
         s = np.append(s, total)
-    return s, point_at_arc_length(xy_m, s)
+    return s, _points_at(xy_m, s_vertices, s)
 
 
 def jit_cache_is_warm() -> bool:
