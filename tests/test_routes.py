@@ -20,7 +20,7 @@ from hpfcan.planning.routes import (
     route_signature,
 )
 from hpfcan.planning.start_circle import sample_start_circle
-from hpfcan.planning.trajectory import trace_from_best_start
+from hpfcan.planning.trajectory import Trajectory, trace_from_best_start
 from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
@@ -275,3 +275,35 @@ def test_the_sandwich_rule_gives_the_branches_of_tracing_every_near_best_start(d
         forks += len(full) > 1
         skipped += len(every.paths) - len(sandwich.paths)
     assert forks >= 4 and skipped >= 10
+
+
+def test_a_traced_start_that_contradicts_the_sandwich_rule_makes_every_start_traced():
+    """A chosen path given a loop around an obstacle (another route than the starts on both
+    sides of it, which the rule would have passed over): the branches are then those of
+    tracing every near-best start, the chosen start a branch of its own."""
+    cfg = load_config(CONFIGS / "paper-cluttered.yaml")
+    ctx = build_context(cfg)
+    ws = ctx.workspace
+    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
+    start, goal = draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, 9, 1.0)
+    blind = solve_pair(ctx, start, goal).planners["blind"]
+    assert len(blind.branches) == 1 and blind.branches[0].starts > 5
+    anchor = ctx.anchors[0]
+    turn = np.linspace(0.0, 2 * np.pi, 64)
+    loop = anchor + 0.5 * np.column_stack([np.cos(turn), np.sin(turn)])
+    xy = blind.trajectory.xy_m
+    detour = np.vstack([xy[:1], loop, xy])
+    chosen = Trajectory(detour, "reached", blind.trajectory.start_angle_deg, 0.0)
+    trace = {
+        "step_m": ctx.step_m,
+        "goal_tolerance_m": ctx.goal_tolerance_m,
+        "max_length_m": ctx.max_length_m,
+    }
+    args = (blind.field, start, goal, blind.circle, ctx.anchors)
+    branches = find_branches(*args, chosen=chosen, **trace)
+    sandwich = _NearBest(*args, tuple(trace.values()), chosen, None, FORK_MERIT)
+    assert sandwich.branches(sandwich=True) is None  # the rule saw the contradiction
+    every = _NearBest(*args, tuple(trace.values()), chosen, None, FORK_MERIT)
+    assert _key(branches) == _key(every.branches(sandwich=False))
+    assert branches[0].index == blind.circle.best and branches[0].starts == 1
+    assert route_signature(detour, ctx.anchors) != blind.branches[0].signature
