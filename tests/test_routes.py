@@ -227,6 +227,12 @@ def test_near_best_arcs_are_the_runs_of_neighbours_on_the_circle():
     assert near_best_arcs(np.array([0]), 1) == [([0], False)]
 
 
+@pytest.fixture(scope="module")
+def default_room():
+    cfg = load_config(CONFIGS / "paper-cluttered.yaml")
+    return cfg, build_context(cfg)
+
+
 def _near_best(ctx, planner, start, goal):
     limits = (ctx.step_m, ctx.goal_tolerance_m, ctx.max_length_m)
     return _NearBest(
@@ -246,14 +252,15 @@ def _key(branches):
     return [(b.signature, b.index, b.starts, b.rho_share, b.merit) for b in branches]
 
 
-def test_the_sandwich_rule_gives_the_branches_of_tracing_every_near_best_start(diagonal):
+def test_the_sandwich_rule_gives_the_branches_of_tracing_every_near_best_start(
+    diagonal, default_room
+):
     """Streamlines do not cross, so the starts between two whose paths take one route within
     the continuity distance need no trace. On Monte-Carlo pairs of the default scenario (forks
     among them) and on the mirror fork, the branches equal those of tracing every near-best
     start and testing each neighbour (signatures, indices, counts, merits, paths), with fewer
     starts traced."""
-    cfg = load_config(CONFIGS / "paper-cluttered.yaml")
-    ctx = build_context(cfg)
+    cfg, ctx = default_room
     ws = ctx.workspace
     free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
     draws = [draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, t, 1.0) for t in range(1, 9)]
@@ -277,12 +284,13 @@ def test_the_sandwich_rule_gives_the_branches_of_tracing_every_near_best_start(d
     assert forks >= 4 and skipped >= 10
 
 
-def test_a_traced_start_that_contradicts_the_sandwich_rule_makes_every_start_traced():
+def test_a_traced_start_that_contradicts_the_sandwich_rule_makes_every_start_traced(
+    default_room,
+):
     """A chosen path given a loop around an obstacle (another route than the starts on both
     sides of it, which the rule would have passed over): the branches are then those of
     tracing every near-best start, the chosen start a branch of its own."""
-    cfg = load_config(CONFIGS / "paper-cluttered.yaml")
-    ctx = build_context(cfg)
+    cfg, ctx = default_room
     ws = ctx.workspace
     free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
     start, goal = draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, 9, 1.0)
