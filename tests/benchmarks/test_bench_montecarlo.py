@@ -199,7 +199,7 @@ def test_bench_block_size(benchmark):
 def test_bench_time_per_trajectory_vs_grid(benchmark, resolution_m):
     base = load_config()
     workspace = WorkspaceConfig.model_validate(
-        {**base.workspace.model_dump(), "resolution_m": resolution_m}
+        {**base.workspace.model_dump(exclude_unset=True), "resolution_m": resolution_m}
     )
     cfg = base.model_copy(update={"workspace": workspace})
 
