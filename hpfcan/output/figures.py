@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import gc
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +57,7 @@ __all__ = [
     "COLORS",
     "LABELS",
     "pyplot",
+    "load_matplotlib",
     "save_figure",
     "snr_color_limits",
     "room_layout",
@@ -210,6 +212,24 @@ def pyplot():
     return plt
 
 
+def load_matplotlib() -> None:
+    """Import every matplotlib module the figures use and load the default font, so that
+    processes forked afterwards (:mod:`hpfcan.output.forked`) start drawing at once."""
+    pyplot()  # the Agg backend and the project's font sizes
+    import matplotlib.collections  # noqa: F401 - what the figures import when drawn
+    import matplotlib.colorbar  # noqa: F401
+    import matplotlib.contour  # noqa: F401
+    import matplotlib.patheffects  # noqa: F401
+    import matplotlib.ticker  # noqa: F401
+    from matplotlib import font_manager
+
+    font_manager.get_font(font_manager.findfont(font_manager.FontProperties()))
+
+
+#: PDF metadata: no creation date, so that the same figure is the same bytes on every run.
+PDF_METADATA = {"CreationDate": None}
+
+
 @without_cyclic_gc
 def save_figure(
     fig, path_without_suffix: str | Path, formats: Sequence[str] = ("pdf", "png")
@@ -218,7 +238,8 @@ def save_figure(
 
     The figure is laid out and drawn once: a PNG is the Agg canvas of that one draw (at
     :data:`PNG_DPI`, written by :func:`hpfcan.output.png.write_png`), and a PDF reuses the
-    layout it computed.
+    layout it computed. Each file is written under a temporary name beside it and renamed
+    into place, so no half-written figure is ever left.
     """
     from hpfcan.output.png import write_png
 
@@ -233,13 +254,25 @@ def save_figure(
         if suffix == "png":
             fig.set_dpi(PNG_DPI)
             fig.canvas.draw()
-            write_png(path, np.asarray(fig.canvas.buffer_rgba()), PNG_DPI)
+            pixels = np.asarray(fig.canvas.buffer_rgba())
+            _write_atomic(path, lambda tmp, pixels=pixels: write_png(tmp, pixels, PNG_DPI))
         else:
-            fig.savefig(path)
+            _write_atomic(path, lambda tmp: fig.savefig(tmp, format="pdf", metadata=PDF_METADATA))
         fig.set_layout_engine("none")  # keep the positions the first draw computed
         paths[suffix] = path
     pyplot().close(fig)
     return [paths[suffix] for suffix in formats]
+
+
+def _write_atomic(path: Path, write) -> None:
+    """`write(tmp)` a hidden file beside `path`, then rename it to `path` (removed on error)."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 # --------------------------------------------------------------------------- maps

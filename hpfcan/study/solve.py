@@ -170,16 +170,6 @@ def run_solve(
         if formats:
             t0 = time.perf_counter()
             _write_figures(ctx, pair, candidates, stage / "figures", formats)
-            if csi is not None:
-                from hpfcan.output.figures import save_figure
-                from hpfcan.output.prediction_figure import prediction_figure
-
-                prediction = csi_state(ctx).prediction
-                save_figure(
-                    prediction_figure(ctx, pair, prediction),
-                    stage / "figures" / "prediction",
-                    formats,
-                )
             timings["figures_s"] = time.perf_counter() - t0
         manifest = {
             **meta,
@@ -243,21 +233,50 @@ def _pair_config(ctx: PlanningContext, trajectory_id: int) -> ScenarioConfig:
     return cfg.model_copy(update={"agent": agent})
 
 
-def _write_figures(ctx, pair, candidates, folder: Path, formats: Sequence[str]) -> None:
-    """The solve figures: Fig. 3 (solve), Fig. 4 (start_circle), channel, robot, geodesic."""
-    from hpfcan.output.figures import (
-        channel_figure,
-        geodesic_figure,
-        robot_figure,
-        save_figure,
-        solve_figure,
-        start_circle_figure,
-    )
+#: Relative cost of drawing each solve figure (CPU seconds on the default scenario, PNG): how
+#: :func:`hpfcan.output.forked.split_jobs` balances them over the cores.
+FIGURE_COSTS = {
+    "solve": 0.29,
+    "robot": 0.30,
+    "channel": 0.24,
+    "geodesic": 0.18,
+    "start_circle": 0.16,
+    "prediction": 0.45,
+}
 
-    save_figure(solve_figure(ctx, pair), folder / "solve", formats)
+
+def _write_figures(
+    ctx, pair, candidates, folder: Path, formats: Sequence[str], workers: int | None = None
+) -> None:
+    """The solve figures: Fig. 3 (solve), Fig. 4 (start_circle), channel, robot, geodesic and
+    with a ``csi`` section the prediction figure, drawn in parallel in `workers` processes
+    (default: the usable cores; :func:`hpfcan.output.forked.run_forked`, the same files as
+    drawn in turn)."""
+    from hpfcan.output import figures
+    from hpfcan.output.forked import Job, run_forked
+    from hpfcan.study.resources import usable_cores
+
+    figures.load_matplotlib()  # once, before the fork: every child starts with it
     title = f"{ctx.cfg.name}: rho on the start circle S and the Upsilon of the paths from it"
-    save_figure(start_circle_figure(candidates, title), folder / "start_circle", formats)
-    save_figure(channel_figure(ctx), folder / "channel", formats)
-    save_figure(robot_figure(ctx, pair), folder / "robot", formats)
+    drawn = {
+        "solve": lambda: figures.solve_figure(ctx, pair),
+        "start_circle": lambda: figures.start_circle_figure(candidates, title),
+        "channel": lambda: figures.channel_figure(ctx),
+        "robot": lambda: figures.robot_figure(ctx, pair),
+    }
     if "geodesic" in pair.extras:
-        save_figure(geodesic_figure(ctx, pair), folder / "geodesic", formats)
+        drawn["geodesic"] = lambda: figures.geodesic_figure(ctx, pair)
+    if ctx.cfg.csi is not None:
+        from hpfcan.output.prediction_figure import prediction_figure
+
+        prediction = csi_state(ctx).prediction
+        drawn["prediction"] = lambda: prediction_figure(ctx, pair, prediction)
+
+    def job(name, draw):
+        return Job(
+            f"figure {name}",
+            FIGURE_COSTS[name],
+            lambda: figures.save_figure(draw(), folder / name, formats),
+        )
+
+    run_forked([job(name, draw) for name, draw in drawn.items()], workers or usable_cores())

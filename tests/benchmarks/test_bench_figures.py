@@ -1,19 +1,25 @@
-"""Cost of the `hpfcan solve` figures against the rest of a solve (run by `make bench`).
+"""Share of the `hpfcan solve` figures in a solve's time, per shipped scenario (`make bench`).
 
-The target: the figures under a third of a solve's time. Each run is a fresh process
-(:mod:`tests.benchmarks.solve_figures_run`), so the figures carry the import of matplotlib and
-its first-use set-up, as in a real `hpfcan solve`. The current figures (fixed geometry,
-:mod:`hpfcan.output.sheet`) and the baseline (constrained layout,
-:mod:`tests.benchmarks.constrained_figures_baseline`) are run alternately in the same
-benchmark, on the same machine load; the least of ``ROUNDS`` runs of each is kept. The machine
-running the benchmarks is shared, so CPU times (``time.process_time``) are the numbers to
-compare; wall times are recorded beside them.
+The target: the figures under a third of the wall time of the whole solve process. Each run
+is a fresh process (:mod:`tests.benchmarks.solve_figures_run`: interpreter start, imports,
+compute, figures), so the figures carry the import of matplotlib and its first-use set-up,
+as in a real `hpfcan solve`. Three variants run alternately in the same benchmark, on the
+same machine load; of each number the least of ``ROUNDS`` runs is kept:
 
-``extra_info`` of each benchmark (in ``bench/out/benchmarks.json``): for ``current`` and
-``baseline``, ``compute_cpu_s`` / ``compute_wall_s`` (context, pair and tables:
-``run_solve`` without figures), ``figures_cpu_s`` / ``figures_wall_s``, ``process_cpu_s``
-(the whole process: interpreter start, imports, compute, figures) and ``figure_share``
-(figures CPU over figures plus compute CPU) and ``figure_share_of_process``.
+- ``baseline``: the constrained-layout figures of before
+  (:mod:`tests.benchmarks.constrained_figures_baseline`), drawn in turn;
+- ``serial``: today's figures drawn in turn;
+- ``current``: today's figures as `hpfcan solve` draws them, in forked children on the
+  usable cores.
+
+Written to ``bench/out/solve_figures.{json,md}`` (the table also printed) and to each
+benchmark's ``extra_info`` in ``bench/out/benchmarks.json``: per variant ``process_wall_s``
+(the whole process, measured from outside), ``figures_wall_s`` (from the end of the compute
+to the last figure written), ``share_wall`` (their ratio, the target's number),
+``compute_cpu_s``, ``figures_cpu_s`` (children included) and ``process_cpu_s`` and
+``share_cpu`` (figures over the whole process's CPU), with the load average at the end.
+The machine running the benchmarks may be shared: wall times there are inflated by the
+load; CPU times are the numbers to compare between variants.
 """
 
 from __future__ import annotations
@@ -28,16 +34,25 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENARIOS = ("paper-cluttered", "office-rooms", "paper-winner")
-VARIANTS = ("baseline", "current")
+OUT_DIR = ROOT / "bench" / "out"
+SCENARIOS = ("smoke", "paper-cluttered", "office-rooms", "paper-winner")
+VARIANTS = ("baseline", "serial", "current")
 ROUNDS = 2
+RESULTS: list[dict] = []
 
 
 def _run(config: Path, variant: str, formats: str, out: Path) -> dict:
     wall0 = time.perf_counter()
     result = subprocess.run(
-        [sys.executable, "-m", "tests.benchmarks.solve_figures_run", str(config), variant,
-         formats, str(out)],
+        [
+            sys.executable,
+            "-m",
+            "tests.benchmarks.solve_figures_run",
+            str(config),
+            variant,
+            formats,
+            str(out),
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -62,17 +77,53 @@ def test_bench_solve_figures(benchmark, tmp_path, scenario, formats):
                 runs[variant].append(_run(config, variant, formats, out))
 
     benchmark.pedantic(alternate, rounds=1, iterations=1)
-    info = {"formats": formats}
+    info = {"scenario": scenario, "formats": formats, "load_average": os.getloadavg()}
     for variant, numbers in runs.items():
         best = {key: min(n[key] for n in numbers) for key in numbers[0]}
-        best["figure_share"] = best["figures_cpu_s"] / (
-            best["figures_cpu_s"] + best["compute_cpu_s"]
-        )
-        best["figure_share_of_process"] = best["figures_cpu_s"] / best["process_cpu_s"]
+        best["share_wall"] = best["figures_wall_s"] / best["process_wall_s"]
+        best["share_cpu"] = best["figures_cpu_s"] / best["process_cpu_s"]
         info[variant] = best
     benchmark.extra_info.update(info)
+    RESULTS.append(info)
+    names = {"solve", "start_circle", "channel", "robot", "geodesic"}
+    expected = {f"{name}.{suffix}" for name in names for suffix in formats.split(",")}
     for variant in VARIANTS:
-        written = sorted(p.name for p in (tmp_path / f"{variant}-0" / "figures").iterdir())
-        expected = {f"{name}.{suffix}" for name in ("solve", "start_circle", "channel", "robot",
-                                                    "geodesic") for suffix in formats.split(",")}
-        assert set(written) == expected
+        written = {p.name for p in (tmp_path / f"{variant}-0" / "figures").iterdir()}
+        assert written == expected, variant
+    for name in sorted(expected):  # drawn in forked children: the same bytes as in turn
+        serial = (tmp_path / "serial-0" / "figures" / name).read_bytes()
+        assert (tmp_path / "current-0" / "figures" / name).read_bytes() == serial, name
+
+
+def test_bench_solve_figures_report(benchmark, capsys):
+    """Write bench/out/solve_figures.{json,md} (needs the runs above)."""
+    if not RESULTS:
+        pytest.skip("run the whole module: the report needs the runs")
+    lines = [
+        "# Figures' share of `hpfcan solve` (target: under a third of the wall time)",
+        "",
+        f"Fresh process per run, best of {ROUNDS} alternating rounds; load average at the end "
+        "of each scenario's runs. Wall [s] of the whole process and of the figures; CPU [s] "
+        "of the figures (forked children included) and of the whole process.",
+        "",
+        "| scenario | formats | variant | process wall | figures wall | share (wall) | "
+        "figures CPU | process CPU | share (CPU) | load |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for info in RESULTS:
+        for variant in VARIANTS:
+            row = info[variant]
+            lines.append(
+                f"| {info['scenario']} | {info['formats']} | {variant} | "
+                f"{row['process_wall_s']:.2f} | {row['figures_wall_s']:.2f} | "
+                f"{100 * row['share_wall']:.0f} % | {row['figures_cpu_s']:.2f} | "
+                f"{row['process_cpu_s']:.2f} | {100 * row['share_cpu']:.0f} % | "
+                f"{info['load_average'][0]:.1f} |"
+            )
+    text = "\n".join(lines) + "\n"
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    (OUT_DIR / "solve_figures.json").write_text(json.dumps(RESULTS, indent=2) + "\n")
+    (OUT_DIR / "solve_figures.md").write_text(text)
+    with capsys.disabled():
+        print("\n" + text)
