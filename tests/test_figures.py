@@ -128,7 +128,10 @@ def test_other_solve_figures_list_their_lines(solved):
     assert any(t.startswith("realised trajectory") for t in texts)
     assert any(t.startswith("planned streamline") for t in texts)
     ax_map = fig.get_axes()[0]
-    assert ax_map.get_images()[0].get_cmap().name == "Greys_r"  # speed colours stay readable
+    rgba = ax_map.get_images()[0].get_array()  # the map's cells, coloured (RGBA bytes)
+    shown = rgba[rgba[..., 3] > 0]
+    assert len(shown) and (shown[:, 0] == shown[:, 1]).all() and (shown[:, 1] == shown[:, 2]).all()
+    assert len(np.unique(shown[:, 0])) > 20  # grey levels of the SNR: speed colours stay readable
     figures.pyplot().close(fig)
 
 

@@ -409,18 +409,25 @@ def draw_snr_map(
     dcz_contour: bool = True,
     cmap: str = "viridis",
 ):
-    """SNR map [dB] over the room with obstacles, the BS and (dashed) the DCZ boundary."""
+    """SNR map [dB] over the room with obstacles, the BS and (dashed) the DCZ boundary.
+
+    Returns the map's colour scale (a ScalarMappable, for its colour bar). The map is one
+    image of RGBA bytes coloured here, cell by cell: matplotlib then only repeats pixels,
+    instead of resampling an image of floats and converting every pixel of it to bytes.
+    """
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
     width, height = ctx.workspace.size_m
     free = ~ctx.workspace.blocked
     low, high, _ = limits or snr_color_limits([snr_db], free)
     shown = np.where(free, snr_db, np.nan)
-    image = ax.imshow(
-        shown,
+    scale = ScalarMappable(Normalize(low, high), colormaps[cmap])
+    ax.imshow(
+        scale.to_rgba(np.ma.masked_invalid(shown), bytes=True),
         origin="lower",
         extent=(0, width, 0, height),
-        cmap=cmap,
-        vmin=low,
-        vmax=high,
         interpolation="nearest",
     )
     if dcz_contour and np.nanmin(shown) <= ctx.cfg.planner.dcz_threshold_db < np.nanmax(shown):
@@ -452,7 +459,7 @@ def draw_snr_map(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title, y=1.0)  # a fixed place: no search for tick labels above the axes
-    return image
+    return scale
 
 
 def _sheet(width_in: float):
