@@ -170,3 +170,12 @@ def test_a_figure_failing_in_a_child_is_one_error_line_and_the_old_results_stay(
     ]
     assert {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left
+
+
+def test_the_heap_is_frozen_while_the_jobs_run_and_thawed_after(tmp_path):
+    """The collections between figures then traverse only the figures' own objects."""
+    import gc
+
+    seen = []
+    run_forked([Job("here", 1.0, lambda: seen.append(gc.get_freeze_count()))], workers=1)
+    assert seen[0] > 1000 and gc.get_freeze_count() == 0

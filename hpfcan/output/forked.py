@@ -7,6 +7,11 @@ earlier group), runs the first group in this process and each other group in a c
 from it. A child shares every computed array and the imported matplotlib without copying
 them (copy-on-write), so it starts drawing at once; nothing is pickled on the way in.
 
+The heap that exists when the jobs start is frozen (``gc.freeze``) while they run: the
+collections that free each figure's reference cycles then traverse only the jobs' own
+objects (a full collection over a solve's heap, some 2 x 10^5 objects, costs about 0.1 s,
+per figure), and the children's collections leave the shared pages unwritten.
+
 A job's outcome does not depend on where it runs: the same code draws the same pixels, so
 the files are the same bytes as drawn in turn. Failures surface as they would in turn:
 
@@ -28,6 +33,7 @@ the jobs run here in turn.
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import pickle
 import signal
@@ -66,10 +72,18 @@ def split_jobs(jobs: Sequence[Job], workers: int) -> list[list[Job]]:
 
 def run_forked(jobs: Sequence[Job], workers: int) -> None:
     """Run every job of `jobs`, in `workers` processes (this one and forked children)."""
-    groups = split_jobs(jobs, workers)
+    gc.freeze()
+    try:
+        _run_groups(split_jobs(jobs, workers))
+    finally:
+        gc.unfreeze()
+
+
+def _run_groups(groups: list[list[Job]]) -> None:
     if len(groups) == 1 or not hasattr(os, "fork"):
-        for job in jobs:
-            job.run()
+        for group in groups:
+            for job in group:
+                job.run()
         return
     children: list[tuple[int, int, list[Job]]] = []  # (pid, read end of its pipe, its jobs)
     try:
