@@ -345,7 +345,7 @@ def _gain_figure(results: dict) -> list:
             ax.set_xscale("log")
             ax.set_xlabel("prior SNR measurements n (random cells, 2 dB noise)")
             ax.set_ylabel(f"share of the full-CSI {what} [%]")
-            ax.set_title(f"{room}: {what} bought by n measurements")
+            ax.set_title(f"{room}:\n{what} bought by n measurements")  # fits the panel
             ax.grid(alpha=0.3)
         axes[0, col].legend(fontsize=7.5, loc="best")
     path = out(NAME, "partial-csi-gain")
