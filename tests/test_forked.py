@@ -179,3 +179,19 @@ def test_the_heap_is_frozen_while_the_jobs_run_and_thawed_after(tmp_path):
     seen = []
     run_forked([Job("here", 1.0, lambda: seen.append(gc.get_freeze_count()))], workers=1)
     assert seen[0] > 1000 and gc.get_freeze_count() == 0
+
+
+def test_forking_beside_other_threads_warns_nothing():
+    """Python 3.12+ warns on a fork beside other threads (BLAS's pool is always there)."""
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            run_forked([Job("here", 2.0, lambda: None), Job("there", 1.0, lambda: None)], 2)
+    finally:
+        stop.set()
+        other.join()

@@ -105,7 +105,12 @@ def _run_groups(groups: list[list[Job]]) -> None:
 def _fork(group: list[Job]) -> tuple[int, int, list[Job]]:
     """Fork a child that runs `group` and reports on a pipe; return (pid, read end, group)."""
     read_fd, write_fd = os.pipe()
-    pid = os.fork()
+    with warnings.catch_warnings():
+        # Python 3.12+ warns on every fork of a process with more than one OS thread: here
+        # the others are BLAS's idle pool (OpenBLAS resets it in a child), and a child only
+        # draws with modules already imported, so it waits on no lock another thread holds.
+        warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
+        pid = os.fork()
     if pid == 0:  # the child: never returns
         os.close(read_fd)
         _child(group, write_fd)
