@@ -233,15 +233,16 @@ def _pair_config(ctx: PlanningContext, trajectory_id: int) -> ScenarioConfig:
     return cfg.model_copy(update={"agent": agent})
 
 
-#: Relative cost of drawing each solve figure (CPU seconds on the default scenario, PNG): how
-#: :func:`hpfcan.output.forked.split_jobs` balances them over the cores.
+#: What drawing each solve figure costs, relatively (CPU seconds of one PNG on the default
+#: scenario, the prediction figure on experiments/partial-csi): how
+#: :func:`hpfcan.output.forked.split_jobs` balances the figures over the cores.
 FIGURE_COSTS = {
-    "solve": 0.29,
+    "solve": 0.30,
     "robot": 0.30,
-    "channel": 0.24,
+    "channel": 0.22,
     "geodesic": 0.18,
-    "start_circle": 0.16,
-    "prediction": 0.45,
+    "start_circle": 0.15,
+    "prediction": 0.35,
 }
 
 
