@@ -75,13 +75,13 @@ def test_a_bug_in_a_child_keeps_its_type_and_traceback():
 
 
 class _UnpicklableError(Exception):
-    def __init__(self, a, b):
-        super().__init__(f"{a} and {b}")
+    def __reduce__(self):
+        raise TypeError("this exception cannot be pickled")
 
 
 def test_an_exception_that_cannot_travel_becomes_one_message():
     with pytest.raises(ResultsError, match="figure there: _UnpicklableError: x and y"):
-        run_forked(_child_raises(_UnpicklableError("x", "y")), workers=2)
+        run_forked(_child_raises(_UnpicklableError("x and y")), workers=2)
 
 
 def test_a_child_killed_by_a_signal_is_named():
@@ -154,18 +154,23 @@ def test_a_figure_failing_in_a_child_is_one_error_line_and_the_old_results_stay(
     before = {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     monkeypatch.setattr(resources, "usable_cores", lambda: 2)
 
+    from hpfcan.study.solve import FIGURE_COSTS
+
+    names = ("solve", "start_circle", "channel", "robot", "geodesic")  # as solve draws them
+    figure_jobs = [Job(name, FIGURE_COSTS[name], None) for name in names]
+    name = split_jobs(figure_jobs, 2)[1][0].name  # a figure a child draws
     failed_in = tmp_path.parent / "failed-in"
 
     def disk_full(*args):
         failed_in.write_text(str(os.getpid()))
-        raise OSError(errno.ENOSPC, "No space left on device", str(out / "figures/channel.png"))
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / f"figures/{name}.png"))
 
-    monkeypatch.setattr(figures, "channel_figure", disk_full)
+    monkeypatch.setattr(figures, f"{name}_figure", disk_full)
     result = _run_solve(out, "--overwrite")
     assert int(failed_in.read_text()) != os.getpid()  # it failed in a forked child
     assert result.exit_code == 1
     assert result.output.strip().splitlines() == [
-        f"error: {out}/figures/channel.png: No space left on device (the disk is full; free "
+        f"error: {out}/figures/{name}.png: No space left on device (the disk is full; free "
         "some space and run the command again)"
     ]
     assert {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
