@@ -135,6 +135,20 @@ def test_other_solve_figures_list_their_lines(solved):
     figures.pyplot().close(fig)
 
 
+def test_a_small_upsilon_gets_a_linear_axis_with_short_tick_labels(solved):
+    """Below SYMLOG_FROM a symlog axis would label only its limits (0.636468, -0.030308)."""
+    ctx, pair = solved
+    fig = figures.geodesic_figure(ctx, pair)
+    fig.canvas.draw()
+    ax_ups = fig.get_axes()[1]
+    assert max(np.nanmax(line.get_ydata()) for line in ax_ups.get_lines()) < figures.SYMLOG_FROM
+    assert ax_ups.get_yscale() == "linear"
+    labels = [t.get_text().replace("\u2212", "-") for t in ax_ups.get_yticklabels() if t.get_text()]
+    assert len(labels) >= 4
+    assert all(len(text.lstrip("-").replace(".", "")) <= 3 for text in labels), labels
+    figures.pyplot().close(fig)
+
+
 def test_snr_distribution_legend_has_every_method():
     snr = {m: np.linspace(-10, 20, 50) for m in ("blind", "blind_zf", "aware", "aware_zf")}
     fig = figures.snr_distribution_figure(snr, 0.0, dict.fromkeys(snr, 0.2), "t")

@@ -1016,6 +1016,10 @@ def robot_figure(ctx, pair):
 
 #: Labelled minor ticks of the symlog Upsilon axis in each decade (2, 5, 20, 50, ...).
 SYMLOG_MINOR_SUBS = (2.0, 5.0)
+#: The running Upsilon axis is symlog (linear up to SYMLOG_LINTHRESH) when Upsilon grows past
+#: SYMLOG_FROM; below, a symlog axis would show only its limits, as long raw numbers.
+SYMLOG_LINTHRESH = 1.0
+SYMLOG_FROM = 10.0
 #: The Upsilon plot of the geodesic figure [in]: beside the map, or below a wide room's map.
 UPSILON_W_IN = 5.0
 UPSILON_H_STACKED_IN = 3.4
@@ -1092,10 +1096,12 @@ def geodesic_figure(ctx, pair):
     unit = "m/(bit/s/Hz)" if metric == "eta" else "m"
     ax_ups.set_xlabel("arc length along the path s [m]")
     ax_ups.set_ylabel(f"running Upsilon [{unit}]")
-    ax_ups.set_yscale("symlog", linthresh=1.0, subs=SYMLOG_MINOR_SUBS)
-    plain = FuncFormatter(lambda value, _: f"{value:g}")
-    ax_ups.yaxis.set_major_formatter(plain)
-    ax_ups.yaxis.set_minor_formatter(plain)  # 2, 5, 20, 50: every labelled tick a number
+    drawn = [line.get_ydata() for line in ax_ups.get_lines()]
+    if max((np.nanmax(y, initial=0.0) for y in drawn), default=0.0) > SYMLOG_FROM:
+        ax_ups.set_yscale("symlog", linthresh=SYMLOG_LINTHRESH, subs=SYMLOG_MINOR_SUBS)
+        plain = FuncFormatter(lambda value, _: f"{value:g}")
+        ax_ups.yaxis.set_major_formatter(plain)
+        ax_ups.yaxis.set_minor_formatter(plain)  # 2, 5, 20, 50: every labelled tick a number
     ax_ups.set_title(f"Upsilon along each path (fast marching: {geodesic.travel_time:.4g})", y=1.0)
     ax_ups.grid(alpha=0.3)
     sheet.legend(
