@@ -13,7 +13,9 @@ of both parts and the CPU of the whole process.
 
 A fresh process per run, so that the figures carry what a real solve pays for them:
 importing matplotlib and its first-use set-up (fonts, colour maps). CPU times count this
-process (``time.process_time``) and the children it forked and reaped (``RUSAGE_CHILDREN``).
+process (``time.process_time``) and the children it forked and reaped (``RUSAGE_CHILDREN``);
+``figures_self_cpu_s`` and ``process_self_cpu_s`` count this process alone: on idle cores, the
+critical path (the children draw meanwhile, each on a core of its own).
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
     cpu1, wall1 = _tree_cpu_s(), time.perf_counter()
     ctx, pair = outcome.context, outcome.pair
     candidates = candidates_frame(ctx, pair)
-    cpu2, wall2 = _tree_cpu_s(), time.perf_counter()
+    cpu2, wall2, self2 = _tree_cpu_s(), time.perf_counter(), time.process_time()
     folder = Path(out) / "figures"
     kinds = tuple(formats.split(","))
     if variant == "baseline":
@@ -73,13 +75,15 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
         _write_figures(
             ctx, pair, candidates, folder, kinds, workers=1 if variant == "serial" else None
         )
-    cpu3, wall3 = _tree_cpu_s(), time.perf_counter()
+    cpu3, wall3, self3 = _tree_cpu_s(), time.perf_counter(), time.process_time()
     return {
         "compute_cpu_s": cpu1 - cpu0,
         "compute_wall_s": wall1 - wall0,
         "figures_cpu_s": cpu3 - cpu2,
         "figures_wall_s": wall3 - wall2,
         "process_cpu_s": _tree_cpu_s(),
+        "figures_self_cpu_s": self3 - self2,
+        "process_self_cpu_s": _cpu_s(resource.RUSAGE_SELF),
     }
 
 

@@ -17,9 +17,11 @@ benchmark's ``extra_info`` in ``bench/out/benchmarks.json``: per variant ``proce
 (the whole process, measured from outside), ``figures_wall_s`` (from the end of the compute
 to the last figure written), ``share_wall`` (their ratio, the target's number),
 ``compute_cpu_s``, ``figures_cpu_s`` (children included) and ``process_cpu_s`` and
-``share_cpu`` (figures over the whole process's CPU), with the load average at the end.
-The machine running the benchmarks may be shared: wall times there are inflated by the
-load; CPU times are the numbers to compare between variants.
+``share_cpu`` (figures over the whole process's CPU), ``figures_self_cpu_s``,
+``process_self_cpu_s`` and ``share_self_cpu`` (this process alone, without the forked
+children: what the wall share is on idle cores, where the children draw meanwhile), with
+the load average at the end. The machine running the benchmarks may be shared: wall times
+there are inflated by the load; CPU times are the numbers to compare between variants.
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ def test_bench_solve_figures(benchmark, tmp_path, scenario, formats):
         best = {key: min(n[key] for n in numbers) for key in numbers[0]}
         best["share_wall"] = best["figures_wall_s"] / best["process_wall_s"]
         best["share_cpu"] = best["figures_cpu_s"] / best["process_cpu_s"]
+        best["share_self_cpu"] = best["figures_self_cpu_s"] / best["process_self_cpu_s"]
         info[variant] = best
     benchmark.extra_info.update(info)
     RESULTS.append(info)
@@ -104,11 +107,14 @@ def test_bench_solve_figures_report(benchmark, capsys):
         "",
         f"Fresh process per run, best of {ROUNDS} alternating rounds; load average at the end "
         "of each scenario's runs. Wall [s] of the whole process and of the figures; CPU [s] "
-        "of the figures (forked children included) and of the whole process.",
+        "of the figures (forked children included) and of the whole process; the same for the "
+        "main process alone (the children draw meanwhile: its share is the wall share on idle "
+        "cores).",
         "",
         "| scenario | formats | variant | process wall | figures wall | share (wall) | "
-        "figures CPU | process CPU | share (CPU) | load |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "figures CPU | process CPU | share (CPU) | figures CPU, main process | "
+        "share (CPU, main process) | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for info in RESULTS:
         for variant in VARIANTS:
@@ -118,6 +124,7 @@ def test_bench_solve_figures_report(benchmark, capsys):
                 f"{row['process_wall_s']:.2f} | {row['figures_wall_s']:.2f} | "
                 f"{100 * row['share_wall']:.0f} % | {row['figures_cpu_s']:.2f} | "
                 f"{row['process_cpu_s']:.2f} | {100 * row['share_cpu']:.0f} % | "
+                f"{row['figures_self_cpu_s']:.2f} | {100 * row['share_self_cpu']:.0f} % | "
                 f"{info['load_average'][0]:.1f} |"
             )
     text = "\n".join(lines) + "\n"
