@@ -128,7 +128,24 @@ def test_other_solve_figures_list_their_lines(solved):
     assert any(t.startswith("realised trajectory") for t in texts)
     assert any(t.startswith("planned streamline") for t in texts)
     ax_map = fig.get_axes()[0]
-    assert ax_map.get_images()[0].get_cmap().name == "Greys_r"  # speed colours stay readable
+    rgba = ax_map.get_images()[0].get_array()  # the map's cells, coloured (RGBA bytes)
+    shown = rgba[rgba[..., 3] > 0]
+    assert len(shown) and (shown[:, 0] == shown[:, 1]).all() and (shown[:, 1] == shown[:, 2]).all()
+    assert len(np.unique(shown[:, 0])) > 20  # grey levels of the SNR: speed colours stay readable
+    figures.pyplot().close(fig)
+
+
+def test_a_small_upsilon_gets_a_linear_axis_with_short_tick_labels(solved):
+    """Below SYMLOG_FROM a symlog axis would label only its limits (0.636468, -0.030308)."""
+    ctx, pair = solved
+    fig = figures.geodesic_figure(ctx, pair)
+    fig.canvas.draw()
+    ax_ups = fig.get_axes()[1]
+    assert max(np.nanmax(line.get_ydata()) for line in ax_ups.get_lines()) < figures.SYMLOG_FROM
+    assert ax_ups.get_yscale() == "linear"
+    labels = [t.get_text().replace("\u2212", "-") for t in ax_ups.get_yticklabels() if t.get_text()]
+    assert len(labels) >= 4
+    assert all(len(text.lstrip("-").replace(".", "")) <= 3 for text in labels), labels
     figures.pyplot().close(fig)
 
 

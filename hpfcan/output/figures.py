@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import gc
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +57,7 @@ __all__ = [
     "COLORS",
     "LABELS",
     "pyplot",
+    "load_matplotlib",
     "save_figure",
     "snr_color_limits",
     "room_layout",
@@ -210,6 +212,24 @@ def pyplot():
     return plt
 
 
+def load_matplotlib() -> None:
+    """Import every matplotlib module the figures use and load the default font, so that
+    processes forked afterwards (:mod:`hpfcan.output.forked`) start drawing at once."""
+    pyplot()  # the Agg backend and the project's font sizes
+    import matplotlib.collections  # noqa: F401 - what the figures import when drawn
+    import matplotlib.colorbar  # noqa: F401
+    import matplotlib.contour  # noqa: F401
+    import matplotlib.patheffects  # noqa: F401
+    import matplotlib.ticker  # noqa: F401
+    from matplotlib import font_manager
+
+    font_manager.get_font(font_manager.findfont(font_manager.FontProperties()))
+
+
+#: PDF metadata: no creation date, so that the same figure is the same bytes on every run.
+PDF_METADATA = {"CreationDate": None}
+
+
 @without_cyclic_gc
 def save_figure(
     fig, path_without_suffix: str | Path, formats: Sequence[str] = ("pdf", "png")
@@ -218,7 +238,8 @@ def save_figure(
 
     The figure is laid out and drawn once: a PNG is the Agg canvas of that one draw (at
     :data:`PNG_DPI`, written by :func:`hpfcan.output.png.write_png`), and a PDF reuses the
-    layout it computed.
+    layout it computed. Each file is written under a temporary name beside it and renamed
+    into place, so no half-written figure is ever left.
     """
     from hpfcan.output.png import write_png
 
@@ -233,13 +254,25 @@ def save_figure(
         if suffix == "png":
             fig.set_dpi(PNG_DPI)
             fig.canvas.draw()
-            write_png(path, np.asarray(fig.canvas.buffer_rgba()), PNG_DPI)
+            pixels = np.asarray(fig.canvas.buffer_rgba())
+            _write_atomic(path, lambda tmp, pixels=pixels: write_png(tmp, pixels, PNG_DPI))
         else:
-            fig.savefig(path)
+            _write_atomic(path, lambda tmp: fig.savefig(tmp, format="pdf", metadata=PDF_METADATA))
         fig.set_layout_engine("none")  # keep the positions the first draw computed
         paths[suffix] = path
     pyplot().close(fig)
     return [paths[suffix] for suffix in formats]
+
+
+def _write_atomic(path: Path, write) -> None:
+    """`write(tmp)` a hidden file beside `path`, then rename it to `path` (removed on error)."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 # --------------------------------------------------------------------------- maps
@@ -376,18 +409,25 @@ def draw_snr_map(
     dcz_contour: bool = True,
     cmap: str = "viridis",
 ):
-    """SNR map [dB] over the room with obstacles, the BS and (dashed) the DCZ boundary."""
+    """SNR map [dB] over the room with obstacles, the BS and (dashed) the DCZ boundary.
+
+    Returns the map's colour scale (a ScalarMappable, for its colour bar). The map is one
+    image of RGBA bytes coloured here, cell by cell: matplotlib then only repeats pixels,
+    instead of resampling an image of floats and converting every pixel of it to bytes.
+    """
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
     width, height = ctx.workspace.size_m
     free = ~ctx.workspace.blocked
     low, high, _ = limits or snr_color_limits([snr_db], free)
     shown = np.where(free, snr_db, np.nan)
-    image = ax.imshow(
-        shown,
+    scale = ScalarMappable(Normalize(low, high), colormaps[cmap])
+    ax.imshow(
+        scale.to_rgba(np.ma.masked_invalid(shown), bytes=True),
         origin="lower",
         extent=(0, width, 0, height),
-        cmap=cmap,
-        vmin=low,
-        vmax=high,
         interpolation="nearest",
     )
     if dcz_contour and np.nanmin(shown) <= ctx.cfg.planner.dcz_threshold_db < np.nanmax(shown):
@@ -419,7 +459,7 @@ def draw_snr_map(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title, y=1.0)  # a fixed place: no search for tick labels above the axes
-    return image
+    return scale
 
 
 def _sheet(width_in: float):
@@ -980,6 +1020,10 @@ def robot_figure(ctx, pair):
 
 #: Labelled minor ticks of the symlog Upsilon axis in each decade (2, 5, 20, 50, ...).
 SYMLOG_MINOR_SUBS = (2.0, 5.0)
+#: The running Upsilon axis is symlog (linear up to SYMLOG_LINTHRESH) when Upsilon grows past
+#: SYMLOG_FROM; below, a symlog axis would show only its limits, as long raw numbers.
+SYMLOG_LINTHRESH = 1.0
+SYMLOG_FROM = 10.0
 #: The Upsilon plot of the geodesic figure [in]: beside the map, or below a wide room's map.
 UPSILON_W_IN = 5.0
 UPSILON_H_STACKED_IN = 3.4
@@ -1056,10 +1100,12 @@ def geodesic_figure(ctx, pair):
     unit = "m/(bit/s/Hz)" if metric == "eta" else "m"
     ax_ups.set_xlabel("arc length along the path s [m]")
     ax_ups.set_ylabel(f"running Upsilon [{unit}]")
-    ax_ups.set_yscale("symlog", linthresh=1.0, subs=SYMLOG_MINOR_SUBS)
-    plain = FuncFormatter(lambda value, _: f"{value:g}")
-    ax_ups.yaxis.set_major_formatter(plain)
-    ax_ups.yaxis.set_minor_formatter(plain)  # 2, 5, 20, 50: every labelled tick a number
+    drawn = [line.get_ydata() for line in ax_ups.get_lines()]
+    if max((np.nanmax(y, initial=0.0) for y in drawn), default=0.0) > SYMLOG_FROM:
+        ax_ups.set_yscale("symlog", linthresh=SYMLOG_LINTHRESH, subs=SYMLOG_MINOR_SUBS)
+        plain = FuncFormatter(lambda value, _: f"{value:g}")
+        ax_ups.yaxis.set_major_formatter(plain)
+        ax_ups.yaxis.set_minor_formatter(plain)  # 2, 5, 20, 50: every labelled tick a number
     ax_ups.set_title(f"Upsilon along each path (fast marching: {geodesic.travel_time:.4g})", y=1.0)
     ax_ups.grid(alpha=0.3)
     sheet.legend(
