@@ -484,7 +484,7 @@ def _plain_log_ticks(axis) -> None:
             return f"{value:g}" if super().__call__(value, pos) else ""
 
     axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
-    axis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False, minor_thresholds=(1.5, 0.5)))
+    axis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False, minor_thresholds=(3.0, 1.0)))
 
 
 def _map_bar_box(left: float, top: float, span: float) -> tuple[float, float, float, float]:
@@ -730,6 +730,7 @@ def start_circle_figure(candidates, title: str):
                     color=style.color,
                     markeredgecolor="black",
                     linestyle="none",
+                    clip_on=False,  # a point at 0 or 360 deg sits on the axes' edge
                     label=f"{planner}: chosen point (max rho)",
                 )[0]
             )
@@ -741,6 +742,7 @@ def start_circle_figure(candidates, title: str):
                 color=style.color,
                 markeredgecolor="black",
                 linestyle="none",
+                clip_on=False,
             )
         if np.isfinite(ups).any():
             best = int(np.nanargmin(ups))
@@ -754,6 +756,7 @@ def start_circle_figure(candidates, title: str):
                     markeredgecolor=style.color,
                     markeredgewidth=1.6,
                     linestyle="none",
+                    clip_on=False,
                     label=f"{planner}: least Upsilon on S ({ups[best]:.4g})",
                 )[0]
             )
