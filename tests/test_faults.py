@@ -41,6 +41,7 @@ from hpfcan.study.chunkstore import ChunkStore
 from hpfcan.study.montecarlo import run_montecarlo
 from hpfcan.study.report import run_plot
 from hpfcan.study.tasks import StudySpec, compute_chunk, input_digests
+from tests.held_chunks import held_command, held_files
 from tests.montecarlo_scenarios import TINY_SCENARIO, tiny_config, write_tiny_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -589,9 +590,15 @@ def _wait_gone(pids: list[int]) -> list[int]:
     return alive
 
 
-def _start_study(config: Path, out: Path, *options: str) -> subprocess.Popen:
+def _start_held_study(
+    config: Path, out: Path, first_held: int, guarded: bool, *options: str
+) -> subprocess.Popen:
+    """A montecarlo run whose chunks from `first_held` on hold (:mod:`tests.held_chunks`)."""
+    held = out.parent / "held"
+    held.mkdir()
     return subprocess.Popen(
-        [sys.executable, "-m", "hpfcan", "montecarlo", str(config), "--out", str(out), *options],
+        held_command(held, first_held, guarded, "montecarlo", str(config), "--out", str(out))
+        + list(options),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         cwd=REPO,
@@ -607,14 +614,24 @@ def _give_up(proc: subprocess.Popen, why: str) -> None:
     pytest.fail(f"{why}: {err.decode()}")
 
 
-def _wait_for_chunks(proc, out: Path, count: int) -> None:
+def _chunk_files(out: Path) -> list[Path]:
+    return sorted((out / "chunks").glob("trajectories-*.parquet"))
+
+
+def _wait_until_held(proc, out: Path, chunks: int, workers: int = 2) -> None:
+    """Wait until `chunks` chunk files are written and `workers` workers hold a later chunk.
+
+    The study then can neither write another chunk nor end before the test's signal.
+    """
+    held = out.parent / "held"
     deadline = time.monotonic() + START_TIMEOUT_S
-    while len(list((out / "chunks").glob("trajectories-*.parquet"))) < count:
+    while len(_chunk_files(out)) < chunks or len(held_files(held)) < workers:
         if proc.poll() is not None:
             _give_up(proc, "the run ended before the signal")
         if time.monotonic() > deadline:
-            _give_up(proc, "the run wrote no chunks in time")
+            _give_up(proc, f"the run wrote no {chunks} chunks and held no {workers} in time")
         time.sleep(0.01)
+    assert len(_chunk_files(out)) == chunks
 
 
 KILL_TRAJECTORIES = 160
@@ -622,22 +639,28 @@ KILL_CHUNK = 8
 
 
 def _signal_study_and_resume(tmp_path, sig: int, after_chunks: int, *options: str) -> None:
-    """Signal the main process after `after_chunks` chunks; workers go, resume equals clean."""
+    """Signal the main process after `after_chunks` chunks; workers go, resume equals clean.
+
+    The signal lands while both workers are in a chunk (held, :mod:`tests.held_chunks`).
+    """
     config = write_tiny_config(
         tmp_path / "tiny.yaml", trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=2
     )
     out = tmp_path / "killed"
-    proc = _start_study(config, out, *options)
-    _wait_for_chunks(proc, out, after_chunks)
-    workers = _children(proc.pid)
+    proc = _start_held_study(config, out, after_chunks, True, *options)
+    chunks = KILL_TRAJECTORIES // KILL_CHUNK
+    _wait_until_held(proc, out, after_chunks, workers=min(2, chunks - after_chunks))
+    workers = _worker_processes(proc.pid)
     os.kill(proc.pid, sig)
     proc.wait()
     proc.stderr.close()
-    assert workers, "the study ran without worker processes"
+    assert proc.returncode == -sig
+    assert len(workers) == 2, "the study ran without its two worker processes"
     assert _wait_gone(workers) == [], "workers outlived their study"
     written = _snapshot(out)
     time.sleep(2 * 0.5)  # two watchdog periods: nothing may appear any more
     assert _snapshot(out) == written
+    assert len(_chunk_files(out)) == after_chunks
     cfg = tiny_config(trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=1)
     run_montecarlo(cfg, out, resume=True, progress=False)
     reference = tmp_path / "reference"
@@ -664,32 +687,31 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
 @pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("after_chunks", [0, 2])
 def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
-    """SIGINT to the whole process group, as a terminal sends it.
+    """SIGINT to the whole process group, as a terminal sends it, while both workers hold a chunk.
 
-    0: as soon as both worker processes run Python (their SIGINT handler is installed), while
-    they still import, before their first chunk (where
-    :func:`~hpfcan.study.workers.guard_worker` ignores SIGINT): without the mask inherited from
-    the main process they would print KeyboardInterrupt tracebacks.
+    2: after two chunks were written, the workers in later chunks (:mod:`tests.held_chunks`).
+    0: before any chunk, each worker in its first, held before
+    :func:`~hpfcan.study.workers.guard_worker` would ignore SIGINT, with Python's SIGINT
+    handler installed, as while it still imports: without the mask inherited from the main
+    process they would print KeyboardInterrupt tracebacks.
     """
     config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=400, workers=2)
     out = tmp_path / "mc"
-    proc = _start_study(config, out, "--backend", backend)
-    if after_chunks:
-        _wait_for_chunks(proc, out, after_chunks)
-    else:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while sum(map(_handles_sigint, _worker_processes(proc.pid))) < 2:
-            if time.monotonic() > deadline:
-                _give_up(proc, "the run started no two workers in time")
-            time.sleep(0.01)
-        assert not list((out / "chunks").glob("trajectories-*.parquet"))
-    workers = _children(proc.pid)
+    proc = _start_held_study(config, out, after_chunks, after_chunks > 0, "--backend", backend)
+    _wait_until_held(proc, out, after_chunks)
+    workers = _worker_processes(proc.pid)
+    if not after_chunks:
+        assert all(map(_handles_sigint, workers)), "the test did not bite: SIGINT is ignored"
     os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    try:
+        _, err = proc.communicate(timeout=START_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        _give_up(proc, "the run did not end after its Ctrl-C")
     lines = err.decode().strip().splitlines()
     assert proc.returncode == 130 and len(lines) == 1, err.decode()
     assert lines[0].startswith("interrupted: ") and "--resume" in lines[0]
     assert _wait_gone(workers) == []
+    assert len(_chunk_files(out)) == after_chunks
 
 
 #: A 2-worker study in a process where every warning is an error (as under pytest), whose loky

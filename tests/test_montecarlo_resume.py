@@ -5,21 +5,26 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from hpfcan.study.chunkstore import ChunkStore
 from hpfcan.study.montecarlo import run_montecarlo
+from tests.held_chunks import held_command, held_files
 from tests.montecarlo_scenarios import tiny_config, write_tiny_config
 
+REPO = Path(__file__).resolve().parents[1]
 #: The killed run: enough chunks that the kill lands mid-run, small enough to stay quick.
 KILL_TRAJECTORIES = 800
 KILL_CHUNK = 20
-#: Give up waiting for the subprocess to write its first chunks after this long [s].
-START_TIMEOUT_S = 90.0
+#: Chunks written before the kill (one worker: the next one holds, tests/held_chunks.py).
+KILLED_AFTER = 2
+#: Give up waiting for the subprocess to write its first chunks after this long [s]:
+#: generous, a cold numba cache on a heavily loaded machine took 190 s to the first chunk.
+START_TIMEOUT_S = 300.0
 
 
 def _tables(out_dir):
@@ -39,20 +44,25 @@ def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
         tmp_path / "tiny.yaml", trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=1
     )
     killed = tmp_path / "killed"
+    held = tmp_path / "held"
+    held.mkdir()
+    # chunks from KILLED_AFTER on hold (tests/held_chunks.py): the kill lands mid-run
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hpfcan", "montecarlo", str(config), "--out", str(killed)],
+        held_command(held, KILLED_AFTER, True, "montecarlo", str(config), "--out", str(killed)),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
+        cwd=REPO,
     )
     store = ChunkStore(killed)
     deadline = time.monotonic() + START_TIMEOUT_S
-    while len(list(store.chunks_dir.glob("trajectories-*.parquet"))) < 2:
+    while not held_files(held):
         if proc.poll() is not None:
             pytest.fail(f"the run ended before it was killed: {proc.stderr.read().decode()}")
         if time.monotonic() > deadline:
             proc.kill()
-            pytest.fail("the run wrote no chunks in time")
-        time.sleep(0.002)
+            proc.wait()
+            pytest.fail("the run held no chunk in time")
+        time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     proc.stderr.close()
@@ -60,7 +70,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_tables(tmp_path):
     assert not store.is_complete() and store.has_plan()
     done_at_kill = store.chunk_state(store.load_plan()).done
     chunks = KILL_TRAJECTORIES // KILL_CHUNK
-    assert 2 <= len(done_at_kill) < chunks
+    assert done_at_kill == set(range(KILLED_AFTER))
 
     cfg = tiny_config(trajectories=KILL_TRAJECTORIES, chunk_size=KILL_CHUNK, workers=2)
     resumed = run_montecarlo(cfg, killed, resume=True, progress=False)
