@@ -687,21 +687,29 @@ def test_signals_at_seeded_moments_then_resume(tmp_path, sig, moment):
 @pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("after_chunks", [0, 2])
 def test_ctrl_c_prints_one_line(tmp_path, after_chunks, backend):
-    """SIGINT to the whole process group, as a terminal sends it, while both workers hold a chunk.
+    """SIGINT to the whole process group, as a terminal sends it; chunks from `after_chunks` hold.
 
-    2: after two chunks were written, the workers in later chunks (:mod:`tests.held_chunks`).
-    0: before any chunk, each worker in its first, held before
-    :func:`~hpfcan.study.workers.guard_worker` would ignore SIGINT, with Python's SIGINT
-    handler installed, as while it still imports: without the mask inherited from the main
-    process they would print KeyboardInterrupt tracebacks.
+    2: once two chunks are written and both workers hold a later one (:mod:`tests.held_chunks`).
+    0: as soon as both worker processes run Python (their SIGINT handler is installed), while
+    they still import, before their first chunk (where
+    :func:`~hpfcan.study.workers.guard_worker` ignores SIGINT): without the mask inherited from
+    the main process they would print KeyboardInterrupt tracebacks. Every chunk holds, unguarded,
+    so none is written and the run cannot end before the signal, however late it comes.
     """
     config = write_tiny_config(tmp_path / "tiny.yaml", trajectories=400, workers=2)
     out = tmp_path / "mc"
     proc = _start_held_study(config, out, after_chunks, after_chunks > 0, "--backend", backend)
-    _wait_until_held(proc, out, after_chunks)
+    if after_chunks:
+        _wait_until_held(proc, out, after_chunks)
+    else:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while sum(map(_handles_sigint, _worker_processes(proc.pid))) < 2:
+            if proc.poll() is not None:
+                _give_up(proc, "the run ended before the signal")
+            if time.monotonic() > deadline:
+                _give_up(proc, "the run started no two workers in time")
+            time.sleep(0.01)
     workers = _worker_processes(proc.pid)
-    if not after_chunks:
-        assert all(map(_handles_sigint, workers)), "the test did not bite: SIGINT is ignored"
     os.killpg(proc.pid, signal.SIGINT)
     try:
         _, err = proc.communicate(timeout=START_TIMEOUT_S)
