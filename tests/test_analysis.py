@@ -10,7 +10,6 @@ from hpfcan.planning.analysis import (
     _directed_hausdorff_sq,
     dcz_exit,
     hausdorff_m,
-    hausdorff_within,
     rho_variation,
     upsilon_phi_integral,
 )
@@ -108,17 +107,3 @@ def test_hausdorff_matches_the_brute_force_definition():
         assert np.sqrt(_directed_hausdorff_sq(a, b)) == pytest.approx(d.min(axis=1).max())
         assert np.sqrt(_directed_hausdorff_sq(b, a)) == pytest.approx(d.min(axis=0).max())
         assert hausdorff_m(a, b) == hausdorff_m(b, a)
-
-
-def test_hausdorff_within_decides_as_the_distance_does():
-    """The early-stopping test agrees with ``hausdorff_m <= bound`` at, just below and just
-    above the exact distance, and far from it, both ways round."""
-    rng = np.random.default_rng(3)
-    for n, m in ((1, 1), (30, 70), (300, 250)):
-        a = np.cumsum(rng.normal(scale=0.05, size=(n, 2)), axis=0)
-        b = a[rng.integers(n, size=m)] + rng.normal(scale=0.02, size=(m, 2))
-        exact = hausdorff_m(a, b)
-        below, above = np.nextafter(exact, 0), np.nextafter(exact, 1)
-        for bound in (0.0, exact / 2, below, exact, above, 2 * exact):
-            assert hausdorff_within(a, b, bound) == (exact <= bound)
-            assert hausdorff_within(b, a, bound) == (exact <= bound)

@@ -12,20 +12,11 @@ import pytest
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.potential import build_operator
-from hpfcan.planning.routes import (
-    FORK_MERIT,
-    _NearBest,
-    find_branches,
-    near_best_arcs,
-    route_signature,
-)
+from hpfcan.planning.routes import FORK_MERIT, find_branches, route_signature
 from hpfcan.planning.start_circle import sample_start_circle
-from hpfcan.planning.trajectory import Trajectory, trace_from_best_start
-from hpfcan.scenario.config import load_config
+from hpfcan.planning.trajectory import trace_from_best_start
 from hpfcan.scenario.gallery import scenario
 from hpfcan.study.solve import run_solve
-from hpfcan.study.tasks import draw_pair
-from tests.conftest import CONFIGS
 
 SQUARE = {"shape": "rectangle", "min_m": [1.6, 1.6], "max_m": [2.4, 2.4], "loss_db": 12}
 
@@ -217,101 +208,3 @@ def test_a_fan_of_streamlines_is_one_branch():
             for k in (near.min(), near.max())
         )
         assert hausdorff_m(first.xy_m, last.xy_m) > 0.1  # > 2 cells
-
-
-def test_near_best_arcs_are_the_runs_of_neighbours_on_the_circle():
-    assert near_best_arcs(np.array([2, 3, 4, 7]), 10) == [([2, 3, 4], False), ([7], False)]
-    # a run through the last and the first point wraps around
-    assert near_best_arcs(np.array([0, 1, 5, 8, 9]), 10) == [([8, 9, 0, 1], False), ([5], False)]
-    assert near_best_arcs(np.arange(6), 6) == [([0, 1, 2, 3, 4, 5], True)]
-    assert near_best_arcs(np.array([0]), 1) == [([0], False)]
-
-
-@pytest.fixture(scope="module")
-def default_room():
-    cfg = load_config(CONFIGS / "paper-cluttered.yaml")
-    return cfg, build_context(cfg)
-
-
-def _near_best(ctx, planner, start, goal):
-    limits = (ctx.step_m, ctx.goal_tolerance_m, ctx.max_length_m)
-    return _NearBest(
-        planner.field,
-        start,
-        goal,
-        planner.circle,
-        ctx.anchors,
-        limits,
-        planner.trajectory,
-        None,
-        FORK_MERIT,
-    )
-
-
-def _key(branches):
-    return [(b.signature, b.index, b.starts, b.rho_share, b.merit) for b in branches]
-
-
-def test_the_sandwich_rule_gives_the_branches_of_tracing_every_near_best_start(
-    diagonal, default_room
-):
-    """Streamlines do not cross, so the starts between two whose paths take one route within
-    the continuity distance need no trace. On Monte-Carlo pairs of the default scenario (forks
-    among them) and on the mirror fork, the branches equal those of tracing every near-best
-    start and testing each neighbour (signatures, indices, counts, merits, paths), with fewer
-    starts traced."""
-    cfg, ctx = default_room
-    ws = ctx.workspace
-    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
-    draws = [draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, t, 1.0) for t in range(1, 9)]
-    cases = [
-        (ctx, planner, start, goal)
-        for (start, goal) in draws
-        for planner in solve_pair(ctx, start, goal).planners.values()
-    ]
-    mirror_ctx, mirror = diagonal
-    cases.append((mirror_ctx, mirror.planners["blind"], mirror.start_m, mirror.goal_m))
-    forks = skipped = 0
-    for case in cases:
-        sandwich, every = _near_best(*case), _near_best(*case)
-        fast, full = sandwich.branches(sandwich=True), every.branches(sandwich=False)
-        assert _key(fast) == _key(full)
-        for a, b in zip(fast, full, strict=True):
-            assert np.array_equal(a.trajectory.xy_m, b.trajectory.xy_m)
-        assert set(every.paths) >= set(int(k) for k in every.near)  # every start traced
-        forks += len(full) > 1
-        skipped += len(every.paths) - len(sandwich.paths)
-    assert forks >= 4 and skipped >= 10
-
-
-def test_a_traced_start_that_contradicts_the_sandwich_rule_makes_every_start_traced(
-    default_room,
-):
-    """A chosen path given a loop around an obstacle (another route than the starts on both
-    sides of it, which the rule would have passed over): the branches are then those of
-    tracing every near-best start, the chosen start a branch of its own."""
-    cfg, ctx = default_room
-    ws = ctx.workspace
-    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
-    start, goal = draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, 9, 1.0)
-    blind = solve_pair(ctx, start, goal).planners["blind"]
-    assert len(blind.branches) == 1 and blind.branches[0].starts > 5
-    anchor = ctx.anchors[0]
-    turn = np.linspace(0.0, 2 * np.pi, 64)
-    loop = anchor + 0.5 * np.column_stack([np.cos(turn), np.sin(turn)])
-    xy = blind.trajectory.xy_m
-    detour = np.vstack([xy[:1], loop, xy])
-    chosen = Trajectory(detour, "reached", blind.trajectory.start_angle_deg, 0.0)
-    trace = {
-        "step_m": ctx.step_m,
-        "goal_tolerance_m": ctx.goal_tolerance_m,
-        "max_length_m": ctx.max_length_m,
-    }
-    args = (blind.field, start, goal, blind.circle, ctx.anchors)
-    branches = find_branches(*args, chosen=chosen, **trace)
-    sandwich = _NearBest(*args, tuple(trace.values()), chosen, None, FORK_MERIT)
-    assert sandwich.branches(sandwich=True) is None  # the rule saw the contradiction
-    every = _NearBest(*args, tuple(trace.values()), chosen, None, FORK_MERIT)
-    assert _key(branches) == _key(every.branches(sandwich=False))
-    assert branches[0].index == blind.circle.best and branches[0].starts == 1
-    assert route_signature(detour, ctx.anchors) != blind.branches[0].signature

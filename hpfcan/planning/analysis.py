@@ -31,7 +31,6 @@ __all__ = [
     "rho_variation",
     "upsilon_phi_integral",
     "hausdorff_m",
-    "hausdorff_within",
     "dcz_exit",
 ]
 
@@ -146,7 +145,7 @@ def _nearest_sq(x, y, b, origin, bound):
 
 
 @njit(cache=True)
-def _directed_hausdorff_sq(a, b, stop=np.inf):
+def _directed_hausdorff_sq(a, b):
     """``max_i min_j |a_i - b_j|^2``, exact, with the early break of Taha & Hanbury.
 
     A point of a stops its scan of b as soon as some b_j is closer than the running maximum
@@ -154,8 +153,7 @@ def _directed_hausdorff_sq(a, b, stop=np.inf):
     for two paths traversed in the same direction is usually next to this point's; every
     :data:`_HAUSDORFF_STRIDE`-th point of a goes first, so the running maximum is near the
     final one early (a point scanned before it would scan all of b). Neither order changes
-    the result: each point's minimum is exact whenever it can raise the maximum. Returns a
-    value above `stop` as soon as the maximum exceeds it (then not the maximum itself).
+    the result: each point's minimum is exact whenever it can raise the maximum.
     """
     worst = 0.0
     for first in (True, False):
@@ -165,8 +163,6 @@ def _directed_hausdorff_sq(a, b, stop=np.inf):
                 continue
             nearest, origin = _nearest_sq(a[i, 0], a[i, 1], b, origin, worst)
             worst = max(worst, nearest)
-            if worst > stop:
-                return worst
     return worst
 
 
@@ -175,19 +171,6 @@ def hausdorff_m(a_xy: np.ndarray, b_xy: np.ndarray) -> float:
     a = np.ascontiguousarray(a_xy, dtype=float)
     b = np.ascontiguousarray(b_xy, dtype=float)
     return float(np.sqrt(max(_directed_hausdorff_sq(a, b), _directed_hausdorff_sq(b, a))))
-
-
-def hausdorff_within(a_xy: np.ndarray, b_xy: np.ndarray, bound_m: float) -> bool:
-    """``hausdorff_m(a, b) <= bound_m``, exactly, the scan stopped at the first point clearly
-    farther (by a relative 1e-9, far above the round-off of the squares)."""
-    a = np.ascontiguousarray(a_xy, dtype=float)
-    b = np.ascontiguousarray(b_xy, dtype=float)
-    stop = (float(bound_m) * (1 + 1e-9)) ** 2
-    there = _directed_hausdorff_sq(a, b, stop)
-    if there > stop:
-        return False
-    back = _directed_hausdorff_sq(b, a, stop)
-    return back <= stop and float(np.sqrt(max(there, back))) <= bound_m
 
 
 def dcz_exit(s_m: np.ndarray, in_dcz: np.ndarray) -> dict[str, float | bool]:

@@ -37,21 +37,6 @@ distance of the two paths unchanged, where a continuous fan of streamlines halve
 zone, low gamma, is no such split: the streamlines cross it, refracted, continuously.) Each
 connected run of near-best starts is one :class:`Branch`; :func:`find_branches` returns them
 best first (the chosen path's branch is branch 0); more than one branch is a fork.
-
-Sandwich rule (which starts need a trace): streamlines of a potential field do not cross, so
-the streamline from a point of S between two others stays in the strip their paths and the
-arc of S between them enclose (for an arc under :data:`SANDWICH_MAX_DEG`, the side the two
-paths enclose). When the two ends of an arc of near-best starts reach the goal along one
-route within `CONTINUITY_CELLS` cells (Hausdorff) of each other, every start between them is
-taken to reach the goal on that route, continuously, and is counted in the branch without a
-trace (its rho is known from S; a start that would not reach the goal between two that do is
-what the rule rules out: a streamline cannot leave the strip); otherwise the arc is halved at
-its middle start, down to neighbours, which get the test above. The start with the best rho
-of a branch is always traced (its path is the branch's path); should it contradict the rule
-(not reach the goal, or take another route), every near-best start is traced instead.
-Measured on Monte-Carlo pairs of the shipped scenarios: the same branches as tracing every
-near-best start (tests/test_routes.py). It saves about a tenth of the traces on the default
-room only: the paths of neighbouring starts of a fan are mostly more than 2 cells apart.
 """
 
 from __future__ import annotations
@@ -61,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from hpfcan.planning.analysis import hausdorff_m, hausdorff_within
+from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.start_circle import StartCircle
 from hpfcan.planning.trajectory import (
@@ -81,7 +66,6 @@ __all__ = [
     "obstacle_anchors",
     "route_signature",
     "find_branches",
-    "near_best_arcs",
 ]
 
 #: A point of S whose merit (the anisotropic part of rho, see the module docstring) is at
@@ -95,8 +79,6 @@ CONTINUITY_CELLS = 2
 JUMP_BISECTIONS = 4
 #: A halving "shrinks" the distance when both halves are at most this share of the whole.
 _SHRINK = 0.75
-#: Widest arc of S [deg] whose points the sandwich rule assigns from the arc's two ends.
-SANDWICH_MAX_DEG = 90.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,178 +225,76 @@ def find_branches(
     """The branches of the near-best points of S, the chosen path's first (module docstring).
 
     `chosen` is the path from the rho maximum; the other points with a merit of at least
-    `merit` are traced where the sandwich rule (module docstring) needs them, or taken from
-    `candidates`, the paths from every point of S, when given. Paths that do not reach the
-    goal are no route. Neighbouring near-best points are one branch when they take the same
-    route and the path is continuous between them (:func:`_jumps`, with `CONTINUITY_CELLS`
-    cells of the field's grid). Empty when `chosen` did not reach the goal.
+    `merit` are traced (or taken from `candidates`, the paths from every point of S, when
+    given). Paths that do not reach the goal are no route. Neighbouring near-best points are
+    one branch when they take the same route and the path is continuous between them
+    (:func:`_jumps`, with `CONTINUITY_CELLS` cells of the field's grid). Empty when `chosen`
+    did not reach the goal.
     """
-    if circle.best < 0 or not chosen.reached:
+    best = circle.best
+    if best < 0 or not chosen.reached:
         return []
-    near_best = _NearBest(
-        field,
-        start_m,
-        goal_m,
-        circle,
-        anchors,
-        (step_m, goal_tolerance_m, max_length_m),
-        chosen,
-        candidates,
-        merit,
-    )
-    branches = near_best.branches(sandwich=True)
-    return branches if branches is not None else near_best.branches(sandwich=False)
-
-
-def near_best_arcs(near: np.ndarray, n: int) -> list[tuple[list[int], bool]]:
-    """The runs of consecutive indices of `near` (sorted, in 0..n-1) on a circle of `n` points.
-
-    Each run is (indices in circle order, closed): a run through n-1 and 0 wraps around; a
-    closed run is the whole circle (its last index neighbours its first).
-    """
-    runs: list[list[int]] = []
-    for k in (int(k) for k in near):
-        if runs and k == runs[-1][-1] + 1:
-            runs[-1].append(k)
+    rho = circle.rho
+    n = len(rho)
+    span = rho[best] - np.nanmin(rho)
+    merits = (rho - np.nanmin(rho)) / span if span > 0 else np.where(np.isfinite(rho), 1.0, 0.0)
+    near = np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= merit)
+    paths: dict[int, Trajectory] = {}
+    for k in near:
+        if k == best:
+            path = chosen
+        elif candidates is not None:
+            path = candidates[k]
         else:
-            runs.append([k])
-    if len(runs) == 1 and len(runs[0]) == n:
-        return [(runs[0], n > 1)]
-    if len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == n - 1:
-        runs[0] = runs.pop() + runs[0]
-    return [(run, False) for run in runs]
-
-
-class _NearBest:
-    """The near-best points of S of one pair, their paths traced on demand and cached."""
-
-    def __init__(self, field, start_m, goal_m, circle, anchors, limits, chosen, candidates, merit):
-        self.field, self.goal_m, self.circle, self.anchors = field, goal_m, circle, anchors
-        self.start = np.asarray(start_m, dtype=float)
-        self.limits = limits  # step, goal tolerance, max length [m]
-        self.candidates = candidates
-        rho = circle.rho
-        self.n = len(rho)
-        best = circle.best
-        span = rho[best] - np.nanmin(rho)
-        if span > 0:
-            self.merits = (rho - np.nanmin(rho)) / span
-        else:
-            self.merits = np.where(np.isfinite(rho), 1.0, 0.0)
-        self.near = np.flatnonzero(np.nan_to_num(self.merits, nan=-np.inf) >= merit)
-        self.paths: dict[int, Trajectory] = {best: chosen}
-        self.signatures: dict[int, tuple[int, ...]] = {}
-        self.coarse: dict[int, np.ndarray] = {}
-        self.radius = float(np.hypot(*(circle.points_m[best] - self.start)))
-        self.tol = CONTINUITY_CELLS * field.operator.resolution_m
-
-    def path(self, k: int) -> Trajectory:
-        """The path from point `k` of S (traced once)."""
-        if k not in self.paths:
-            if self.candidates is not None:
-                self.paths[k] = self.candidates[k]
-            else:
-                self.paths[k] = trace_from_best_start(
-                    self.field, self.start, self.goal_m, self.circle, *self.limits, index=k
-                )
-        return self.paths[k]
-
-    def reached(self, k: int) -> bool:
-        return self.path(k).reached
-
-    def signature(self, k: int) -> tuple[int, ...]:
-        if k not in self.signatures:
-            self.signatures[k] = route_signature(self.path(k).xy_m, self.anchors)
-        return self.signatures[k]
-
-    def coarse_path(self, k: int) -> np.ndarray:
-        if k not in self.coarse:
-            self.coarse[k] = _coarse(self.path(k).xy_m, self.tol)
-        return self.coarse[k]
-
-    def same_route(self, k: int, m: int) -> bool:
-        """Both paths reach the goal along one route (signature)."""
-        return self.reached(k) and self.reached(m) and self.signature(k) == self.signature(m)
-
-    def trace_at(self, angle_deg: float) -> np.ndarray | None:
-        """The coarse path from the point of S at `angle_deg` (None unless it reaches)."""
-        op = self.field.operator
-        theta = np.deg2rad(angle_deg)
-        point = self.start + self.radius * np.array([np.cos(theta), np.sin(theta)])
-        if not segment_is_free(op.in_region, op.resolution_m, self.start, point):
-            return None
-        xy, status = trace_streamline(self.field, point, self.goal_m, *self.limits)
-        return _coarse(np.vstack([self.start, xy]), self.tol) if status == "reached" else None
-
-    def neighbours_join(self, k: int, m: int) -> bool:
-        """Neighbouring points `k`, `m` = k + 1 of S are one branch: one route, no jump."""
-        if not self.same_route(k, m):
-            return False
-        angle = float(self.circle.angles_deg[k])
-        a = (angle, self.coarse_path(k))
-        b = (angle + 360.0 / self.n, self.coarse_path(m))
-        return not _jumps(self.trace_at, a, b, self.tol)
-
-    def sandwiched(self, k: int, m: int, steps: int) -> bool:
-        """The paths from `k` and `m`, `steps` points of S apart counter-clockwise, enclose
-        the points between them (a wedge under :data:`SANDWICH_MAX_DEG`) and take one route
-        within the continuity distance."""
-        if steps * 360.0 / self.n >= SANDWICH_MAX_DEG or not self.same_route(k, m):
-            return False
-        return hausdorff_within(self.coarse_path(k), self.coarse_path(m), self.tol)
-
-    def branches(self, sandwich: bool) -> list[Branch] | None:
-        """The branches; with `sandwich`, None when a traced path contradicts the rule."""
-        parent = {int(k): int(k) for k in self.near}
-
-        def root(k: int) -> int:
-            while parent[k] != k:
-                k = parent[k]
-            return k
-
-        def join(k: int, m: int) -> None:
-            parent[root(m)] = root(k)
-
-        inferred: set[int] = set()
-        for run, closed in near_best_arcs(self.near, self.n):
-            pending = [(0, len(run) - 1)]
-            while pending:
-                lo, hi = pending.pop()
-                if hi - lo == 1:
-                    if self.neighbours_join(run[lo], run[hi]):
-                        join(run[lo], run[hi])
-                elif hi - lo > 1 and sandwich and self.sandwiched(run[lo], run[hi], hi - lo):
-                    between = run[lo + 1 : hi]
-                    if any(not self.same_route(run[lo], k) for k in between if k in self.paths):
-                        return None
-                    for k in run[lo + 1 : hi + 1]:
-                        join(run[lo], k)
-                    inferred.update(k for k in between if k not in self.paths)
-                elif hi - lo > 1:
-                    mid = (lo + hi) // 2
-                    pending += [(mid, hi), (lo, mid)]
-            if closed and self.neighbours_join(run[-1], run[0]):
-                join(run[-1], run[0])
-        rho = self.circle.rho
-        members = [k for k in parent if k in inferred or self.reached(k)]
-        groups: dict[int, list[int]] = {}
-        for k in sorted(members, key=lambda k: (-rho[k], k)):
-            groups.setdefault(root(k), []).append(k)
-        branches = []
-        for ks in groups.values():
-            top = ks[0]
-            if top in inferred:
-                traced = next(k for k in ks if k not in inferred)
-                if not self.same_route(top, traced):
-                    return None
-            branches.append(
-                Branch(
-                    self.signature(top),
-                    top,
-                    self.path(top),
-                    len(ks),
-                    float(rho[top] / rho[self.circle.best]),
-                    float(self.merits[top]),
-                )
+            path = trace_from_best_start(
+                field, start_m, goal_m, circle, step_m, goal_tolerance_m, max_length_m, index=k
             )
-        return branches
+        if path.reached:
+            paths[k] = path
+    signatures = {k: route_signature(p.xy_m, anchors) for k, p in paths.items()}
+    start = np.asarray(start_m, dtype=float)
+    radius = float(np.hypot(*(circle.points_m[best] - start)))
+    in_region = field.operator.in_region
+    tol = CONTINUITY_CELLS * field.operator.resolution_m
+    coarse = {k: _coarse(p.xy_m, tol) for k, p in paths.items()}
+
+    def trace_at(angle_deg: float) -> np.ndarray | None:
+        theta = np.deg2rad(angle_deg)
+        point = start + radius * np.array([np.cos(theta), np.sin(theta)])
+        if not segment_is_free(in_region, field.operator.resolution_m, start, point):
+            return None
+        xy, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
+        return _coarse(np.vstack([start, xy]), tol) if status == "reached" else None
+
+    # union of neighbouring near-best starts on one continuous route
+    parent = {k: k for k in paths}
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    step_deg = 360.0 / n
+    for k in paths:
+        nxt = (k + 1) % n
+        if nxt == k or nxt not in paths or signatures[k] != signatures[nxt]:
+            continue
+        a = (float(circle.angles_deg[k]), coarse[k])
+        b = (float(circle.angles_deg[k]) + step_deg, coarse[nxt])
+        if not _jumps(trace_at, a, b, tol):
+            parent[root(nxt)] = root(k)
+    groups: dict[int, list[int]] = {}
+    for k in sorted(paths, key=lambda k: (-rho[k], k)):
+        groups.setdefault(root(k), []).append(k)
+    return [
+        Branch(
+            signatures[ks[0]],
+            ks[0],
+            paths[ks[0]],
+            len(ks),
+            float(rho[ks[0]] / rho[best]),
+            float(merits[ks[0]]),
+        )
+        for ks in groups.values()
+    ]
+
