@@ -135,13 +135,7 @@ def staged_output(out_dir: str | Path, kind: str, overwrite: bool = False) -> It
             raise ResultsError(
                 f"{out_dir}: is not empty; choose another --out or pass --overwrite to replace it"
             )
-        check_replaceable(out_dir)
-        holder = lock_holder(out_dir)
-        if holder:
-            raise ResultsError(
-                f"{out_dir}: another {holder} is writing into it; wait for it to finish or choose "
-                "another --out"
-            )
+        _check_free_to_replace(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(
         tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-{os.getpid()}-")
@@ -156,13 +150,9 @@ def staged_output(out_dir: str | Path, kind: str, overwrite: bool = False) -> It
         raise
 
 
-def remove_replaceable(out_dir: Path, purpose: str) -> None:
-    """Delete the hpfcan output `out_dir` after the checks of ``--overwrite``.
-
-    Refused (ResultsError, nothing deleted) unless :func:`check_replaceable` passes and no
-    other process holds its lock; the folder is first renamed to a hidden ``.old-PID`` sibling
-    (restored by :func:`clean_stale` should this process die before it is gone).
-    """
+def _check_free_to_replace(out_dir: Path) -> None:
+    """ResultsError unless `out_dir` is an hpfcan output (:func:`check_replaceable`) that no
+    other process is writing into (its lock)."""
     check_replaceable(out_dir)
     holder = lock_holder(out_dir)
     if holder:
@@ -170,6 +160,16 @@ def remove_replaceable(out_dir: Path, purpose: str) -> None:
             f"{out_dir}: another {holder} is writing into it; wait for it to finish or choose "
             "another --out"
         )
+
+
+def remove_replaceable(out_dir: Path, purpose: str) -> None:
+    """Delete the hpfcan output `out_dir` after the checks of ``--overwrite``.
+
+    Refused (ResultsError, nothing deleted) unless :func:`check_replaceable` passes and no
+    other process holds its lock; the folder is first renamed to a hidden ``.old-PID`` sibling
+    (restored by :func:`clean_stale` should this process die before it is gone).
+    """
+    _check_free_to_replace(out_dir)
     with directory_lock(out_dir, purpose, remove=True):
         check_replaceable(out_dir)
         retired = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
