@@ -59,12 +59,11 @@ LABELS = {
 def _rooms(quick: bool) -> dict[str, tuple]:
     """Room -> (scenario, static pairs, online pairs).
 
-    The sizes fit the study's budget (about 40 minutes of CPU, 20 on each of 2 cores): a
-    static pair costs about 0.05 s of CPU on the default room and 0.1 s on paper-winner (the
-    exact fading evaluation along its paths), an online pair 0.5 to 1 s (three to six
-    re-fits and re-plans). aware_online runs on the first 200 pairs at every count; the
-    full size (1000 online pairs a count on both rooms) would take about 2 hours (README).
-    With as many online pairs as static ones aware_online runs in the static Monte-Carlo.
+    The issue's full size: 1000 pairs a count on both rooms for every method, aware_online
+    included (it then runs in the static Monte-Carlo, blind and aware solved once for all
+    methods). A static pair costs about 0.05 s of CPU on the default room and 0.1 s on
+    paper-winner (the exact fading evaluation along its paths), an online pair 0.5 to 1 s
+    (three to six re-fits and re-plans): about 2 hours of CPU in all (README).
     """
     default = config(NAME)
     winner = load_config(HERE / NAME / "config-winner.yaml")
@@ -78,8 +77,8 @@ def _rooms(quick: bool) -> dict[str, tuple]:
             "default room, distance trend": (blind_site, 60, 0),
         }
     return {
-        "default room": (default, 1000, 200),
-        "paper-winner": (winner, 1000, 200),
+        "default room": (default, 1000, 1000),
+        "paper-winner": (winner, 1000, 1000),
         "default room, distance trend": (blind_site, 300, 0),
     }
 
@@ -309,7 +308,7 @@ def _headline_figure(results: dict) -> list:
                     label=LABELS[method]
                     + (
                         f" (first {result['online_pairs']} pairs)"
-                        if method == "aware_online"
+                        if method == "aware_online" and result["online_pairs"] < result["pairs"]
                         else ""
                     ),
                 )
@@ -504,8 +503,12 @@ def run(opts: Options) -> StudyResult:
                     f"{cfg.csi.measure_every_m:g} m and re-planning every "
                     f"{cfg.csi.replan_every_m:g} m (aware_online): share of the full-CSI gain "
                     "on its own pairs.",
-                    f"{_curve(result, 'aware_online')} ({online_pairs} pairs per count, the "
-                    "first pairs of the static runs)",
+                    f"{_curve(result, 'aware_online')} ({online_pairs} pairs per count, "
+                    + (
+                        "the static runs' pairs)"
+                        if online_pairs == pairs
+                        else "the first pairs of the static runs)"
+                    ),
                     "holds",
                 )
             )
