@@ -17,6 +17,7 @@ import numpy as np
 from hpfcan.scenario.config import ScenarioConfig, load_config, parse_config
 from hpfcan.study.montecarlo import run_montecarlo
 from hpfcan.study.report import run_plot
+from hpfcan.study.resources import usable_cores
 from hpfcan.study.solve import run_solve
 from hpfcan.study.tasks import draw_pair
 
@@ -74,6 +75,15 @@ def solve(name: str, cfg: ScenarioConfig | None = None, sub: str = "solve"):
 
 
 def montecarlo(cfg: ScenarioConfig, out_dir: Path):
+    """`hpfcan montecarlo` of `cfg` into a fresh `out_dir`, then `hpfcan plot` of it.
+
+    ``montecarlo.workers: auto`` becomes one worker per usable core: `auto` backs off on a
+    busy machine (one worker per *idle* core), which suits a user's shared desktop but made
+    a study beside other work run on one core; the results do not depend on the count.
+    """
+    if cfg.montecarlo.workers == "auto":
+        mc = cfg.montecarlo.model_copy(update={"workers": usable_cores()})
+        cfg = cfg.model_copy(update={"montecarlo": mc})
     if out_dir.exists():
         shutil.rmtree(out_dir)
     outcome = run_montecarlo(cfg, out_dir, progress=False)
