@@ -4,18 +4,20 @@ turn, and every failure of a child raised in the parent as it would be in turn."
 from __future__ import annotations
 
 import errno
+import functools
 import os
 import signal
 import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from hpfcan.cli import app
 from hpfcan.errors import ResultsError
-from hpfcan.output.forked import Job, run_forked, split_jobs
+from hpfcan.output.forked import Job, Zygote, run_forked, split_jobs
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
@@ -200,3 +202,212 @@ def test_forking_beside_other_threads_warns_nothing():
     finally:
         stop.set()
         other.join()
+
+
+# --------------------------------------------------------------------------- the zygote
+
+_PREPARED: dict[str, int] = {}  # set by _prepare in a zygote, inherited by its children
+
+
+def _prepare(folder: Path, seconds: float = 0.0) -> None:
+    """A zygote's preparation: note its pid (children inherit it), take `seconds`, and write
+    `preparing` (before) and `prepared` (after) with its pid."""
+    _PREPARED["pid"] = os.getpid()
+    for name, pause in (("preparing", seconds), ("prepared", 0.0)):
+        (folder / f"{name}.tmp").write_text(str(os.getpid()))
+        (folder / f"{name}.tmp").rename(folder / name)  # whole when it appears
+        time.sleep(pause)
+
+
+def _wait_for(path: Path) -> None:
+    deadline = time.monotonic() + 60
+    while not path.exists():
+        assert time.monotonic() < deadline, path
+        time.sleep(0.01)
+
+
+def _write_pids(path: Path) -> None:
+    """A zygote's job: write this process's pid and the pid the preparation ran in."""
+    path.write_text(f"{os.getpid()} {_PREPARED.get('pid')}")
+
+
+def _zygote_jobs(folder: Path, run, count: int = 5) -> list[Job]:
+    return [Job(f"job {k}", 1.0, functools.partial(run, folder / f"{k}")) for k in range(count)]
+
+
+def test_a_zygote_prepares_while_this_process_works_then_runs_every_job_in_its_processes(
+    tmp_path,
+):
+    with Zygote(functools.partial(_prepare, tmp_path)) as zygote:
+        _wait_for(tmp_path / "prepared")  # prepared before any job was sent
+        zygote_pid = int((tmp_path / "prepared").read_text())
+        assert zygote_pid != os.getpid()
+        zygote.run(_zygote_jobs(tmp_path, _write_pids), workers=2)
+    ran = [tuple(map(int, (tmp_path / f"{k}").read_text().split())) for k in range(5)]
+    assert {prepared for _, prepared in ran} == {zygote_pid}  # the children inherit it
+    assert {pid for pid, _ in ran} - {zygote_pid} and zygote_pid in {pid for pid, _ in ran}
+    assert len({pid for pid, _ in ran}) == 2 and os.getpid() not in {pid for pid, _ in ran}
+    with pytest.raises(ProcessLookupError):  # reaped
+        os.kill(zygote_pid, 0)
+
+
+def _save_arrays(path: Path, arrays: dict) -> None:
+    np.savez(path, **arrays)
+
+
+def test_arrays_reach_the_zygote_intact(tmp_path):
+    rng = np.random.default_rng(3)
+    big = rng.normal(size=(700, 900))  # 5 MB: out of band, larger than a pipe's buffer
+    arrays = {
+        "big": big,
+        "strided": big[::3, 1::2],  # not contiguous: travels in band
+        "fortran": np.asfortranarray(big[:50, :70]),
+        "empty": np.zeros((0, 3)),
+        "complex": (big[:20] + 1j * big[20:40]).astype(np.complex64),
+        "flags": big[:30] > 0,
+    }
+    jobs = [Job("arrays", 1.0, functools.partial(_save_arrays, tmp_path / "got.npz", arrays))]
+    with Zygote(lambda: None) as zygote:
+        zygote.run(jobs, workers=2)
+    with np.load(tmp_path / "got.npz") as got:
+        assert sorted(got.files) == sorted(arrays)
+        for name, array in arrays.items():
+            assert got[name].dtype == array.dtype and got[name].shape == array.shape, name
+            np.testing.assert_array_equal(got[name], array, err_msg=name)
+
+
+def _raise(err: BaseException) -> None:
+    raise err
+
+
+def _raise_unpicklable() -> None:
+    raise _UnpicklableError("x and y")
+
+
+def _kill_self() -> None:
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, UserWarning, stacklevel=1)
+
+
+def _jobs_failing_with(run) -> list[Job]:
+    """Two jobs for two workers: `run` in the zygote's child, a no-op in the zygote."""
+    return [Job("figure here", 2.0, _noop), Job("figure there", 1.0, run)]
+
+
+def _noop() -> None:
+    pass
+
+
+def _run_in_zygote(jobs: list[Job], workers: int = 2) -> None:
+    with Zygote(lambda: None) as zygote:
+        zygote.run(jobs, workers)
+
+
+def test_failures_in_a_zygote_and_its_children_surface_here_as_from_forked_children():
+    full = OSError(errno.ENOSPC, "No space left on device", "/out/figures/robot.png")
+    for jobs in (  # in the zygote's child, and in the zygote itself (the costlier job)
+        _jobs_failing_with(functools.partial(_raise, full)),
+        [Job("figure there", 2.0, functools.partial(_raise, full)), Job("x", 1.0, _noop)],
+    ):
+        with pytest.raises(OSError) as caught:
+            _run_in_zygote(jobs)
+        assert caught.value.errno == errno.ENOSPC and caught.value.filename == full.filename
+        assert any("forked process drawing figure there" in n for n in caught.value.__notes__)
+    with pytest.raises(ResultsError, match="figure there: _UnpicklableError: x and y"):
+        _run_in_zygote([Job("figure there", 1.0, _raise_unpicklable)])
+    with pytest.raises(ResultsError, match="figure there was ended by signal SIGKILL"):
+        _run_in_zygote(_jobs_failing_with(_kill_self))
+    with pytest.warns(UserWarning, match="a tick label was cut"):
+        _run_in_zygote(_jobs_failing_with(functools.partial(_warn, "a tick label was cut")))
+
+
+def test_a_zygote_killed_by_a_signal_is_named(tmp_path):
+    with Zygote(lambda: None) as zygote:
+        jobs = _zygote_jobs(tmp_path, _write_pids, count=2)
+        os.kill(zygote._pid, signal.SIGKILL)
+        with pytest.raises(ResultsError, match="job 0, job 1 was ended by signal SIGKILL"):
+            zygote.run(jobs, workers=2)
+    assert not list(tmp_path.iterdir())
+
+
+def _sleep_then_write(folder: Path, name: str, interrupt: int | None) -> None:
+    """Write this pid, (one of them) send SIGINT to `interrupt` once both pids are written,
+    sleep, and write a file nobody should see."""
+    (folder / f"{name}.tmp").write_text(str(os.getpid()))
+    (folder / f"{name}.tmp").rename(folder / f"{name}.pid")  # whole when it appears
+    while interrupt is not None and len(list(folder.glob("*.pid"))) < 2:
+        time.sleep(0.01)
+    if interrupt is not None:
+        os.kill(interrupt, signal.SIGINT)
+    time.sleep(60)
+    (folder / f"{name}.late").write_text("written after the parent gave up")
+
+
+def test_ctrl_c_here_ends_the_zygote_and_its_children_at_once(tmp_path):
+    jobs = [
+        Job("here", 2.0, functools.partial(_sleep_then_write, tmp_path, "zygote", None)),
+        Job("there", 1.0, functools.partial(_sleep_then_write, tmp_path, "child", os.getpid())),
+    ]
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt), Zygote(lambda: None) as zygote:
+        zygote.run(jobs, workers=2)
+    assert time.perf_counter() - t0 < 20
+    for name in ("zygote", "child"):  # killed and reaped: no zombie either
+        with pytest.raises(ProcessLookupError):
+            os.kill(int((tmp_path / f"{name}.pid").read_text()), 0)
+    assert not list(tmp_path.glob("*.late"))
+
+
+def test_a_zygote_closed_while_it_prepares_ends_at_once(tmp_path):
+    """As when the compute fails or Ctrl-C comes before the figures."""
+    t0 = time.perf_counter()
+    zygote = Zygote(functools.partial(_prepare, tmp_path, 60.0))
+    _wait_for(tmp_path / "preparing")
+    pid = int((tmp_path / "preparing").read_text())
+    zygote.close()
+    assert time.perf_counter() - t0 < 20
+    with pytest.raises(ProcessLookupError):  # reaped
+        os.kill(pid, 0)
+    assert not (tmp_path / "prepared").exists()
+    with pytest.raises(RuntimeError, match="closed"):
+        zygote.run([Job("late", 1.0, _noop)], workers=2)
+
+
+def test_a_solve_without_figures_or_on_one_core_forks_nothing(tmp_path, monkeypatch):
+    import hpfcan.study.resources as resources
+
+    def no_fork():
+        raise AssertionError("forked")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    monkeypatch.setattr(resources, "usable_cores", lambda: 2)
+    result = _run_solve(tmp_path / "none", "--figures", "none")
+    assert result.exit_code == 0, result.output
+    assert not (tmp_path / "none" / "figures").exists()
+    monkeypatch.setattr(resources, "usable_cores", lambda: 1)
+    result = _run_solve(tmp_path / "one-core")
+    assert result.exit_code == 0, result.output
+    assert len(list((tmp_path / "one-core" / "figures").glob("*.png"))) == 5
+
+
+def test_a_solve_on_two_cores_draws_without_importing_matplotlib_here(tmp_path):
+    """The zygote imports matplotlib and draws; this process only computes."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys\n"
+        "import hpfcan.study.resources as resources\n"
+        "resources.usable_cores = lambda: 2\n"
+        "from hpfcan.cli import app\n"
+        f"app(['solve', {str(CONFIGS / 'smoke.yaml')!r}, '--out', {str(tmp_path / 'out')!r}],"
+        " standalone_mode=False)\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]"
+    assert len(list((tmp_path / "out" / "figures").glob("*.png"))) == 5

@@ -28,23 +28,40 @@ Children ignore SIGINT (a terminal's Ctrl-C reaches the whole process group; thi
 alone answers it) and leave with ``os._exit``, so they never flush this process's buffers or
 run its exit handlers a second time. Without ``os.fork`` (or with one worker, or one job)
 the jobs run here in turn.
+
+A :class:`Zygote` takes the preparation off the critical path: forked before the jobs exist
+(at the start of a solve), it prepares (imports matplotlib) on another core while this
+process computes, then receives the jobs pickled through a pipe and runs them as
+:func:`run_forked` would, in its own place and in children forked from it. The jobs travel
+with protocol 5 and out-of-band buffers: each contiguous array is written from its own memory
+and read into the memory of the array the zygote unpickles (one copy, in the zygote). Its
+failures surface here as a child's do (through one more hop), and ending it (an exception
+here, Ctrl-C included) ends and reaps its children first: it answers SIGTERM by killing them
+(SIGTERM is held while it forks, so no child escapes unregistered), and this process waits
+for it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import gc
 import os
 import pickle
 import signal
+import struct
 import traceback
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NoReturn
 
 from hpfcan.errors import ResultsError
 
-__all__ = ["Job", "split_jobs", "run_forked"]
+__all__ = ["CAN_FORK", "Job", "split_jobs", "run_forked", "Zygote"]
+
+#: Whether this platform forks (POSIX); without it the jobs run in turn and no zygote starts.
+CAN_FORK = hasattr(os, "fork")
 
 
 @dataclass(frozen=True)
@@ -72,79 +89,107 @@ def split_jobs(jobs: Sequence[Job], workers: int) -> list[list[Job]]:
 
 def run_forked(jobs: Sequence[Job], workers: int) -> None:
     """Run every job of `jobs`, in `workers` processes (this one and forked children)."""
+    _run_all(jobs, workers, {})
+
+
+def _run_all(jobs: Sequence[Job], workers: int, report: dict) -> None:
+    """:func:`run_forked`; the name of a job that fails in this process is left in
+    ``report["job"]`` (a zygote reports it)."""
     gc.freeze()
     try:
-        _run_groups(split_jobs(jobs, workers))
+        _run_groups(split_jobs(jobs, workers), report)
     finally:
         gc.unfreeze()
 
 
-def _run_groups(groups: list[list[Job]]) -> None:
-    if len(groups) == 1 or not hasattr(os, "fork"):
-        for group in groups:
-            for job in group:
-                job.run()
+def _run_named(jobs: Sequence[Job], report: dict) -> None:
+    """Run `jobs` in turn, each one's name in ``report["job"]`` while it runs."""
+    for job in jobs:
+        report["job"] = job.name
+        job.run()
+    report.pop("job", None)
+
+
+def _run_groups(groups: list[list[Job]], report: dict) -> None:
+    if len(groups) == 1 or not CAN_FORK:
+        _run_named([job for group in groups for job in group], report)
         return
     children: list[tuple[int, int, list[Job]]] = []  # (pid, read end of its pipe, its jobs)
     try:
-        for group in groups[1:]:
-            children.append(_fork(group))
-        for job in groups[0]:
-            job.run()
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+        try:  # a zygote's SIGTERM waits until every child it forks is in `children`
+            for group in groups[1:]:
+                children.append(_fork(group))
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        _run_named(groups[0], report)
         reports = [(_read_all(fd), group) for _, fd, group in children]
-        for (pid, _, group), (report, _) in zip(children, reports, strict=True):
+        for (pid, _, group), (raw, _) in zip(children, reports, strict=True):
             status = os.waitpid(pid, 0)[1]
             children = [c for c in children if c[0] != pid]
-            _raise_from(report, status, group)
+            _raise_from(raw, status, group)
     finally:
         for pid, fd, _ in children:
             _end(pid)
             os.close(fd)
 
 
-def _fork(group: list[Job]) -> tuple[int, int, list[Job]]:
-    """Fork a child that runs `group` and reports on a pipe; return (pid, read end, group)."""
-    read_fd, write_fd = os.pipe()
+def _fork_quietly() -> int:
+    """``os.fork()``, without the warning Python 3.12+ gives beside other threads."""
     with warnings.catch_warnings():
         # Python 3.12+ warns on every fork of a process with more than one OS thread: here
         # the others are BLAS's idle pool (OpenBLAS resets it in a child), and a child only
         # draws with modules already imported, so it waits on no lock another thread holds.
         warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
-        pid = os.fork()
+        return os.fork()
+
+
+def _fork(group: list[Job]) -> tuple[int, int, list[Job]]:
+    """Fork a child that runs `group` and reports on a pipe; return (pid, read end, group)."""
+    read_fd, write_fd = os.pipe()
+    pid = _fork_quietly()
     if pid == 0:  # the child: never returns
         os.close(read_fd)
-        _child(group, write_fd)
+        _serve(write_fd, functools.partial(_run_named, group))
     os.close(write_fd)
     return pid, read_fd, group
 
 
-def _child(group: list[Job], write_fd: int) -> None:
-    code = 0
+def _serve(write_fd: int, work: Callable[[dict], None]) -> NoReturn:
+    """The body of a forked process: `work(report)`, its report (warnings, the failure)
+    pickled on `write_fd`, then ``os._exit`` whatever happens: it never returns."""
+    code = 2  # a report that cannot be sent: the exit code says it
+    try:
+        report, code = _outcome(work)
+        with os.fdopen(write_fd, "wb") as pipe:
+            pipe.write(pickle.dumps(report))
+    except BaseException:  # noqa: BLE001 - the exit code says it
+        pass
+    finally:
+        os._exit(code)
+
+
+def _outcome(work: Callable[[dict], None]) -> tuple[dict, int]:
+    """Run `work(report)` with SIGINT ignored (the parent answers Ctrl-C) and SIGTERM back
+    to its default; return the report and the exit code (1: it failed)."""
     report: dict = {"warnings": []}
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("default")
             try:
-                for job in group:
-                    report["job"] = job.name
-                    job.run()
+                work(report)
             finally:
                 report["warnings"] = [(str(w.message), w.category) for w in caught]
-        report.pop("job")
     except BaseException as err:  # noqa: BLE001 - every failure goes back to the parent
-        code = 1
         report["traceback"] = "".join(traceback.format_exception(err))
         report["message"] = f"{type(err).__name__}: {err}"
         with contextlib.suppress(Exception):  # an unpicklable one travels as its message
             report["error"] = pickle.loads(pickle.dumps(err))
-    try:
-        with os.fdopen(write_fd, "wb") as pipe:
-            pipe.write(pickle.dumps(report))
-    except BaseException:  # noqa: BLE001 - a report that cannot be sent: the exit code says it
-        code = code or 2
-    finally:
-        os._exit(code)
+        return report, 1
+    return report, 0
 
 
 def _read_all(fd: int) -> bytes:
@@ -175,9 +220,10 @@ def _raise_from(raw: bytes, status: int, group: list[Job]) -> None:
     if "message" not in report:
         return
     err = report.get("error")
+    job = report.get("job", names)  # none: a zygote passing on its child's failure
     if err is None:
-        raise ResultsError(f"{report['job']}: {report['message']}")
-    err.add_note(f"raised in the forked process drawing {report['job']}:\n{report['traceback']}")
+        raise ResultsError(f"{job}: {report['message']}")
+    err.add_note(f"raised in the forked process drawing {job}:\n{report['traceback']}")
     raise err
 
 
@@ -187,3 +233,118 @@ def _end(pid: int) -> None:
         os.kill(pid, signal.SIGKILL)
     with contextlib.suppress(ChildProcessError):
         os.waitpid(pid, 0)
+
+
+class _Stopped(BaseException):
+    """SIGTERM reached a zygote: it ends its children (the `finally` of the groups) and leaves."""
+
+
+def _stop(signum, frame) -> None:
+    raise _Stopped
+
+
+class Zygote:
+    """A process forked now that runs `prepare()` at once, then the jobs :meth:`run` sends it.
+
+    Use it as a context manager: leaving the block ends and reaps it (and its children) if
+    it still runs. ``workers`` in :meth:`run` counts the zygote as one (it runs the first
+    group itself, as :func:`run_forked` runs it in the calling process).
+    """
+
+    def __init__(self, prepare: Callable[[], None]) -> None:
+        if not CAN_FORK:
+            raise RuntimeError("a zygote needs os.fork")
+        job_read, self._job_fd = os.pipe()
+        self._report_fd, report_write = os.pipe()
+        pid = _fork_quietly()
+        if pid == 0:  # the zygote: never returns
+            os.close(self._job_fd)
+            os.close(self._report_fd)
+            _serve(report_write, functools.partial(_zygote, prepare, job_read))
+        os.close(job_read)
+        os.close(report_write)
+        self._pid: int | None = pid
+
+    def run(self, jobs: Sequence[Job], workers: int) -> None:
+        """Run every job of `jobs` in the zygote and its children (`workers` processes in all),
+        as :func:`run_forked` would; a failure there is raised here."""
+        if self._pid is None:
+            raise RuntimeError("this zygote has already run its jobs or was closed")
+        try:
+            with contextlib.suppress(BrokenPipeError):  # it ended early: its report says why
+                _send(self._job_fd, (list(jobs), workers))
+            os.close(self._job_fd)
+            self._job_fd = -1
+            raw = _read_all(self._report_fd)
+            status = os.waitpid(self._pid, 0)[1]
+            self._pid = None
+        finally:
+            self.close()
+        _raise_from(raw, status, list(jobs))
+
+    def close(self) -> None:
+        """End the zygote if it still runs (SIGTERM: it kills and reaps its children), reap
+        it, close the pipes."""
+        if self._pid is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self._pid, signal.SIGTERM)
+        for fd in (self._job_fd, self._report_fd):
+            if fd >= 0:
+                os.close(fd)
+        self._job_fd = self._report_fd = -1
+        if self._pid is not None:
+            with contextlib.suppress(ChildProcessError):
+                os.waitpid(self._pid, 0)
+            self._pid = None
+
+    def __enter__(self) -> Zygote:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _zygote(prepare: Callable[[], None], job_fd: int, report: dict) -> None:
+    """The zygote's work: prepare, wait for the jobs, run them (nothing if none came)."""
+    signal.signal(signal.SIGTERM, _stop)
+    prepare()
+    received = _receive(job_fd)
+    os.close(job_fd)
+    if received is not None:
+        jobs, workers = received
+        _run_all(jobs, workers, report)
+
+
+#: Header of a message on a pipe: the number of out-of-band buffers, then each size [bytes].
+_COUNT = struct.Struct("<Q")
+
+
+def _send(fd: int, obj: object) -> None:
+    """Write `obj` to `fd`: pickle protocol 5, arrays as out-of-band buffers from their memory."""
+    buffers: list[pickle.PickleBuffer] = []
+    head = pickle.dumps(obj, protocol=5, buffer_callback=buffers.append)
+    views = [buffer.raw() for buffer in buffers]
+    sizes = [len(head), *(view.nbytes for view in views)]
+    with os.fdopen(fd, "wb", closefd=False) as pipe:
+        pipe.write(_COUNT.pack(len(views)) + struct.pack(f"<{len(sizes)}Q", *sizes))
+        pipe.write(head)
+        for view in views:
+            pipe.write(view)
+
+
+def _receive(fd: int) -> object | None:
+    """What :func:`_send` wrote on `fd`, or None if the pipe closed before all of it came."""
+    with os.fdopen(fd, "rb", closefd=False) as pipe:
+        count = pipe.read(_COUNT.size)
+        if len(count) < _COUNT.size:
+            return None
+        (n,) = _COUNT.unpack(count)
+        raw_sizes = pipe.read(8 * (n + 1))
+        if len(raw_sizes) < 8 * (n + 1):
+            return None
+        sizes = struct.unpack(f"<{n + 1}Q", raw_sizes)
+        parts = [bytearray(size) for size in sizes]
+        for part in parts:
+            if pipe.readinto(part) != len(part):
+                return None
+    return pickle.loads(parts[0], buffers=parts[1:])

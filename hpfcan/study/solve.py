@@ -24,10 +24,14 @@ Files written into the output directory (atomically, see
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import functools
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -50,6 +54,10 @@ from hpfcan.output.tables import (
 from hpfcan.pipeline import REACHED, PairResult, PlanningContext, build_context, solve_pair
 from hpfcan.planning.geodesic import MAX_COST_RATIO
 from hpfcan.scenario.config import ScenarioConfig
+from hpfcan.study import resources
+
+if TYPE_CHECKING:
+    from hpfcan.output.forked import Zygote
 
 __all__ = ["SolveOutcome", "run_solve"]
 
@@ -129,7 +137,10 @@ def run_solve(
 
     formats = figure_formats(figures)
     timings: dict[str, float] = {}
-    with staged_output(out_dir, "solve", overwrite=overwrite) as stage:
+    with (
+        _figure_process(formats) as zygote,
+        staged_output(out_dir, "solve", overwrite=overwrite) as stage,
+    ):
         t0 = time.perf_counter()
         ctx = build_context(cfg)
         for op in ctx.operators.values():
@@ -171,7 +182,7 @@ def run_solve(
         timings["write_s"] = time.perf_counter() - t0
         if formats:
             t0 = time.perf_counter()
-            _write_figures(ctx, pair, candidates, stage / "figures", formats)
+            _write_figures(ctx, pair, candidates, stage / "figures", formats, zygote=zygote)
             timings["figures_s"] = time.perf_counter() - t0
         manifest = {
             **meta,
@@ -249,37 +260,99 @@ FIGURE_COSTS = {
 
 
 def _write_figures(
-    ctx, pair, candidates, folder: Path, formats: Sequence[str], workers: int | None = None
+    ctx,
+    pair,
+    candidates,
+    folder: Path,
+    formats: Sequence[str],
+    workers: int | None = None,
+    zygote: Zygote | None = None,
 ) -> None:
     """The solve figures: Fig. 3 (solve), Fig. 4 (start_circle), channel, robot, geodesic and
     with a ``csi`` section the prediction figure, drawn in parallel in `workers` processes
     (default: the usable cores; :func:`hpfcan.output.forked.run_forked`, the same files as
-    drawn in turn)."""
+    drawn in turn), by `zygote` and its children if given (:func:`_figure_process`)."""
+    from hpfcan.output.forked import run_forked
+
+    jobs = _figure_jobs(ctx, pair, candidates, folder, formats)
+    workers = workers or resources.usable_cores()
+    if zygote is not None:
+        zygote.run(jobs, workers)
+        return
     from hpfcan.output import figures
-    from hpfcan.output.forked import Job, run_forked
-    from hpfcan.study.resources import usable_cores
 
-    figures.load_matplotlib()  # once, before the fork: every child starts with it
-    title = f"{ctx.cfg.name}: rho on the start circle S and the Upsilon of the paths from it"
-    drawn = {
-        "solve": lambda: figures.solve_figure(ctx, pair),
-        "start_circle": lambda: figures.start_circle_figure(candidates, title),
-        "channel": lambda: figures.channel_figure(ctx),
-        "robot": lambda: figures.robot_figure(ctx, pair),
-    }
+    figures.load_matplotlib()  # once, before any fork: every child starts with it
+    run_forked(jobs, workers)
+
+
+@contextlib.contextmanager
+def _figure_process(formats: Sequence[str]) -> Iterator[Zygote | None]:
+    """A zygote that imports matplotlib on another core while the solve computes, when the
+    figures are drawn on two or more cores (None otherwise: no figures, one core, no fork);
+    ended and reaped on leaving."""
+    from hpfcan.output.forked import CAN_FORK, Zygote
+
+    if not formats or not CAN_FORK or resources.usable_cores() < 2:
+        yield None
+        return
+    from hpfcan.output import figures
+
+    with Zygote(figures.load_matplotlib) as zygote:
+        yield zygote
+
+
+@dataclass(frozen=True, eq=False)
+class _FigureInputs:
+    """What the solve figures draw from, as it travels to a zygote (pickled): the context
+    without its factored operators (no figure uses them), the pair, the candidates table and
+    the partial-CSI prediction (None without a ``csi`` section)."""
+
+    ctx: PlanningContext
+    pair: PairResult
+    candidates: pd.DataFrame
+    prediction: object | None
+
+
+def _figure_jobs(ctx, pair, candidates, folder: Path, formats: Sequence[str]) -> list:
+    """One :class:`~hpfcan.output.forked.Job` per solve figure (picklable: a zygote gets them)."""
+    from hpfcan.output.forked import Job
+
+    names = ["solve", "start_circle", "channel", "robot"]
     if "geodesic" in pair.extras:
-        drawn["geodesic"] = lambda: figures.geodesic_figure(ctx, pair)
+        names.append("geodesic")
+    prediction = None
     if ctx.cfg.csi is not None:
-        from hpfcan.output.prediction_figure import prediction_figure
-
+        names.append("prediction")
         prediction = csi_state(ctx).prediction
-        drawn["prediction"] = lambda: prediction_figure(ctx, pair, prediction)
-
-    def job(name, draw):
-        return Job(
+    inputs = _FigureInputs(dataclasses.replace(ctx, operators={}), pair, candidates, prediction)
+    return [
+        Job(
             f"figure {name}",
             FIGURE_COSTS[name],
-            lambda: figures.save_figure(draw(), folder / name, formats),
+            functools.partial(_draw_figure, name, inputs, folder / name, tuple(formats)),
         )
+        for name in names
+    ]
 
-    run_forked([job(name, draw) for name, draw in drawn.items()], workers or usable_cores())
+
+def _draw_figure(name: str, inputs: _FigureInputs, path: Path, formats: tuple[str, ...]) -> None:
+    """Draw solve figure `name` and write it to `path` in `formats`."""
+    from hpfcan.output import figures
+
+    ctx, pair = inputs.ctx, inputs.pair
+    if name == "solve":
+        fig = figures.solve_figure(ctx, pair)
+    elif name == "start_circle":
+        title = f"{ctx.cfg.name}: rho on the start circle S and the Upsilon of the paths from it"
+        fig = figures.start_circle_figure(inputs.candidates, title)
+    elif name == "channel":
+        fig = figures.channel_figure(ctx)
+    elif name == "robot":
+        fig = figures.robot_figure(ctx, pair)
+    elif name == "geodesic":
+        fig = figures.geodesic_figure(ctx, pair)
+    else:
+        from hpfcan.output.prediction_figure import prediction_figure
+
+        fig = prediction_figure(ctx, pair, inputs.prediction)
+    figures.save_figure(fig, path, formats)

@@ -1,15 +1,22 @@
 """One `hpfcan solve` in a fresh process, its time split into compute and figures (a driver).
 
 ``python -m tests.benchmarks.solve_figures_run CONFIG {baseline,serial,current} FORMATS OUT``
-runs :func:`hpfcan.study.solve.run_solve` without figures (the compute: context, pair,
-tables), then draws the solve figures into OUT and prints one JSON line: CPU and wall times
-of both parts and the CPU of the whole process.
+runs :func:`hpfcan.study.solve.run_solve` and draws the solve figures into ``OUT/figures``,
+then prints one JSON line: CPU and wall times of the compute (context, pair, tables) and of
+the figures, and the CPU of the whole process.
 
 - ``baseline``: the frozen constrained-layout figures
-  (:mod:`tests.benchmarks.constrained_figures_baseline`), drawn in turn;
-- ``serial``: today's figures drawn in turn (one worker);
-- ``current``: today's figures as `hpfcan solve` draws them
-  (:func:`hpfcan.study.solve._write_figures`: forked children on the usable cores).
+  (:mod:`tests.benchmarks.constrained_figures_baseline`), drawn in turn after a solve without
+  figures;
+- ``serial``: today's figures drawn in turn (one worker) after a solve without figures;
+- ``current``: the solve as `hpfcan solve` runs it, figures included: a zygote forked at its
+  start imports matplotlib while this process computes, then draws the figures with a child
+  per further usable core (:func:`hpfcan.study.solve._write_figures`). The figures' part is
+  the call of ``_write_figures`` (from the end of the compute to the last figure written:
+  the time the figures are on the critical path); its CPU counts the zygote and its children
+  whole (they are reaped in it), so the import of matplotlib done during the compute counts
+  as the figures' CPU, not the compute's. Should the zygote slow the compute down (a core
+  short), ``compute_wall_s`` shows it.
 
 A fresh process per run, so that the figures carry what a real solve pays for them:
 importing matplotlib and its first-use set-up (fonts, colour maps). CPU times count this
@@ -58,31 +65,46 @@ def _baseline_figures(ctx, pair, candidates, folder: Path, kinds: tuple[str, ...
 def main(config: str, variant: str, formats: str, out: str) -> dict:
     from hpfcan.output.tables import candidates_frame
     from hpfcan.scenario.config import load_config
-    from hpfcan.study.solve import _write_figures, run_solve
+    from hpfcan.study import solve
 
     cfg = load_config(config)
-    cpu0, wall0 = _tree_cpu_s(), time.perf_counter()
-    outcome = run_solve(cfg, Path(out) / "solve", overwrite=True, figures=())
-    cpu1, wall1 = _tree_cpu_s(), time.perf_counter()
-    ctx, pair = outcome.context, outcome.pair
-    candidates = candidates_frame(ctx, pair)
-    cpu2, wall2, self2 = _tree_cpu_s(), time.perf_counter(), time.process_time()
-    folder = Path(out) / "figures"
     kinds = tuple(formats.split(","))
-    if variant == "baseline":
-        _baseline_figures(ctx, pair, candidates, folder, kinds)
+    folder = Path(out) / "figures"
+    marks = {}
+
+    def timed_figures(ctx, pair, candidates, _folder, formats, workers=None, zygote=None):
+        """`draw` into OUT/figures (every variant's folder), its start and end marked."""
+        marks["start"] = _tree_cpu_s(), time.perf_counter(), time.process_time()
+        draw(ctx, pair, candidates, folder, formats, workers=workers, zygote=zygote)
+        marks["end"] = _tree_cpu_s(), time.perf_counter(), time.process_time()
+
+    cpu0, wall0 = _tree_cpu_s(), time.perf_counter()
+    if variant == "current":
+        draw = solve._write_figures
+        solve._write_figures = timed_figures
+        solve.run_solve(cfg, Path(out) / "solve", overwrite=True, figures=kinds)
     else:
-        _write_figures(
-            ctx, pair, candidates, folder, kinds, workers=1 if variant == "serial" else None
-        )
-    cpu3, wall3, self3 = _tree_cpu_s(), time.perf_counter(), time.process_time()
+        outcome = solve.run_solve(cfg, Path(out) / "solve", overwrite=True, figures=())
+        ctx, pair = outcome.context, outcome.pair
+        candidates = candidates_frame(ctx, pair)
+        if variant == "baseline":
+            draw = _baseline_figures
+            marks["start"] = _tree_cpu_s(), time.perf_counter(), time.process_time()
+            _baseline_figures(ctx, pair, candidates, folder, kinds)
+            marks["end"] = _tree_cpu_s(), time.perf_counter(), time.process_time()
+        else:
+            draw = solve._write_figures
+            timed_figures(ctx, pair, candidates, folder, kinds, workers=1)
+    cpu3, wall3 = _tree_cpu_s(), time.perf_counter()
+    (cpu1, wall1, self1), (cpu2, wall2, self2) = marks["start"], marks["end"]
+    figures_cpu, figures_wall = cpu2 - cpu1, wall2 - wall1
     return {
-        "compute_cpu_s": cpu1 - cpu0,
-        "compute_wall_s": wall1 - wall0,
-        "figures_cpu_s": cpu3 - cpu2,
-        "figures_wall_s": wall3 - wall2,
+        "compute_cpu_s": cpu3 - cpu0 - figures_cpu,
+        "compute_wall_s": wall3 - wall0 - figures_wall,
+        "figures_cpu_s": figures_cpu,
+        "figures_wall_s": figures_wall,
         "process_cpu_s": _tree_cpu_s(),
-        "figures_self_cpu_s": self3 - self2,
+        "figures_self_cpu_s": self2 - self1,
         "process_self_cpu_s": _cpu_s(resource.RUSAGE_SELF),
     }
 
