@@ -21,16 +21,24 @@ the figures, and the CPU of the whole process.
 A fresh process per run, so that the figures carry what a real solve pays for them:
 importing matplotlib and its first-use set-up (fonts, colour maps). CPU times count this
 process (``time.process_time``) and the children it forked and reaped (``RUSAGE_CHILDREN``);
-``figures_self_cpu_s`` and ``process_self_cpu_s`` count this process alone: on idle cores, the
-critical path (the children draw meanwhile, each on a core of its own).
+``figures_self_cpu_s`` and ``process_self_cpu_s`` count this process alone.
+``figures_path_cpu_s`` is the figures' critical path in CPU seconds, what their wall time is
+on idle cores: this process's CPU in the figure stage, plus (``current``) the part of the
+zygote's preparation not covered by this process's compute since the zygote started, plus
+the CPU of the jobs of the process that spent the most on its jobs (the zygote or one of its
+children; a few milliseconds of unpickling and forking in the zygote are left out).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import json
+import os
 import resource
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 
@@ -42,6 +50,23 @@ def _cpu_s(who: int) -> float:
 def _tree_cpu_s() -> float:
     """CPU of this process and of its reaped children [s]."""
     return _cpu_s(resource.RUSAGE_SELF) + _cpu_s(resource.RUSAGE_CHILDREN)
+
+
+def _timed(run, log: Path, name: str = "") -> None:
+    """Run `run` and append this process's pid, the CPU it took and `name` to `log`."""
+    cpu0 = time.process_time()
+    run()
+    with open(log, "a") as out:
+        out.write(f"{os.getpid()} {time.process_time() - cpu0} {name}\n")
+
+
+def _busiest_jobs_cpu_s(log: Path) -> float:
+    """The most CPU one process spent on its jobs, from the lines :func:`_timed` wrote."""
+    per_process: dict[str, float] = defaultdict(float)
+    for line in log.read_text().splitlines():
+        pid, cpu = line.split()[:2]
+        per_process[pid] += float(cpu)
+    return max(per_process.values())
 
 
 def _baseline_figures(ctx, pair, candidates, folder: Path, kinds: tuple[str, ...]) -> None:
@@ -63,6 +88,7 @@ def _baseline_figures(ctx, pair, candidates, folder: Path, kinds: tuple[str, ...
 
 
 def main(config: str, variant: str, formats: str, out: str) -> dict:
+    from hpfcan.output import figures
     from hpfcan.output.tables import candidates_frame
     from hpfcan.scenario.config import load_config
     from hpfcan.study import solve
@@ -70,6 +96,10 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
     cfg = load_config(config)
     kinds = tuple(formats.split(","))
     folder = Path(out) / "figures"
+    Path(out).mkdir(parents=True, exist_ok=True)  # the logs' folder, before the zygote
+    jobs_log, prepare_log = Path(out) / "jobs.log", Path(out) / "prepare.log"
+    jobs_log.unlink(missing_ok=True)
+    prepare_log.unlink(missing_ok=True)
     marks = {}
 
     def timed_figures(ctx, pair, candidates, _folder, formats, workers=None, zygote=None):
@@ -78,10 +108,15 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
         draw(ctx, pair, candidates, folder, formats, workers=workers, zygote=zygote)
         marks["end"] = _tree_cpu_s(), time.perf_counter(), time.process_time()
 
-    cpu0, wall0 = _tree_cpu_s(), time.perf_counter()
+    cpu0, wall0, self0 = _tree_cpu_s(), time.perf_counter(), time.process_time()
     if variant == "current":
-        draw = solve._write_figures
+        draw, make_jobs = solve._write_figures, solve._figure_jobs
         solve._write_figures = timed_figures
+        solve._figure_jobs = lambda *args: [
+            dataclasses.replace(job, run=functools.partial(_timed, job.run, jobs_log, job.name))
+            for job in make_jobs(*args)
+        ]
+        figures.load_matplotlib = functools.partial(_timed, figures.load_matplotlib, prepare_log)
         solve.run_solve(cfg, Path(out) / "solve", overwrite=True, figures=kinds)
     else:
         outcome = solve.run_solve(cfg, Path(out) / "solve", overwrite=True, figures=())
@@ -98,6 +133,10 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
     cpu3, wall3 = _tree_cpu_s(), time.perf_counter()
     (cpu1, wall1, self1), (cpu2, wall2, self2) = marks["start"], marks["end"]
     figures_cpu, figures_wall = cpu2 - cpu1, wall2 - wall1
+    path_cpu = self2 - self1
+    if variant == "current":
+        prepare_cpu = float(prepare_log.read_text().split()[1])
+        path_cpu += max(0.0, prepare_cpu - (self1 - self0)) + _busiest_jobs_cpu_s(jobs_log)
     return {
         "compute_cpu_s": cpu3 - cpu0 - figures_cpu,
         "compute_wall_s": wall3 - wall0 - figures_wall,
@@ -106,6 +145,7 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
         "process_cpu_s": _tree_cpu_s(),
         "figures_self_cpu_s": self2 - self1,
         "process_self_cpu_s": _cpu_s(resource.RUSAGE_SELF),
+        "figures_path_cpu_s": path_cpu,
     }
 
 

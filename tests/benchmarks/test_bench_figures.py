@@ -9,8 +9,9 @@ same machine load; of each number the least of ``ROUNDS`` runs is kept:
 - ``baseline``: the constrained-layout figures of before
   (:mod:`tests.benchmarks.constrained_figures_baseline`), drawn in turn;
 - ``serial``: today's figures drawn in turn;
-- ``current``: today's figures as `hpfcan solve` draws them, in forked children on the
-  usable cores.
+- ``current``: the solve as `hpfcan solve` runs it: a zygote forked at its start imports
+  matplotlib while the solve computes, then draws the figures with a child per further
+  usable core.
 
 Written to ``bench/out/solve_figures.{json,md}`` (the table also printed) and to each
 benchmark's ``extra_info`` in ``bench/out/benchmarks.json``: per variant ``process_wall_s``
@@ -19,8 +20,11 @@ to the last figure written), ``share_wall`` (their ratio, the target's number),
 ``compute_cpu_s``, ``figures_cpu_s`` (children included) and ``process_cpu_s`` and
 ``share_cpu`` (figures over the whole process's CPU), ``figures_self_cpu_s``,
 ``process_self_cpu_s`` and ``share_self_cpu`` (this process alone, without the forked
-children: what the wall share is on idle cores, where the children draw meanwhile), with
-the load average at the end. The machine running the benchmarks may be shared: wall times
+children), ``figures_path_cpu_s`` (the figures' critical path in CPU seconds,
+:mod:`tests.benchmarks.solve_figures_run`) and ``share_path`` (it over the process's own CPU
+with its figure stage replaced by that path: the wall share on idle cores, estimated from
+CPU), ``compute_wall_s`` (a zygote that slowed the compute down would show here), with the
+load average at the end. The machine running the benchmarks may be shared: wall times
 there are inflated by the load; CPU times are the numbers to compare between variants.
 """
 
@@ -85,6 +89,10 @@ def test_bench_solve_figures(benchmark, tmp_path, scenario, formats):
         best["share_wall"] = best["figures_wall_s"] / best["process_wall_s"]
         best["share_cpu"] = best["figures_cpu_s"] / best["process_cpu_s"]
         best["share_self_cpu"] = best["figures_self_cpu_s"] / best["process_self_cpu_s"]
+        idle_process_s = (
+            best["process_self_cpu_s"] - best["figures_self_cpu_s"] + best["figures_path_cpu_s"]
+        )
+        best["share_path"] = best["figures_path_cpu_s"] / idle_process_s
         info[variant] = best
     benchmark.extra_info.update(info)
     RESULTS.append(info)
@@ -107,24 +115,26 @@ def test_bench_solve_figures_report(benchmark, capsys):
         "",
         f"Fresh process per run, best of {ROUNDS} alternating rounds; load average at the end "
         "of each scenario's runs. Wall [s] of the whole process and of the figures; CPU [s] "
-        "of the figures (forked children included) and of the whole process; the same for the "
-        "main process alone (the children draw meanwhile: its share is the wall share on idle "
-        "cores).",
+        "of the figures (forked children included) and of the whole process; the figures' CPU "
+        "in the main process alone; their critical path in CPU seconds and its share of the "
+        "main process's CPU with the figures' part replaced by that path (the wall share on "
+        "idle cores, estimated from CPU).",
         "",
-        "| scenario | formats | variant | process wall | figures wall | share (wall) | "
-        "figures CPU | process CPU | share (CPU) | figures CPU, main process | "
-        "share (CPU, main process) | load |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | formats | variant | process wall | compute wall | figures wall | "
+        "share (wall) | figures CPU | process CPU | share (CPU) | figures CPU, main process | "
+        "figures path CPU | share (path CPU) | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for info in RESULTS:
         for variant in VARIANTS:
             row = info[variant]
             lines.append(
                 f"| {info['scenario']} | {info['formats']} | {variant} | "
-                f"{row['process_wall_s']:.2f} | {row['figures_wall_s']:.2f} | "
-                f"{100 * row['share_wall']:.0f} % | {row['figures_cpu_s']:.2f} | "
-                f"{row['process_cpu_s']:.2f} | {100 * row['share_cpu']:.0f} % | "
-                f"{row['figures_self_cpu_s']:.2f} | {100 * row['share_self_cpu']:.0f} % | "
+                f"{row['process_wall_s']:.2f} | {row['compute_wall_s']:.2f} | "
+                f"{row['figures_wall_s']:.2f} | {100 * row['share_wall']:.0f} % | "
+                f"{row['figures_cpu_s']:.2f} | {row['process_cpu_s']:.2f} | "
+                f"{100 * row['share_cpu']:.0f} % | {row['figures_self_cpu_s']:.2f} | "
+                f"{row['figures_path_cpu_s']:.2f} | {100 * row['share_path']:.0f} % | "
                 f"{info['load_average'][0]:.1f} |"
             )
     text = "\n".join(lines) + "\n"
