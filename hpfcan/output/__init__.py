@@ -10,7 +10,8 @@
   figure modules beside it, and only when a figure is made).
 - :mod:`.sheet`: fixed figure geometry: axes, colour bars and legends placed in inches.
 - :mod:`.png`: PNG files written from a drawn figure's pixels.
-- :mod:`.forked`: independent jobs (the solve figures) run in forked child processes.
+- :mod:`.forked`: independent jobs (the solve figures) run in forked child processes, or in a
+  zygote forked early that prepares (imports matplotlib) while the solve computes.
 
 May import: hpfcan.errors, hpfcan._version, hpfcan.scenario, hpfcan.radio, hpfcan.planning,
 hpfcan.robot, hpfcan.pipeline

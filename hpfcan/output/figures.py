@@ -214,7 +214,8 @@ def pyplot():
 
 def load_matplotlib() -> None:
     """Import every matplotlib module the figures use and load the default font, so that
-    processes forked afterwards (:mod:`hpfcan.output.forked`) start drawing at once."""
+    processes forked afterwards (:mod:`hpfcan.output.forked`) start drawing at once; `hpfcan
+    solve` has its zygote run it while the solve computes."""
     pyplot()  # the Agg backend and the project's font sizes
     import matplotlib.collections  # noqa: F401 - what the figures import when drawn
     import matplotlib.colorbar  # noqa: F401
