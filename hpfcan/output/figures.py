@@ -212,10 +212,11 @@ def pyplot():
     return plt
 
 
-def load_matplotlib() -> None:
+def load_matplotlib(formats: Sequence[str] = ()) -> None:
     """Import every matplotlib module the figures use and load the default font, so that
     processes forked afterwards (:mod:`hpfcan.output.forked`) start drawing at once; `hpfcan
-    solve` has its zygote run it while the solve computes."""
+    solve` has its zygote run it while the solve computes. With ``"pdf"`` in `formats` also
+    the PDF backend (some 0.08 s, else paid by the first PDF each drawing process writes)."""
     pyplot()  # the Agg backend and the project's font sizes
     import matplotlib.collections  # noqa: F401 - what the figures import when drawn
     import matplotlib.colorbar  # noqa: F401
@@ -224,6 +225,8 @@ def load_matplotlib() -> None:
     import matplotlib.ticker  # noqa: F401
     from matplotlib import font_manager
 
+    if "pdf" in formats:
+        import matplotlib.backends.backend_pdf  # noqa: F401
     font_manager.get_font(font_manager.findfont(font_manager.FontProperties()))
 
 

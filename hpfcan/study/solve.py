@@ -281,7 +281,7 @@ def _write_figures(
         return
     from hpfcan.output import figures
 
-    figures.load_matplotlib()  # once, before any fork: every child starts with it
+    figures.load_matplotlib(formats)  # once, before any fork: every child starts with it
     run_forked(jobs, workers)
 
 
@@ -297,7 +297,7 @@ def _figure_process(formats: Sequence[str]) -> Iterator[Zygote | None]:
         return
     from hpfcan.output import figures
 
-    with Zygote(figures.load_matplotlib) as zygote:
+    with Zygote(functools.partial(figures.load_matplotlib, formats)) as zygote:
         yield zygote
 
 
