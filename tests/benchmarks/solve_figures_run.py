@@ -52,10 +52,10 @@ def _tree_cpu_s() -> float:
     return _cpu_s(resource.RUSAGE_SELF) + _cpu_s(resource.RUSAGE_CHILDREN)
 
 
-def _timed(run, log: Path, name: str = "") -> None:
-    """Run `run` and append this process's pid, the CPU it took and `name` to `log`."""
+def _timed(run, log: Path, name: str, *args) -> None:
+    """Run `run(*args)` and append this process's pid, the CPU it took and `name` to `log`."""
     cpu0 = time.process_time()
-    run()
+    run(*args)
     with open(log, "a") as out:
         out.write(f"{os.getpid()} {time.process_time() - cpu0} {name}\n")
 
@@ -116,7 +116,9 @@ def main(config: str, variant: str, formats: str, out: str) -> dict:
             dataclasses.replace(job, run=functools.partial(_timed, job.run, jobs_log, job.name))
             for job in make_jobs(*args)
         ]
-        figures.load_matplotlib = functools.partial(_timed, figures.load_matplotlib, prepare_log)
+        figures.load_matplotlib = functools.partial(
+            _timed, figures.load_matplotlib, prepare_log, "prepare"
+        )
         solve.run_solve(cfg, Path(out) / "solve", overwrite=True, figures=kinds)
     else:
         outcome = solve.run_solve(cfg, Path(out) / "solve", overwrite=True, figures=())
