@@ -65,6 +65,9 @@ class Route(NamedTuple):
     #: the planner's route spread [m] and the two edge paths of its near-best arc of S
     spread_m: float
     edges: tuple[np.ndarray, ...]
+    #: S passes a wall: the planner's a-posteriori error of rho on S is not 0 somewhere
+    #: (:func:`hpfcan.planning.start_circle.wall_uncertainty`)
+    wall: bool
 
 
 def _levels(cfg) -> tuple[float, ...]:
@@ -98,6 +101,7 @@ def _routes(ctx, pairs, angles=None) -> tuple[list[dict[str, Route]], list[dict[
                 r.branches[0].signature if r.branches else (),
                 r.route_spread_m,
                 tuple(edge.xy_m for edge in r.edge_paths),
+                bool(np.nan_to_num(r.circle.uncertainty).max() > 0),
             )
             angle = r.trajectory.start_angle_deg if angles is None else angles[k][p]
             own = angle == r.trajectory.start_angle_deg or not np.isfinite(angle)
@@ -222,6 +226,7 @@ def _scenario(path: Path, pair_count: int) -> dict:
                             "cause": _cause(ra, rb, fixed, limit),
                             "common_m": fixed,
                             "angles_deg": (ra.start_angle_deg, rb.start_angle_deg),
+                            "wall": ra.wall or rb.wall,
                             "apart_m": _overlap_m(rb.xy_m, ra.xy_m, limit),
                             "length_m": float(np.sum(np.hypot(*np.diff(rb.xy_m, axis=0).T))),
                         }
@@ -290,8 +295,8 @@ def _disagreement_table(studies: list[dict]) -> str:
     """Every pair that does not agree at the two finest levels, with its evidence."""
     lines = [
         "| scenario | grids [m] | planner | pair | Hausdorff [m] | verdict | cause | "
-        "common start [m] | start angles [deg] | apart over [m] of [m] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "common start [m] | start angles [deg] | S by a wall | apart over [m] of [m] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for study in studies:
         finest = f"{study['levels'][-2]} -> {study['levels'][-1]}"
@@ -302,7 +307,7 @@ def _disagreement_table(studies: list[dict]) -> str:
                 f"| {d['scenario']} | {d['step']} | {d['planner']} | {d['pair']} | "
                 f"{d['hausdorff_m']:.3f} | {d['verdict']} | {d['cause']} | {d['common_m']:.3f} | "
                 f"{d['angles_deg'][0]:g} / {d['angles_deg'][1]:g} | "
-                f"{d['apart_m']:.2f} of {d['length_m']:.2f} |"
+                f"{'yes' if d['wall'] else 'no'} | {d['apart_m']:.2f} of {d['length_m']:.2f} |"
             )
     return "\n".join(lines)
 
@@ -364,8 +369,10 @@ def run(opts: Options) -> StudyResult:
         "Pairs that do not agree at the two finest levels. Cause: 'route', the chosen paths "
         "go around an obstacle on different sides; 'start', the same route, and they agree "
         "when both grids start from the finer grid's point of S; 'field', they disagree from "
-        "a common start too. 'apart over': the length of the finer path farther than 2 cells "
-        "of the coarser grid from the coarser path.",
+        "a common start too. 'S by a wall': either grid's planner estimates an error of rho "
+        "on S from a wall near the start (its near-best arc widened by it). 'apart over': the "
+        "length of the finer path farther than 2 cells of the coarser grid from the coarser "
+        "path.",
         "",
         _disagreement_table(studies),
         "",

@@ -104,6 +104,7 @@ __all__ = [
     "RHO_ACCURACY_MAP",
     "RHO_ACCURACY_UNIFORM",
     "merit_tolerance",
+    "wall_uncertainty",
 ]
 
 #: Sources farther than this from the S window [cells] keep their lattice field: there the
@@ -126,7 +127,9 @@ class StartCircle:
     """rho sampled on S: angles (k,) [deg], points (k, 2) [m], rho (k,) (NaN where blocked).
 
     `arc_deg` (lo, hi) is the near-best arc around the best sample (:func:`near_best_arc`,
-    ``hi`` may exceed 360), `start_m` and `radius_m` the circle's centre and radius.
+    ``hi`` may exceed 360), `start_m` and `radius_m` the circle's centre and radius,
+    `uncertainty` (k,) each sample's a-posteriori error of rho next to a wall, in merit units
+    (:func:`wall_uncertainty`; 0 away from walls, NaN where blocked).
     """
 
     angles_deg: np.ndarray
@@ -135,6 +138,7 @@ class StartCircle:
     start_m: np.ndarray | None = None
     radius_m: float = float("nan")
     arc_deg: tuple[float, float] = (float("nan"), float("nan"))
+    uncertainty: np.ndarray | None = None
 
     @property
     def best(self) -> int:
@@ -159,12 +163,14 @@ def _singular_gradient(sources: list[PointSource], xy: np.ndarray) -> np.ndarray
     return total
 
 
-def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
-    """grad phi (k, 2) [1/m] at `points_m` (k, 2), the singular parts of source and sink exact."""
+def _regular_faces(field: PotentialField, pts: np.ndarray, images=()):
+    """The face gradients of the regular part around `pts` (k, 2) [m]: (face_x, face_y,
+    window origin (ix0, iy0), region mask of the window, the sources subtracted); None when
+    no source lies within :data:`MAX_OFFSET_CELLS` (the lattice field is used as it is).
+    `images` (point sources) are subtracted with the source and sink."""
     op = field.operator
     h = op.resolution_m
     ny, nx = op.shape
-    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
     ix0 = max(int(np.floor(pts[:, 0].min() / h)) - _MARGIN, 0)
     iy0 = max(int(np.floor(pts[:, 1].min() / h)) - _MARGIN, 0)
     ix1 = min(int(np.floor(pts[:, 0].max() / h)) + _MARGIN + 1, nx)
@@ -172,7 +178,7 @@ def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarr
     iy, ix = np.mgrid[iy0:iy1, ix0:ix1]
     regular = field.phi[iy0:iy1, ix0:ix1].copy()
     included = []
-    for src in (field.source, field.sink):
+    for src in (field.source, field.sink, *images):
         dy = np.abs(iy[..., None] - src.cells[:, 0])
         dx = np.abs(ix[..., None] - src.cells[:, 1])
         reach = int(max(dx.max(), dy.max()))
@@ -183,7 +189,7 @@ def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarr
         regular += src.strength * (kernel[dy, dx] @ src.weights)
         included.append(src)
     if not included:
-        return gradient_at(field, pts)
+        return None
     # face differences of the regular part; closed faces carry -d(singular)/dn
     height, width = regular.shape
     xs, ys = (ix0 + np.arange(width + 1)) * h, (iy0 + np.arange(height) + 0.5) * h
@@ -194,9 +200,113 @@ def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarr
     open_y = op.weight_y[iy0 : iy1 - 1, ix0:ix1] > 0
     face_x[:, 1:-1] = np.where(open_x, np.diff(regular, axis=1) / h, face_x[:, 1:-1])
     face_y[1:-1, :] = np.where(open_y, np.diff(regular, axis=0) / h, face_y[1:-1, :])
+    return face_x, face_y, (ix0, iy0), op.in_region[iy0:iy1, ix0:ix1], included
+
+
+def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
+    """grad phi (k, 2) [1/m] at `points_m` (k, 2), the singular parts of source and sink exact."""
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    faces = _regular_faces(field, pts)
+    if faces is None:
+        return gradient_at(field, pts)
+    face_x, face_y, (ix0, iy0), _, included = faces
+    h = field.operator.resolution_m
     local = pts - np.array([ix0 * h, iy0 * h])
-    grad = interpolate_face_gradients(face_x, face_y, h, local)
-    return grad + _singular_gradient(included, pts)
+    return interpolate_face_gradients(face_x, face_y, h, local) + _singular_gradient(included, pts)
+
+
+def _ghost_extrapolated(face: np.ndarray, ghost: np.ndarray, axis: int) -> np.ndarray:
+    """`face` with each ghost value replaced by the mean of its non-ghost neighbours along
+    `axis` (one node across the wall, from the free side); ghosts without one stay."""
+    pad = [(0, 0)] * face.ndim
+    pad[axis] = (1, 1)
+    values = np.pad(np.where(ghost, 0.0, face), pad)
+    count = np.pad((~ghost).astype(float), pad)
+    n = face.shape[axis]
+    total = values.take(range(0, n), axis=axis) + values.take(range(2, n + 2), axis=axis)
+    number = count.take(range(0, n), axis=axis) + count.take(range(2, n + 2), axis=axis)
+    fill = np.divide(total, number, out=face.copy(), where=number > 0)
+    return np.where(ghost & (number > 0), fill, face)
+
+
+def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
+    """The lattice images of the start's source in the straight walls near it.
+
+    A closed cell-face line is a mirror of the 5-point stencil with zero face flux: near a
+    straight wall the discrete field of a source is exactly that of the source plus its
+    mirror image (cell c -> 2 c_w - 1 - c). The nearest wall in each axis direction within
+    S's window counts when it is straight over the window (every face of the line closed);
+    two perpendicular ones add their corner image.
+    """
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    src = field.source
+    iy0, ix0 = (int(v) for v in np.floor(src.point_m[::-1] / h))
+    reach = int(np.ceil(radius_m / h)) + _MARGIN
+    rows = slice(max(iy0 - reach, 0), min(iy0 + reach + 1, ny))
+    cols = slice(max(ix0 - reach, 0), min(ix0 + reach + 1, nx))
+    mirrors: dict[int, tuple[int, float]] = {}  # axis (1: x, 0: y) -> (face index, face [m])
+    for axis, home, size in ((1, ix0, nx), (0, iy0, ny)):
+        for direction in (-1, 1):
+            for offset in range(1, reach + 1):
+                cell = home + direction * offset
+                line = op.in_region[rows, cell] if axis == 1 else op.in_region[cell, cols]
+                if not 0 <= cell < size or not op.in_region[(iy0, cell) if axis else (cell, ix0)]:
+                    face = cell if direction > 0 else cell + 1
+                    straight = not 0 <= cell < size or not line.any()
+                    if straight and axis not in mirrors:
+                        mirrors[axis] = (face, face * h)
+                    break
+    images = []
+    for axes in ([1], [0], [1, 0]):
+        if not all(a in mirrors for a in axes):
+            continue
+        cells, point = src.cells.copy(), src.point_m.copy()
+        for a in axes:
+            face, at = mirrors[a]
+            cells[:, a] = 2 * face - 1 - cells[:, a]
+            point[1 - a] = 2 * at - point[1 - a]
+        images.append(PointSource(point, cells, src.weights, src.current, src.strength))
+    return images
+
+
+def wall_uncertainty(field: PotentialField, points_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """A-posteriori error [1/m] (k,) of |grad phi| at the points of S (`points_m`, radius
+    `radius_m`) from the walls near the start; exactly 0 when no wall is that near.
+
+    Two parts of the shipped evaluation are not accurate next to a wall. (1) The wall's
+    image of the source (at twice the start's distance to the wall, as close to S as that
+    distance minus the radius) stays in the regular part with the 5-point stencil's
+    anisotropy and the interpolation error of a near-singular field. (2) At a point within
+    half a cell of a wall the staggered interpolation takes the tangential face gradient of
+    a node inside the blocked cells, where the wall condition makes the total gradient 0, so
+    |grad phi| falls to 0 over the last half cell whatever the field does. A second
+    evaluation on the same grid treats both exactly: the images in the straight walls
+    (:func:`_wall_images`) subtracted as lattice Green's functions and added back as
+    continuum ``-ln r / (2 pi)`` terms, and those ghost nodes extrapolated from the free side
+    (the mean of the non-ghost neighbours along the wall). Its difference from the shipped
+    value is the error estimate (the shipped value still decides the start).
+    """
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    images = _wall_images(field, radius_m)
+    faces = _regular_faces(field, pts, images)
+    if faces is None:
+        return np.zeros(len(pts))
+    face_x, face_y, (ix0, iy0), region, included = faces
+    outside = np.pad(~region, 1, constant_values=False)
+    # a ghost node: a face with no region cell on either side (inside an obstacle)
+    ghost_x = outside[1:-1, :-1] & outside[1:-1, 1:]
+    ghost_y = outside[:-1, 1:-1] & outside[1:, 1:-1]
+    if not images and not (ghost_x.any() or ghost_y.any()):
+        return np.zeros(len(pts))
+    h = field.operator.resolution_m
+    local = pts - np.array([ix0 * h, iy0 * h])
+    improved = interpolate_face_gradients(
+        _ghost_extrapolated(face_x, ghost_x, 0), _ghost_extrapolated(face_y, ghost_y, 1), h, local
+    ) + _singular_gradient(included, pts)
+    shipped = near_field_gradient(field, pts)
+    return np.abs(np.hypot(*improved.T) - np.hypot(*shipped.T))
 
 
 def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
@@ -250,13 +360,15 @@ def _rho_accuracy(field: PotentialField) -> float:
 
 
 def near_best_arc(
-    angles_deg: np.ndarray, rho: np.ndarray, tolerance: float
+    angles_deg: np.ndarray, rho: np.ndarray, tolerance: float, uncertainty=None
 ) -> tuple[float, float]:
-    """The arc (lo, hi) [deg] of S around the best sample where the merit is >= 1 - tolerance.
+    """The arc (lo, hi) [deg] of S around the best sample whose samples rho cannot tell from it.
 
     Merit ``m = (rho - min rho) / (max rho - min rho)`` on the samples (NaN: blocked, outside);
-    the arc runs from the best sample over its neighbours while ``m >= 1 - tolerance``, its
-    ends linearly interpolated to where m crosses ``1 - tolerance`` (``hi`` may exceed 360).
+    `uncertainty` (k,) is each sample's own a-posteriori error of rho in merit units (default
+    0). The arc runs from the best sample b over its neighbours k while
+    ``m_k + u_k >= 1 - tolerance - u_b`` (their rho differ by less than the accuracy of both),
+    its ends linearly interpolated to where that margin crosses 0 (``hi`` may exceed 360).
     A single sample gives (best, best); a circle with every free sample near-best, or one
     without spread in rho, gives (best, best) too (no direction is preferred).
     """
@@ -268,20 +380,22 @@ def near_best_arc(
     step = 360.0 / n
     span = np.nanmax(rho) - np.nanmin(rho)
     centre = float(angles_deg[best])
+    extra = np.zeros(n) if uncertainty is None else np.nan_to_num(np.asarray(uncertainty))
     if span <= 0 or not tolerance < 1:
         return centre, centre
-    merit = np.where(finite, (rho - np.nanmin(rho)) / span, -1.0)
-    level = 1.0 - tolerance
+    # margin >= 0: near-best; blocked samples get -inf
+    margin = np.where(finite, (rho - np.nanmin(rho)) / span + extra, -np.inf)
+    margin -= 1.0 - tolerance - extra[best]
     ends = []
     for direction in (-1, 1):
         inside = 0
-        while inside < n - 1 and merit[(best + direction * (inside + 1)) % n] >= level:
+        while inside < n - 1 and margin[(best + direction * (inside + 1)) % n] >= 0:
             inside += 1
         if inside == n - 1:
             return centre, centre
-        last = merit[(best + direction * inside) % n]
-        out = merit[(best + direction * (inside + 1)) % n]
-        fraction = (last - level) / (last - out) if out >= 0 else 0.0
+        last = margin[(best + direction * inside) % n]
+        out = margin[(best + direction * (inside + 1)) % n]
+        fraction = last / (last - out) if np.isfinite(out) else 0.0
         ends.append(centre + direction * (inside + fraction) * step)
     return ends[0], ends[1]
 
@@ -305,7 +419,10 @@ def sample_start_circle(
     best = circle.best
     if best < 0:
         return circle
-    lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)))
+    span = np.nanmax(rho) - np.nanmin(rho)
+    wall = conductivity_at(field, points) * wall_uncertainty(field, points, radius_m)
+    uncertainty = np.where(free, wall / span if span > 0 else 0.0 * wall, np.nan)
+    lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)), uncertainty)
     # an end between two free samples may still cut a blocked corner: pull it back to the
     # best sample
     fallback = float(angles[best])
@@ -313,7 +430,7 @@ def sample_start_circle(
         end if segment_is_free(op.in_region, h, start, circle.point_at(end)) else fallback
         for end in (lo, hi)
     )
-    return StartCircle(angles, points, rho, start, float(radius_m), (lo, hi))
+    return StartCircle(angles, points, rho, start, float(radius_m), (lo, hi), uncertainty)
 
 
 def route_spread(
