@@ -8,7 +8,9 @@ and the paths from the arc's ends bounding the paths from inside it.
 
 from __future__ import annotations
 
+import functools
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,12 +18,14 @@ import pytest
 
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.analysis import hausdorff_m
-from hpfcan.planning.start_circle import merit_tolerance, near_best_arc
+from hpfcan.planning.start_circle import merit_tolerance, near_best_arc, sample_start_circle
 from hpfcan.planning.trajectory import trace_from_best_start
+from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import wall_room
 from hpfcan.study.solve import run_solve
 
 ANGLES = np.arange(72) * 5.0
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def _cosine_peak(theta0_deg: float, contrast: float = 0.2) -> np.ndarray:
@@ -108,3 +112,81 @@ def test_solve_reports_the_route_spread_column_and_a_note_when_it_is_wide(tmp_pa
     notes = json.loads((tmp_path / "out" / "manifest.json").read_text())["notes"]
     wide = [p for p, r in planners.items() if r.route_spread_m > 2 * cfg.workspace.resolution_m]
     assert sorted(n.split()[2] for n in notes if n.startswith("spread:")) == sorted(wide)
+
+
+def test_a_sample_whose_rho_is_uncertain_joins_the_arc():
+    rho = _cosine_peak(100.0)
+    rho[20] *= 1.5  # a sharp maximum at 100 deg: the arc is the best sample alone
+    plain = near_best_arc(ANGLES, rho, 0.02)
+    assert near_best_arc(ANGLES, rho, 0.02, np.zeros(72)) == plain
+    # 95 deg as uncertain as its gap to the best (in merit units): it cannot be told apart
+    uncertainty = np.zeros(72)
+    merit = (rho - rho.min()) / np.ptp(rho)
+    uncertainty[19] = 1.0 - merit[19]
+    lo, hi = near_best_arc(ANGLES, rho, 0.02, uncertainty)
+    assert lo < 95.0 < 100.0 <= hi == pytest.approx(plain[1])
+    # the best sample's own uncertainty widens the arc on both sides
+    uncertainty = np.zeros(72)
+    uncertainty[20] = 1.0 - merit[19]
+    lo, hi = near_best_arc(ANGLES, rho, 0.02, uncertainty)
+    assert lo < 95.0 and hi > 105.0
+
+
+@functools.cache
+def _smoke_context(h: float):
+    cfg = load_config(CONFIGS / "smoke.yaml", overrides=[f"workspace.resolution_m={h}"])
+    return build_context(cfg)
+
+
+def _wall_room_circle(start, goal, h):
+    """The blind rho on S of `start` in the smoke room at `h` (its wall face x = 1.6 m lies
+    on every grid of 0.1 m / 2^k), with its near-best arc and a-posteriori error."""
+    ctx = _smoke_context(h)
+    field = ctx.operators["blind"].solve(np.asarray(start), np.asarray(goal))
+    return sample_start_circle(field, start, ctx.cfg.planner.start_radius_m, 72)
+
+
+# starts 0.03 to 0.09 m from the face x = 1.6 m (S, radius 0.1 m, meets the wall), one 0.05 m
+# from the room border; the smoke grid study's pair 27 (its start 70 deg at 0.025 m, 65 deg at
+# 0.0125 m) among them
+WALL_STARTS = [
+    ((1.57, 1.2), (3.7, 1.4)),
+    ((1.548, 1.91), (3.7296, 1.3838)),
+    ((1.53, 1.2), (3.7, 1.4)),
+    ((1.51, 1.91), (3.7, 1.4)),
+    ((0.05, 1.5), (3.5, 1.0)),
+]
+
+
+@pytest.mark.parametrize("start, goal", WALL_STARTS)
+def test_the_wall_estimate_bounds_the_grid_change_of_rho_on_s(start, goal):
+    """rho on S at 0.025 m and at 0.0125 m, each normalised by its mean over the samples
+    without a wall error: their difference stays within the two grids' own estimates plus
+    the accuracy left after the correction (measured at most 2.3e-3 against a 0.00625 m grid,
+    0.0125 m itself 2e-4), while the change alone reaches 10 to 40 % next to the wall."""
+    coarse, fine = (_wall_room_circle(start, goal, h) for h in (0.025, 0.0125))
+    free = np.isfinite(coarse.rho) & np.isfinite(fine.rho)
+    # the estimate in rho units (it is kept in merit units: rho / (max - min))
+    errors = [np.nan_to_num(c.uncertainty) * np.ptp(c.rho[free]) for c in (coarse, fine)]
+    quiet = free & (errors[0] < 1e-3 * coarse.rho) & (errors[1] < 1e-3 * fine.rho)
+    assert quiet.sum() >= 10
+    scale = [c.rho[quiet].mean() for c in (coarse, fine)]
+    change = np.abs(coarse.rho / scale[0] - fine.rho / scale[1])[free]
+    bound = (errors[0] / scale[0] + errors[1] / scale[1])[free] + 3e-3
+    assert np.all(change <= bound)
+    assert np.any(errors[0] > 0)
+    # measured 0.04 to 0.25: without the estimates the bound would fail
+    assert change.max() > 10 * 3e-3
+
+
+def test_the_arc_holds_the_finer_grid_s_start_where_s_meets_a_wall():
+    """The smoke grid study's pair 27: the rho maximum sits where S meets the wall, and each
+    grid cuts rho off over its last half cell there; the 0.025 m planner still starts at its
+    rho maximum (70 deg) but its arc reaches the 0.0125 m grid's start (65 deg)."""
+    start, goal = WALL_STARTS[1]
+    coarse, fine = (_wall_room_circle(start, goal, h) for h in (0.025, 0.0125))
+    assert coarse.angles_deg[coarse.best] == 70.0 and fine.angles_deg[fine.best] == 65.0
+    assert coarse.arc_deg[0] <= 65.0 <= coarse.arc_deg[1]
+    # far from every wall the estimate is exactly 0 and the arc is the one of rho's accuracy
+    far = _wall_room_circle((0.8, 1.5), goal, 0.025)
+    assert np.nanmax(far.uncertainty) == 0.0

@@ -246,25 +246,30 @@ def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
     reach = int(np.ceil(radius_m / h)) + _MARGIN
     rows = slice(max(iy0 - reach, 0), min(iy0 + reach + 1, ny))
     cols = slice(max(ix0 - reach, 0), min(ix0 + reach + 1, nx))
-    mirrors: dict[int, tuple[int, float]] = {}  # axis (1: x, 0: y) -> (face index, face [m])
+    # axis (1: x, 0: y) -> (distance [cells], face index, face [m]) of the nearest wall
+    mirrors: dict[int, tuple[int, int, float]] = {}
     for axis, home, size in ((1, ix0, nx), (0, iy0, ny)):
         for direction in (-1, 1):
             for offset in range(1, reach + 1):
                 cell = home + direction * offset
-                line = op.in_region[rows, cell] if axis == 1 else op.in_region[cell, cols]
-                if not 0 <= cell < size or not op.in_region[(iy0, cell) if axis else (cell, ix0)]:
+                inside = 0 <= cell < size
+                if inside and op.in_region[(iy0, cell) if axis else (cell, ix0)]:
+                    continue
+                # the room border, or a closed face line straight over the window
+                straight = not inside or not (
+                    op.in_region[rows, cell] if axis == 1 else op.in_region[cell, cols]
+                ).any()
+                if straight and offset < mirrors.get(axis, (reach + 1,))[0]:
                     face = cell if direction > 0 else cell + 1
-                    straight = not 0 <= cell < size or not line.any()
-                    if straight and axis not in mirrors:
-                        mirrors[axis] = (face, face * h)
-                    break
+                    mirrors[axis] = (offset, face, face * h)
+                break
     images = []
     for axes in ([1], [0], [1, 0]):
         if not all(a in mirrors for a in axes):
             continue
         cells, point = src.cells.copy(), src.point_m.copy()
         for a in axes:
-            face, at = mirrors[a]
+            _, face, at = mirrors[a]
             cells[:, a] = 2 * face - 1 - cells[:, a]
             point[1 - a] = 2 * at - point[1 - a]
         images.append(PointSource(point, cells, src.weights, src.current, src.strength))
