@@ -68,6 +68,25 @@ sampling makes 5 of it. :func:`near_best_arc` gives the arc of S around the best
 66.7 -> 83.3 % on paper-winner, but its start can sit where the robot's path leaves the arc's
 band on the default room with every wall charged; not adopted.)
 
+S next to a wall (:func:`wall_uncertainty`): when the start is closer to a wall than about
+the radius, rho on S is far less accurate than eps, on any grid. The wall's image of the
+source stays in the regular part with the stencil's anisotropy, and within half a cell of the
+wall the tangential gradient is interpolated towards a node inside the blocked cells, where
+the wall condition makes the total gradient 0, so rho is cut to 0 over the last half cell.
+Where S meets a wall the rho maximum is usually at the wall, and each grid picks the last
+sample before its own cut (the smoke grid study's pair 27: 70 deg at 0.025 m, 65 deg at
+0.0125 m; rho there changes by 10 to 25 % between the grids). A second evaluation on the same
+grid subtracts the images in the straight walls near the start as lattice Green's functions
+(a straight closed face line is an exact mirror of the 5-point stencil), adds them back as
+continuum terms and extrapolates those blocked-cell nodes from the free side; its difference
+from the shipped rho is each sample's a-posteriori error (`StartCircle.uncertainty`, merit
+units, exactly 0 away from walls), and a sample joins the arc when its rho and the best's
+differ by less than delta plus both errors (:func:`near_best_arc`). The start stays the
+shipped rho maximum. Measured (tests/test_start_rule.py): the change of the normalised rho
+on S from 0.025 m to 0.0125 m, 4 to 25 % next to a wall, stays within the two grids'
+estimates plus 3e-3. Not covered: a convex obstacle corner within about two cells of S (the
+field is singular there) and a shadow edge crossing S.
+
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
 ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
 (:func:`route_spread`, the tables' ``route_spread_m``) is how far the route stays undecided by
