@@ -295,6 +295,24 @@ def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
     return images
 
 
+def _wall_within_reach(field: PotentialField, pts: np.ndarray, radius_m: float) -> bool:
+    """False when every cell of the windows :func:`_wall_images` and :func:`_regular_faces`
+    look at is in the region and none reaches the room border: no image, no ghost node, an
+    error of exactly 0 (the common case, decided without building the faces)."""
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    iy0, ix0 = (int(v) for v in np.floor(field.source.point_m[::-1] / h))
+    reach = int(np.ceil(radius_m / h)) + _MARGIN
+    lo_x = min(ix0 - reach, int(np.floor(pts[:, 0].min() / h)) - _MARGIN)
+    lo_y = min(iy0 - reach, int(np.floor(pts[:, 1].min() / h)) - _MARGIN)
+    hi_x = max(ix0 + reach, int(np.floor(pts[:, 0].max() / h)) + _MARGIN)
+    hi_y = max(iy0 + reach, int(np.floor(pts[:, 1].max() / h)) + _MARGIN)
+    if lo_x < 0 or lo_y < 0 or hi_x >= nx or hi_y >= ny:
+        return True
+    return not op.in_region[lo_y : hi_y + 1, lo_x : hi_x + 1].all()
+
+
 def wall_uncertainty(field: PotentialField, points_m: np.ndarray, radius_m: float) -> np.ndarray:
     """A-posteriori error [1/m] (k,) of |grad phi| at the points of S (`points_m`, radius
     `radius_m`) from the walls near the start; exactly 0 when no wall is that near.
@@ -313,6 +331,8 @@ def wall_uncertainty(field: PotentialField, points_m: np.ndarray, radius_m: floa
     value is the error estimate (the shipped value still decides the start).
     """
     pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    if not _wall_within_reach(field, pts, radius_m):
+        return np.zeros(len(pts))
     images = _wall_images(field, radius_m)
     faces = _regular_faces(field, pts, images)
     if faces is None:
