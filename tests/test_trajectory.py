@@ -197,6 +197,37 @@ def test_resampling_is_uniform_in_arc_length():
     assert np.allclose(np.hypot(*np.diff(xy, axis=0).T)[:-1], 0.2)
 
 
+def _numpy_resampling(xy_m, spacing_m):
+    """The resampling as numpy formulas (cumsum of the segment lengths, then numpy.interp)."""
+    s_vertices = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy_m, axis=0).T))])
+    total = s_vertices[-1]
+    s = np.arange(int(np.floor(total / spacing_m + 1e-9)) + 1) * spacing_m
+    if total - s[-1] > 1e-9:
+        s = np.append(s, total)
+    keep = np.concatenate([[True], np.diff(s_vertices) > 0])
+    columns = [np.interp(s, s_vertices[keep], xy_m[keep, c]) for c in range(2)]
+    return s, np.column_stack(columns)
+
+
+def test_compiled_resampling_is_numpys_bit_for_bit():
+    # random walks of every scale, repeated points, one-point paths, spacings off a
+    # multiple of the length: the compiled pass gives numpy's values exactly (the fork
+    # check's distances and every SNR sample depend on them)
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        n = int(rng.integers(1, 300))
+        xy = np.cumsum(rng.normal(size=(n, 2)) * rng.choice([1e-4, 1e-2, 0.3]), axis=0)
+        if n > 3:
+            xy[1] = xy[0]
+            xy[-1] = xy[-2]
+        spacing = float(rng.choice([0.0125, 0.025, 0.05, 0.1]) * rng.choice([1.0, 1 + 1e-7]))
+        s, points = resample_by_arc_length(xy, spacing)
+        s_ref, points_ref = _numpy_resampling(xy, spacing)
+        assert np.array_equal(s, s_ref) and np.array_equal(points, points_ref)
+    with pytest.raises(ValueError, match="non-finite"):
+        resample_by_arc_length(np.array([[0.0, 0.0], [np.nan, 1.0]]), 0.1)
+
+
 def _uniform_field(ctx, grad_xy):
     op = ctx.operators["blind"]
     ny, nx = op.shape

@@ -263,8 +263,10 @@ def find_branches(
         point = start + radius * np.array([np.cos(theta), np.sin(theta)])
         if not segment_is_free(in_region, field.operator.resolution_m, start, point):
             return None
-        xy, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
-        return _coarse(np.vstack([start, xy]), tol) if status == "reached" else None
+        xy, status = trace_streamline(
+            field, point, goal_m, step_m, goal_tolerance_m, max_length_m, prefix_m=start
+        )
+        return _coarse(xy, tol) if status == "reached" else None
 
     # union of neighbouring near-best starts on one continuous route
     parent = {k: k for k in paths}

@@ -328,11 +328,18 @@ def trace_streamline(
     step_m: float,
     goal_tolerance_m: float,
     max_length_m: float,
+    prefix_m=None,
 ) -> tuple[np.ndarray, str]:
-    """Integrate ``dp/ds = -grad phi/|grad phi|`` from `from_m`; return points (T, 2) and status."""
+    """Integrate ``dp/ds = -grad phi/|grad phi|`` from `from_m`; return points (T, 2) and status.
+
+    With `prefix_m`, that point comes first (the start, for a path from a point of S).
+    """
     op = field.operator
     max_steps = int(math.ceil(max_length_m / step_m))
-    out = np.empty((max_steps + 2, 2))
+    first = 0 if prefix_m is None else 1
+    out = np.empty((max_steps + 2 + first, 2))
+    if first:
+        out[0] = prefix_m
     n, code = _trace(
         field.grad_x,
         field.grad_y,
@@ -346,9 +353,9 @@ def trace_streamline(
         step_m,
         goal_tolerance_m,
         max_steps,
-        out,
+        out[first:],
     )
-    return out[:n].copy(), STATUS[code]
+    return out[: first + n].copy(), STATUS[code]
 
 
 def trace_from_best_start(
@@ -376,8 +383,10 @@ def trace_from_best_start(
             return Trajectory(start[None, :], "start_blocked", float("nan"), float("nan"))
         point, angle = circle.points_m[index], float(circle.angles_deg[index])
         rho = float(circle.rho[index])
-    points, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
-    return Trajectory(np.vstack([start, points]), status, angle, rho)
+    xy, status = trace_streamline(
+        field, point, goal_m, step_m, goal_tolerance_m, max_length_m, prefix_m=start
+    )
+    return Trajectory(xy, status, angle, rho)
 
 
 def arc_length_m(xy_m: np.ndarray) -> np.ndarray:
@@ -402,14 +411,70 @@ def _points_at(xy_m: np.ndarray, s_vertices: np.ndarray, s_m: np.ndarray) -> np.
 
 
 def resample_by_arc_length(xy_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points every `spacing_m` of arc length, end point included: (s (K,), xy (K, 2))."""
-    s_vertices = arc_length_m(xy_m)
-    total = s_vertices[-1]
-    count = int(np.floor(total / spacing_m + 1e-9)) + 1
-    s = np.arange(count) * spacing_m
-    if total - s[-1] > 1e-9:
-        s = np.append(s, total)
-    return s, _points_at(xy_m, s_vertices, s)
+    """Points every `spacing_m` of arc length, end point included: (s (K,), xy (K, 2)).
+
+    The end point is appended when the path is more than 1e-9 m longer than the last
+    multiple of `spacing_m`; each point is the linear interpolation along its segment (one
+    compiled pass, :func:`_resample`, bit for bit the :func:`arc_length_m` and
+    ``numpy.interp`` formulas).
+    """
+    xy = np.ascontiguousarray(xy_m, dtype=float)
+    if not np.isfinite(xy).all():
+        raise ValueError("cannot resample a path with non-finite points")
+    return _resample(xy, float(spacing_m))
+
+
+@njit(cache=True)
+def _resample(xy, spacing):
+    """:func:`resample_by_arc_length` of a finite path (T, 2).
+
+    Arc length ``s_i = s_(i-1) + hypot(p_i - p_(i-1))`` (a running sum, as ``numpy.cumsum``);
+    vertices without progress in s are skipped, as ``numpy.interp`` needs increasing
+    abscissae; a sample at s in [s_a, s_b) gets ``p_a + (s - s_a) (p_b - p_a) / (s_b - s_a)``
+    per coordinate, in ``numpy.interp``'s order of operations (and its NaN fallback).
+    """
+    t = xy.shape[0]
+    s_vertices = np.empty(t)
+    s_vertices[0] = 0.0
+    for i in range(1, t):
+        step = math.hypot(xy[i, 0] - xy[i - 1, 0], xy[i, 1] - xy[i - 1, 1])
+        s_vertices[i] = s_vertices[i - 1] + step
+    total = s_vertices[t - 1]
+    count = int(math.floor(total / spacing + 1e-9)) + 1
+    with_end = total - (count - 1) * spacing > 1e-9
+    s = np.empty(count + 1 if with_end else count)
+    for k in range(count):
+        s[k] = k * spacing
+    if with_end:
+        s[count] = total
+    kept = np.empty(t, dtype=np.int64)
+    kept[0] = 0
+    n_kept = 1
+    for i in range(1, t):
+        if s_vertices[i] - s_vertices[i - 1] > 0:
+            kept[n_kept] = i
+            n_kept += 1
+    out = np.empty((s.size, 2))
+    j = 0
+    for k in range(s.size):
+        at = s[k]
+        while j + 1 < n_kept and s_vertices[kept[j + 1]] <= at:
+            j += 1
+        a = kept[j]
+        if j == n_kept - 1 or s_vertices[a] == at:
+            out[k, 0] = xy[a, 0]
+            out[k, 1] = xy[a, 1]
+            continue
+        b = kept[j + 1]
+        for c in range(2):
+            slope = (xy[b, c] - xy[a, c]) / (s_vertices[b] - s_vertices[a])
+            value = slope * (at - s_vertices[a]) + xy[a, c]
+            if math.isnan(value):
+                value = slope * (at - s_vertices[b]) + xy[b, c]
+                if math.isnan(value) and xy[a, c] == xy[b, c]:
+                    value = xy[a, c]
+            out[k, c] = value
+    return s, out
 
 
 def jit_cache_is_warm() -> bool:
