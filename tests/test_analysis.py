@@ -104,6 +104,11 @@ def test_hausdorff_matches_the_brute_force_definition():
         d = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
         assert hausdorff_m(a, b) == pytest.approx(max(d.min(axis=1).max(), d.min(axis=0).max()))
         # each direction by itself (the scan's early break and its moving origin)
-        assert np.sqrt(_directed_hausdorff_sq(a, b)) == pytest.approx(d.min(axis=1).max())
-        assert np.sqrt(_directed_hausdorff_sq(b, a)) == pytest.approx(d.min(axis=0).max())
+        assert np.sqrt(_directed_hausdorff_sq(a, b, 0.0)) == pytest.approx(d.min(axis=1).max())
+        assert np.sqrt(_directed_hausdorff_sq(b, a, 0.0)) == pytest.approx(d.min(axis=0).max())
         assert hausdorff_m(a, b) == hausdorff_m(b, a)
+        # with a floor: the floor when H is not above it, else H bit for bit
+        exact = hausdorff_m(a, b)
+        for floor in (0.5 * exact, exact, 2 * exact):
+            expected = exact if exact > floor else floor
+            assert hausdorff_m(a, b, at_least_m=floor) == expected

@@ -208,3 +208,158 @@ def test_a_fan_of_streamlines_is_one_branch():
             for k in (near.min(), near.max())
         )
         assert hausdorff_m(first.xy_m, last.xy_m) > 0.1  # > 2 cells
+
+
+def _distance(a, b):
+    """Symmetric Hausdorff distance of two point sets from scipy's exact directed ones."""
+    from scipy.spatial.distance import directed_hausdorff
+
+    return max(directed_hausdorff(a, b)[0], directed_hausdorff(b, a)[0])
+
+
+def _plain_jumps(path_at, distance, a, b, tol):
+    """:func:`hpfcan.planning.routes._jumps` written out with every distance in full."""
+    from hpfcan.planning.routes import _SHRINK, JUMP_BISECTIONS
+
+    (ta, pa), (tb, pb) = a, b
+    d = distance(pa, pb)
+    for _ in range(JUMP_BISECTIONS):
+        if d <= tol:
+            return False
+        tm = 0.5 * (ta + tb)
+        pm = path_at(tm)
+        if pm is None:
+            return True
+        da, db = distance(pa, pm), distance(pm, pb)
+        if max(da, db) <= _SHRINK * d:
+            return False
+        ta, pa, tb, pb, d = (ta, pa, tm, pm, da) if da >= db else (tm, pm, tb, pb, db)
+    return d > tol
+
+
+def _reference_branches(planner, ctx, start, goal):
+    """The fork check written out plainly: every near-best start traced, every distance a full
+    Hausdorff distance of numpy-resampled paths (scipy's exact directed distances), every
+    bisection traced; groups of neighbours by union, best first. Returns what a Branch holds."""
+    from hpfcan.planning.routes import CONTINUITY_CELLS
+    from hpfcan.planning.trajectory import segment_is_free, trace_streamline
+
+    def coarse(xy):
+        s_vertices = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        s = np.arange(int(np.floor(s_vertices[-1] / (tol / 4) + 1e-9)) + 1) * (tol / 4)
+        if s_vertices[-1] - s[-1] > 1e-9:
+            s = np.append(s, s_vertices[-1])
+        keep = np.concatenate([[True], np.diff(s_vertices) > 0])
+        return np.column_stack([np.interp(s, s_vertices[keep], xy[keep, c]) for c in range(2)])
+
+    def path_at(angle):
+        theta = np.deg2rad(angle)
+        point = start + radius * np.array([np.cos(theta), np.sin(theta)])
+        if not segment_is_free(field.operator.in_region, h, start, point):
+            return None
+        xy, status = trace_streamline(field, point, goal, ctx.step_m, ctx.goal_tolerance_m,
+                                      ctx.max_length_m)
+        return coarse(np.vstack([start, xy])) if status == "reached" else None
+
+    field, circle = planner.field, planner.circle
+    h = field.operator.resolution_m
+    tol = CONTINUITY_CELLS * h
+    rho = circle.rho
+    radius = float(np.hypot(*(circle.points_m[circle.best] - start)))
+    merits = (rho - np.nanmin(rho)) / (rho[circle.best] - np.nanmin(rho))
+    trace = dict(step_m=ctx.step_m, goal_tolerance_m=ctx.goal_tolerance_m,
+                 max_length_m=ctx.max_length_m)
+    paths = {}
+    for k in np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= FORK_MERIT):
+        path = trace_from_best_start(field, start, goal, circle, index=k, **trace)
+        if path.reached:
+            paths[int(k)] = path
+    group = {k: k for k in paths}
+    n = len(rho)
+    for k in paths:
+        nxt = (k + 1) % n
+        if nxt in paths and nxt != k:
+            same = route_signature(paths[k].xy_m, ctx.anchors) == route_signature(
+                paths[nxt].xy_m, ctx.anchors
+            )
+            angle = float(circle.angles_deg[k])
+            a = (angle, coarse(paths[k].xy_m))
+            b = (angle + 360 / n, coarse(paths[nxt].xy_m))
+            if same and not _plain_jumps(path_at, _distance, a, b, tol):
+                old, new = group[nxt], group[k]
+                group = {j: new if g == old else g for j, g in group.items()}
+    members = {}
+    for k in sorted(paths, key=lambda k: (-rho[k], k)):
+        members.setdefault(group[k], []).append(k)
+    return [
+        (route_signature(paths[ks[0]].xy_m, ctx.anchors), ks[0], len(ks),
+         float(rho[ks[0]] / rho[circle.best]), float(merits[ks[0]]), paths[ks[0]].xy_m)
+        for ks in members.values()
+    ]
+
+
+def test_branches_are_the_plain_fork_check_bit_for_bit():
+    """The fork check's shortcuts (compiled resampling, distances computed only above the
+    threshold they are compared with) change no branch: on Monte-Carlo pairs of the default
+    room, forks among them, every field of every branch equals the plain check's."""
+    from hpfcan.pipeline import solve_pairs
+    from hpfcan.scenario.config import load_config
+    from hpfcan.study.tasks import draw_pair
+
+    cfg = load_config()
+    ctx = build_context(cfg)
+    ws = ctx.workspace
+    free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
+    pairs = [
+        draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, i, cfg.montecarlo.min_separation_m)
+        for i in range(24)
+    ]
+    forks = 0
+    for (start, goal), pair in zip(pairs, solve_pairs(ctx, pairs), strict=True):
+        for planner in pair.planners.values():
+            expected = _reference_branches(planner, ctx, start, goal)
+            got = planner.branches
+            assert len(got) == len(expected)
+            for branch, (signature, index, starts, rho_share, merit, xy) in zip(got, expected):
+                assert (branch.signature, branch.index, branch.starts) == (signature, index, starts)
+                assert (branch.rho_share, branch.merit) == (rho_share, merit)
+                assert np.array_equal(branch.trajectory.xy_m, xy)
+            forks += len(got) > 1
+    assert forks >= 1  # the sample holds a fork, so the jump test is exercised
+
+
+def test_jump_decisions_are_the_plain_ones_near_every_threshold():
+    """_jumps on fans of straight paths whose offsets put the distances just above or below
+    each threshold (tol, the shrink share of the distance, the larger half): the decisions
+    of the plain check, whose every distance is computed in full."""
+    from hpfcan.planning.routes import _SHRINK, _jumps
+
+    x = np.linspace(0.0, 1.0, 41)
+    tol = 0.1
+    rng = np.random.default_rng(3)
+    decisions = set()
+    for _ in range(400):
+        # offset y(t) of the path from start angle t in [0, 1]: a step at a random angle of a
+        # height near a threshold, plus a linear part; some middle starts do not arrive
+        kind = rng.integers(3)
+        height = tol * (1 + rng.choice([-1, 1]) * rng.choice([1e-3, 1e-9, 0.3]))
+        if kind == 1:
+            height /= _SHRINK
+        where, slope = rng.random(), rng.choice([0.0, tol * rng.random()])
+        lost = rng.choice([0.25, 0.5, 0.75]) if rng.random() < 0.25 else -1.0  # a midpoint
+
+        def offset(t, where=where, height=height, slope=slope):
+            return (height if t >= where else 0.0) + slope * t
+
+        def path_at(t, lost=lost, offset=offset):
+            if t == lost:
+                return None
+            return np.column_stack([x, np.full_like(x, offset(t))])
+
+        a, b = (0.0, path_at(0.0)), (1.0, path_at(1.0))
+        if a[1] is None or b[1] is None:
+            continue
+        expected = _plain_jumps(path_at, _distance, a, b, tol)
+        assert _jumps(path_at, a, b, tol) == expected
+        decisions.add(expected)
+    assert decisions == {True, False}

@@ -145,17 +145,19 @@ def _nearest_sq(x, y, b, origin, bound):
 
 
 @njit(cache=True)
-def _directed_hausdorff_sq(a, b):
-    """``max_i min_j |a_i - b_j|^2``, exact, with the early break of Taha & Hanbury.
+def _directed_hausdorff_sq(a, b, floor_sq):
+    """``max(floor_sq, max_i min_j |a_i - b_j|^2)``, exact, with the early break of Taha &
+    Hanbury.
 
-    A point of a stops its scan of b as soon as some b_j is closer than the running maximum
-    (it cannot raise it). The scan runs outwards from the previous point's nearest b_j, which
-    for two paths traversed in the same direction is usually next to this point's; every
-    :data:`_HAUSDORFF_STRIDE`-th point of a goes first, so the running maximum is near the
-    final one early (a point scanned before it would scan all of b). Neither order changes
-    the result: each point's minimum is exact whenever it can raise the maximum.
+    A point of a stops its scan of b as soon as some b_j is within the running maximum (it
+    cannot raise it); the maximum starts at `floor_sq`. The scan runs outwards from the
+    previous point's nearest b_j, which for two paths traversed in the same direction is
+    usually next to this point's; every :data:`_HAUSDORFF_STRIDE`-th point of a goes first,
+    so the running maximum is near the final one early (a point scanned before it would scan
+    all of b). Neither order changes the result: each point's minimum is exact whenever it can
+    raise the maximum.
     """
-    worst = 0.0
+    worst = floor_sq
     for first in (True, False):
         origin = 0
         for i in range(a.shape[0]):
@@ -166,11 +168,18 @@ def _directed_hausdorff_sq(a, b):
     return worst
 
 
-def hausdorff_m(a_xy: np.ndarray, b_xy: np.ndarray) -> float:
-    """Symmetric Hausdorff distance [m] between two polylines given by their points."""
+def hausdorff_m(a_xy: np.ndarray, b_xy: np.ndarray, at_least_m: float = 0.0) -> float:
+    """Symmetric Hausdorff distance H [m] between two polylines given by their points, or
+    `at_least_m` when H is not larger (a cheaper answer to "is H <= d?": each point's scan
+    stops at the first point within d). The comparison is on squares, as the scans'; H above
+    `at_least_m` is the exact value. The second directed distance starts from the first
+    (only a larger one matters).
+    """
     a = np.ascontiguousarray(a_xy, dtype=float)
     b = np.ascontiguousarray(b_xy, dtype=float)
-    return float(np.sqrt(max(_directed_hausdorff_sq(a, b), _directed_hausdorff_sq(b, a))))
+    floor_sq = at_least_m * at_least_m
+    worst = _directed_hausdorff_sq(b, a, _directed_hausdorff_sq(a, b, floor_sq))
+    return at_least_m if worst <= floor_sq else float(np.sqrt(worst))
 
 
 def dcz_exit(s_m: np.ndarray, in_dcz: np.ndarray) -> dict[str, float | bool]:

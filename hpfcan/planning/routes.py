@@ -191,7 +191,9 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
     within `tol_m` / 8 of the exact ones at a sixteenth of the cost.
     """
     (ta, pa), (tb, pb) = a, b
-    distance = hausdorff_m(pa, pb)
+    # each distance is needed only above the threshold it is compared with (hausdorff_m's
+    # `at_least_m`): below it, both halves shrink, or the larger half is the other one
+    distance = hausdorff_m(pa, pb, tol_m)
     for _ in range(JUMP_BISECTIONS):
         if distance <= tol_m:
             return False
@@ -199,8 +201,9 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
         pm = trace_at(tm)
         if pm is None:
             return True
-        da, db = hausdorff_m(pa, pm), hausdorff_m(pm, pb)
-        if max(da, db) <= _SHRINK * distance:
+        shrunk = _SHRINK * distance
+        da, db = hausdorff_m(pa, pm, shrunk), hausdorff_m(pm, pb, shrunk)
+        if max(da, db) <= shrunk:
             return False
         if da >= db:
             tb, pb, distance = tm, pm, da
