@@ -320,7 +320,9 @@ def test_branches_are_the_plain_fork_check_bit_for_bit():
             expected = _reference_branches(planner, ctx, start, goal)
             got = planner.branches
             assert len(got) == len(expected)
-            for branch, (signature, index, starts, rho_share, merit, xy) in zip(got, expected):
+            for branch, (signature, index, starts, rho_share, merit, xy) in zip(
+                got, expected, strict=True
+            ):
                 assert (branch.signature, branch.index, branch.starts) == (signature, index, starts)
                 assert (branch.rho_share, branch.merit) == (rho_share, merit)
                 assert np.array_equal(branch.trajectory.xy_m, xy)
