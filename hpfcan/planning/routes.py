@@ -191,7 +191,9 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
     within `tol_m` / 8 of the exact ones at a sixteenth of the cost.
     """
     (ta, pa), (tb, pb) = a, b
-    distance = hausdorff_m(pa, pb)
+    # each distance is needed only above the threshold it is compared with (hausdorff_m's
+    # `at_least_m`): below it, both halves shrink, or the larger half is the other one
+    distance = hausdorff_m(pa, pb, tol_m)
     for _ in range(JUMP_BISECTIONS):
         if distance <= tol_m:
             return False
@@ -199,8 +201,9 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
         pm = trace_at(tm)
         if pm is None:
             return True
-        da, db = hausdorff_m(pa, pm), hausdorff_m(pm, pb)
-        if max(da, db) <= _SHRINK * distance:
+        shrunk = _SHRINK * distance
+        da, db = hausdorff_m(pa, pm, shrunk), hausdorff_m(pm, pb, shrunk)
+        if max(da, db) <= shrunk:
             return False
         if da >= db:
             tb, pb, distance = tm, pm, da
@@ -263,8 +266,10 @@ def find_branches(
         point = start + radius * np.array([np.cos(theta), np.sin(theta)])
         if not segment_is_free(in_region, field.operator.resolution_m, start, point):
             return None
-        xy, status = trace_streamline(field, point, goal_m, step_m, goal_tolerance_m, max_length_m)
-        return _coarse(np.vstack([start, xy]), tol) if status == "reached" else None
+        xy, status = trace_streamline(
+            field, point, goal_m, step_m, goal_tolerance_m, max_length_m, prefix_m=start
+        )
+        return _coarse(xy, tol) if status == "reached" else None
 
     # union of neighbouring near-best starts on one continuous route
     parent = {k: k for k in paths}
