@@ -182,6 +182,25 @@ def _singular_gradient(sources: list[PointSource], xy: np.ndarray) -> np.ndarray
     return total
 
 
+def _points_window(pts: np.ndarray, h: float) -> tuple[int, int, int, int]:
+    """Cells (ix0, iy0, ix1, iy1), half-open and not clipped to the grid, of the window
+    around `pts` (k, 2) [m] whose faces :func:`_regular_faces` differentiates."""
+    return (
+        int(np.floor(pts[:, 0].min() / h)) - _MARGIN,
+        int(np.floor(pts[:, 1].min() / h)) - _MARGIN,
+        int(np.floor(pts[:, 0].max() / h)) + _MARGIN + 1,
+        int(np.floor(pts[:, 1].max() / h)) + _MARGIN + 1,
+    )
+
+
+def _source_reach(field: PotentialField, radius_m: float) -> tuple[int, int, int]:
+    """(iy, ix) of the start's cell and how many cells from it :func:`_wall_images` looks
+    for a wall."""
+    h = field.operator.resolution_m
+    iy, ix = (int(v) for v in np.floor(field.source.point_m[::-1] / h))
+    return iy, ix, int(np.ceil(radius_m / h)) + _MARGIN
+
+
 def _regular_faces(field: PotentialField, pts: np.ndarray, images=()):
     """The face gradients of the regular part around `pts` (k, 2) [m]: (face_x, face_y,
     window origin (ix0, iy0), region mask of the window, the sources subtracted); None when
@@ -190,10 +209,8 @@ def _regular_faces(field: PotentialField, pts: np.ndarray, images=()):
     op = field.operator
     h = op.resolution_m
     ny, nx = op.shape
-    ix0 = max(int(np.floor(pts[:, 0].min() / h)) - _MARGIN, 0)
-    iy0 = max(int(np.floor(pts[:, 1].min() / h)) - _MARGIN, 0)
-    ix1 = min(int(np.floor(pts[:, 0].max() / h)) + _MARGIN + 1, nx)
-    iy1 = min(int(np.floor(pts[:, 1].max() / h)) + _MARGIN + 1, ny)
+    ix0, iy0, ix1, iy1 = _points_window(pts, h)
+    ix0, iy0, ix1, iy1 = max(ix0, 0), max(iy0, 0), min(ix1, nx), min(iy1, ny)
     iy, ix = np.mgrid[iy0:iy1, ix0:ix1]
     regular = field.phi[iy0:iy1, ix0:ix1].copy()
     included = []
@@ -261,8 +278,7 @@ def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
     h = op.resolution_m
     ny, nx = op.shape
     src = field.source
-    iy0, ix0 = (int(v) for v in np.floor(src.point_m[::-1] / h))
-    reach = int(np.ceil(radius_m / h)) + _MARGIN
+    iy0, ix0, reach = _source_reach(field, radius_m)
     rows = slice(max(iy0 - reach, 0), min(iy0 + reach + 1, ny))
     cols = slice(max(ix0 - reach, 0), min(ix0 + reach + 1, nx))
     # axis (1: x, 0: y) -> (distance [cells], face index, face [m]) of the nearest wall
@@ -300,22 +316,22 @@ def _wall_within_reach(field: PotentialField, pts: np.ndarray, radius_m: float) 
     look at is in the region and none reaches the room border: no image, no ghost node, an
     error of exactly 0 (the common case, decided without building the faces)."""
     op = field.operator
-    h = op.resolution_m
     ny, nx = op.shape
-    iy0, ix0 = (int(v) for v in np.floor(field.source.point_m[::-1] / h))
-    reach = int(np.ceil(radius_m / h)) + _MARGIN
-    lo_x = min(ix0 - reach, int(np.floor(pts[:, 0].min() / h)) - _MARGIN)
-    lo_y = min(iy0 - reach, int(np.floor(pts[:, 1].min() / h)) - _MARGIN)
-    hi_x = max(ix0 + reach, int(np.floor(pts[:, 0].max() / h)) + _MARGIN)
-    hi_y = max(iy0 + reach, int(np.floor(pts[:, 1].max() / h)) + _MARGIN)
-    if lo_x < 0 or lo_y < 0 or hi_x >= nx or hi_y >= ny:
+    iy, ix, reach = _source_reach(field, radius_m)
+    x0, y0, x1, y1 = _points_window(pts, op.resolution_m)
+    x0, y0 = min(x0, ix - reach), min(y0, iy - reach)
+    x1, y1 = max(x1, ix + reach + 1), max(y1, iy + reach + 1)
+    if x0 < 0 or y0 < 0 or x1 > nx or y1 > ny:
         return True
-    return not op.in_region[lo_y : hi_y + 1, lo_x : hi_x + 1].all()
+    return not op.in_region[y0:y1, x0:x1].all()
 
 
-def wall_uncertainty(field: PotentialField, points_m: np.ndarray, radius_m: float) -> np.ndarray:
-    """A-posteriori error [1/m] (k,) of |grad phi| at the points of S (`points_m`, radius
-    `radius_m`) from the walls near the start; exactly 0 when no wall is that near.
+def wall_uncertainty(
+    field: PotentialField, points_m: np.ndarray, radius_m: float, shipped: np.ndarray
+) -> np.ndarray:
+    """A-posteriori error [1/m] (k,) of `shipped`, the |grad phi| (k,) of
+    :func:`near_field_gradient` at the points of S (`points_m`, radius `radius_m`), from the
+    walls near the start; exactly 0 when no wall is that near.
 
     Two parts of the shipped evaluation are not accurate next to a wall. (1) The wall's
     image of the source (at twice the start's distance to the wall, as close to S as that
@@ -349,8 +365,7 @@ def wall_uncertainty(field: PotentialField, points_m: np.ndarray, radius_m: floa
     improved = interpolate_face_gradients(
         _ghost_extrapolated(face_x, ghost_x, 0), _ghost_extrapolated(face_y, ghost_y, 1), h, local
     ) + _singular_gradient(included, pts)
-    shipped = near_field_gradient(field, pts)
-    return np.abs(np.hypot(*improved.T) - np.hypot(*shipped.T))
+    return np.abs(np.hypot(*improved.T) - shipped)
 
 
 def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
@@ -379,12 +394,6 @@ def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
     home = op.gamma[home_iy, home_ix]
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
-
-
-def _rho_at(field: PotentialField, points: np.ndarray) -> np.ndarray:
-    """rho = gamma |grad phi| (k,) at points (k, 2) (near the start: singular parts exact)."""
-    grad = near_field_gradient(field, points)
-    return conductivity_at(field, points) * np.hypot(grad[:, 0], grad[:, 1])
 
 
 def merit_tolerance(rho: np.ndarray, accuracy: float) -> float:
@@ -458,13 +467,17 @@ def sample_start_circle(
     # a point of S counts only if the straight segment from the start to it stays in the region
     blocked = ~op.in_region
     free = _rays_free(blocked, h, float(start[0]), float(start[1]), points)
-    rho = np.where(free, _rho_at(field, points), np.nan)
+    # rho = gamma |grad phi| (near the start: the singular parts exact)
+    gamma = conductivity_at(field, points)
+    grad = near_field_gradient(field, points)
+    speed = np.hypot(grad[:, 0], grad[:, 1])
+    rho = np.where(free, gamma * speed, np.nan)
     circle = StartCircle(angles, points, rho, start, float(radius_m))
     best = circle.best
     if best < 0:
         return circle
     span = np.nanmax(rho) - np.nanmin(rho)
-    wall = conductivity_at(field, points) * wall_uncertainty(field, points, radius_m)
+    wall = gamma * wall_uncertainty(field, points, radius_m, speed)
     uncertainty = np.where(free, wall / span if span > 0 else 0.0 * wall, np.nan)
     lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)), uncertainty)
     # an end between two free samples may still cut a blocked corner: pull it back to the
