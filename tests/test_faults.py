@@ -745,6 +745,30 @@ print(json.dumps(sorted(outcome.manifest["peak_rss_mb"]["workers"])))
 """
 
 
+_LEAKED_SEMAPHORE = """
+from joblib.externals.loky.backend import resource_tracker
+from hpfcan.study.workers import sigint_blocked
+with sigint_blocked():  # starts the trackers, as a study's workers do
+    pass
+# what a Ctrl-C leaves when it ends the study before loky unregisters its queue's semaphore
+resource_tracker.register("/hpfcan-test-semaphore-never-created", "semlock")
+"""
+
+
+def test_the_resource_tracker_cleans_up_after_an_interruption_silently():
+    """The tracker unlinks what an interrupted study left registered without two warnings
+    after the interruption's one message (it printed 'leaked semlock objects' and a
+    FileNotFoundError; the Ctrl-C test failed on it now and then)."""
+    done = subprocess.run(
+        [sys.executable, "-c", _LEAKED_SEMAPHORE],
+        capture_output=True,  # also waits for the tracker, which writes to the same stderr
+        text=True,
+        cwd=REPO,
+        timeout=START_TIMEOUT_S,
+    )
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
 def test_a_study_outlives_loky_replacing_its_workers(tmp_path, reference_study):
     """loky's "a worker stopped" warning, an error here, must not end its manager thread.
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -87,22 +88,35 @@ def guard_worker(study_owner: tuple[str, int] | None) -> None:
         ).start()
 
 
+#: ``-W`` option of the resource trackers: their cleanup reports are not the user's business.
+TRACKER_WARNING_FILTER = "ignore:resource_tracker:UserWarning"
+
+
 @contextmanager
 def sigint_blocked() -> Iterator[None]:
     """Block SIGINT in this thread for the block (workers started meanwhile inherit it).
 
     The resource trackers of multiprocessing and loky are started first: CPython 3.11's
     starts with ``SIG_UNBLOCK`` of SIGINT in the calling thread, which would undo the block.
+    They start with their own ``resource_tracker: ...`` warnings ignored
+    (:data:`TRACKER_WARNING_FILTER`): when a Ctrl-C or a signal ends the study before loky
+    unregisters its queue's semaphore, the tracker unlinks it, as is its job, and would print
+    two warnings about it (the second because the semaphore is already gone) after the one
+    message that the interruption gives.
     """
     from multiprocessing import resource_tracker
 
-    resource_tracker.ensure_running()
+    sys.warnoptions.append(TRACKER_WARNING_FILTER)  # read into the trackers' command lines
     try:
-        from joblib.externals.loky.backend import resource_tracker as loky_tracker
+        resource_tracker.ensure_running()
+        try:
+            from joblib.externals.loky.backend import resource_tracker as loky_tracker
 
-        loky_tracker.ensure_running()
-    except ImportError:  # joblib without its vendored loky: nothing to start
-        pass
+            loky_tracker.ensure_running()
+        except ImportError:  # joblib without its vendored loky: nothing to start
+            pass
+    finally:
+        sys.warnoptions.remove(TRACKER_WARNING_FILTER)
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
