@@ -107,7 +107,9 @@ def test_a_failure_here_ends_the_children_at_once(tmp_path):
     pid_file = tmp_path / "child"
 
     def slow():
-        pid_file.write_text(str(os.getpid()))
+        # renamed into place: the parent, which waits for the file, never reads it half written
+        pid_file.with_suffix(".tmp").write_text(str(os.getpid()))
+        pid_file.with_suffix(".tmp").replace(pid_file)
         time.sleep(60)
         (tmp_path / "late").write_text("written after the parent gave up")
 
