@@ -30,6 +30,7 @@ __all__ = [
     "branches_frame",
     "fork_notes",
     "spread_notes",
+    "grid_notes",
     "write_table",
     "read_table_metadata",
     "write_config",
@@ -48,6 +49,7 @@ SUMMARY_COLUMNS = (
     "snr_kind",
     "n_samples",
     "route_spread_m",
+    "grid_error_m",
 )
 
 
@@ -97,6 +99,7 @@ def summary_rows(pair, extra: dict[str, Any] | None = None) -> list[dict[str, An
                 "snr_kind": result.snr_kind,
                 "n_samples": len(result.s_m),
                 "route_spread_m": result.route_spread_m,
+                "grid_error_m": result.grid_error_m,
             }
         )
     return rows
@@ -202,6 +205,27 @@ def spread_notes(ctx, pair) -> list[str]:
             f"{result.route_spread_m:.2f} m apart (route_spread_m); the path is decided only "
             "to within this band"
         )
+    return notes
+
+
+def grid_notes(ctx, pair) -> list[str]:
+    """One line per planner whose grid error (:mod:`hpfcan.pipeline.grid_error`) exceeds two
+    cells, or that has none while it was asked for (with the reason)."""
+    if not ctx.grid_error:
+        return []
+    h = ctx.workspace.resolution_m
+    notes = []
+    for planner, result in pair.planners.items():
+        error = result.grid_error
+        if not np.isfinite(error.distance_m):
+            notes.append(f"grid: no grid error estimate for the {planner} path: {error.reason}")
+        elif error.distance_m > 2 * h:
+            notes.append(
+                f"grid: the {planner} path moves up to {error.distance_m:.2f} m when the same "
+                f"start on S is traced on a grid of twice the cell size ({2 * h:g} m; "
+                "grid_error_m); first-order convergence puts the path about as far from the "
+                "converged one: refine workspace.resolution_m to decide it finer"
+            )
     return notes
 
 

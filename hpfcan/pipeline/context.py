@@ -3,15 +3,17 @@
 :func:`build_context` builds the workspace (obstacles grown by ``planner.inflation_m``), the
 channel map (physical obstacles) and the factored aware and blind operators
 (``div(gamma grad phi) = 0`` with ``gamma`` = the SNR map, resp. ``gamma = 1``) on the
-configuration space.
+configuration space; with the grid error on (``planner.grid_error``), also the 2h grid of
+both planners (:mod:`hpfcan.pipeline.grid_error`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hpfcan.pipeline.grid_error import CoarseGrid, coarse_grid
 from hpfcan.pipeline.methods import METHODS
 from hpfcan.planning.potential import PotentialOperator, aware_conductivity, build_operator
 from hpfcan.planning.routes import obstacle_anchors
@@ -47,6 +49,10 @@ class PlanningContext:
     #: the conductivity floor used [dB] and the share of the region's cells at or below it
     gamma_floor_db: float = float("nan")
     floor_share: float = float("nan")
+    #: whether each path's grid error is estimated, and the 2h grid it uses (None: off, or
+    #: no 2h cell is free)
+    grid_error: bool = False
+    coarse: CoarseGrid | None = None
 
     @property
     def step_m(self) -> float:
@@ -90,11 +96,13 @@ def build_context(
     cfg: ScenarioConfig,
     channel: ChannelMap | None = None,
     region_label: int | None = None,
+    grid_error_default: bool = False,
 ) -> PlanningContext:
     """Build the workspace, channel map and both factored operators.
 
     `region_label` selects the free region to plan in; by default the region that holds the
-    scenario's start (which must also hold its goal).
+    scenario's start (which must also hold its goal). `grid_error_default` is what
+    ``planner.grid_error: auto`` means for the caller (`hpfcan solve`: on).
     """
     ws = build_workspace(cfg.workspace, cfg.inflation_m)
     if region_label is None:
@@ -105,20 +113,22 @@ def build_context(
     plan_kind = "zf" if cfg.planner.plan_on == "snr_zf" else "reference"
     snr_for_planning = channel.planning_snr_db(plan_kind)
     floor_db = conductivity_floor_db(cfg.planner.gamma_floor_db, snr_for_planning[in_region])
+    gammas = {
+        "aware": aware_conductivity(snr_for_planning, floor_db, in_region),
+        "blind": np.ones(ws.shape),
+    }
     operators = {
-        "aware": build_operator(
-            aware_conductivity(snr_for_planning, floor_db, in_region),
-            in_region,
-            ws.resolution_m,
-            "aware",
-        ),
-        "blind": build_operator(np.ones(ws.shape), in_region, ws.resolution_m, "blind"),
+        planner: build_operator(gamma, in_region, ws.resolution_m, planner)
+        for planner, gamma in gammas.items()
     }
     floor_share = float(np.mean(snr_for_planning[in_region] <= floor_db))
     anchors = obstacle_anchors(ws, in_region)
-    return PlanningContext(
-        cfg, ws, channel, operators, region_label, anchors, floor_db, floor_share
-    )
+    ctx = PlanningContext(cfg, ws, channel, operators, region_label, anchors, floor_db, floor_share)
+    setting = cfg.planner.grid_error
+    if not (grid_error_default if setting == "auto" else setting):
+        return ctx
+    coarse = coarse_grid(in_region, gammas, ws.resolution_m, ctx.step_m, ctx.goal_tolerance_m)
+    return replace(ctx, grid_error=True, coarse=coarse)
 
 
 def conductivity_floor_db(setting: float | str, free_snr_db: np.ndarray) -> float:

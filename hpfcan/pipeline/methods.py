@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hpfcan.pipeline.grid_error import NO_ESTIMATE, GridError
 from hpfcan.pipeline.metrics import METRIC_COLUMNS, path_metrics
 from hpfcan.planning.potential import PotentialField
 from hpfcan.planning.routes import Branch
@@ -82,6 +83,8 @@ class PlannerResult:
     route_spread_m: float = float("nan")
     #: those two paths (empty for an arc of one point)
     edge_paths: tuple[Trajectory, ...] = ()
+    #: the chosen path's grid error (:mod:`~hpfcan.pipeline.grid_error`; NaN: none, and why)
+    grid_error: GridError = NO_ESTIMATE
 
     @property
     def fork(self) -> bool:
@@ -110,6 +113,8 @@ class MethodResult:
     branches: int = 1
     #: its planner's route spread [m] (:attr:`PlannerResult.route_spread_m`; NaN: none)
     route_spread_m: float = float("nan")
+    #: its path's grid error [m] (:attr:`PlannerResult.grid_error`; NaN: none)
+    grid_error_m: float = float("nan")
 
 
 def resample_path(ctx: PlanningContext, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -143,6 +148,7 @@ def method_result(
     resampled=None,
     clearance_m: float | None = None,
     route_spread_m: float = float("nan"),
+    grid_error_m: float = float("nan"),
 ) -> MethodResult:
     """Evaluate one method's path (samples, DCZ flags, metrics, clearance of the polyline
     `xy_m`) into a :class:`MethodResult`.
@@ -150,7 +156,8 @@ def method_result(
     A path whose `status` is not :data:`REACHED` gets NaN metrics (clearance too) and no
     samples. `resampled` as in :func:`evaluate_path`; `clearance_m`, if given, is
     ``ctx.workspace.clearance_m(xy_m)`` already computed (shared like the samples);
-    `route_spread_m` its planner's :attr:`PlannerResult.route_spread_m`.
+    `route_spread_m` its planner's :attr:`PlannerResult.route_spread_m`, `grid_error_m` the
+    grid error of `xy_m` (:attr:`PlannerResult.grid_error`).
     """
     if status == REACHED:
         s_m, xy, snr_db, metrics = evaluate_path(ctx, xy_m, snr_kind, resampled)
@@ -174,6 +181,7 @@ def method_result(
         clearance_m=clearance,
         branches=branches,
         route_spread_m=route_spread_m,
+        grid_error_m=grid_error_m,
     )
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from hpfcan.errors import SolverError, WorkspaceError
 from hpfcan.pipeline.context import PlanningContext
+from hpfcan.pipeline.grid_error import NO_ESTIMATE, grid_error
 from hpfcan.pipeline.methods import (
     EXTRA_METHODS,
     METHODS,
@@ -75,9 +76,11 @@ def _plan_on_field(
     start: np.ndarray,
     goal: np.ndarray,
     with_candidates: bool,
+    on_map: bool = False,
 ) -> PlannerResult:
     """Everything of :func:`plan_path` after the potential: rho on S, paths, branches, the
-    route spread of the near-best arc."""
+    route spread of the near-best arc; with `on_map` (the potential is the context's own
+    planner's) and the context's grid error on, the chosen path's grid error."""
     planner_cfg = ctx.cfg.planner
     circle = sample_start_circle(
         potential, start, planner_cfg.start_radius_m, planner_cfg.start_directions
@@ -103,7 +106,21 @@ def _plan_on_field(
     spread, edges = route_spread(
         potential, goal, circle, ctx.step_m, ctx.goal_tolerance_m, ctx.max_length_m
     )
-    return PlannerResult(planner, potential, circle, chosen, candidates, branches, spread, edges)
+    error = NO_ESTIMATE
+    if on_map and ctx.grid_error:
+        error = grid_error(
+            ctx.coarse,
+            planner,
+            start,
+            goal,
+            chosen,
+            planner_cfg.start_radius_m,
+            planner_cfg.start_directions,
+            ctx.max_length_m,
+        )
+    return PlannerResult(
+        planner, potential, circle, chosen, candidates, branches, spread, edges, error
+    )
 
 
 def solve_pair(
@@ -198,7 +215,9 @@ def _evaluate_pair(
     """Every stage after the potentials: rho on S, streamlines, methods, extra methods."""
     with clock("trace"):
         planners = {
-            planner: _plan_on_field(ctx, planner, potential, start, goal, with_candidates)
+            planner: _plan_on_field(
+                ctx, planner, potential, start, goal, with_candidates, on_map=True
+            )
             for planner, potential in potentials.items()
         }
     methods = {}
@@ -225,6 +244,7 @@ def _evaluate_pair(
                 resampled=samples.get(planner),
                 clearance_m=clearances.get(planner),
                 route_spread_m=planners[planner].route_spread_m,
+                grid_error_m=planners[planner].grid_error.distance_m,
             )
     extras: dict[str, object] = {}
     with clock("extra_methods"):

@@ -639,7 +639,11 @@ class PlannerConfig(_Section):
     `goal_tolerance_m` (default 1.5 x resolution) of the goal. `inflation_m` (default
     ``robot.radius_m``) grows the obstacles and the room border for planning: the potentials
     are solved in the configuration space of a round body of that radius
-    (:mod:`hpfcan.workspace`); the channel still sees the physical obstacles.
+    (:mod:`hpfcan.workspace`); the channel still sees the physical obstacles. `grid_error`
+    plans each path again on a grid of twice the cell size and reports their Hausdorff
+    distance (``grid_error_m``, :mod:`hpfcan.pipeline.grid_error`): ``auto`` (default) does it
+    for `hpfcan solve` and not for `hpfcan montecarlo` (its cost), ``true`` / ``false`` for
+    both.
     """
 
     dcz_threshold_db: float = Field(0.0, ge=-100, le=100)
@@ -652,6 +656,18 @@ class PlannerConfig(_Section):
     goal_tolerance_m: Length | None = None
     max_path_factor: float = Field(20.0, gt=1, le=1000)
     inflation_m: float | None = Field(None, ge=0, le=MAX_SIDE_M)
+    grid_error: bool | Literal["auto"] = "auto"
+
+    @field_validator("grid_error", mode="wrap")
+    @classmethod
+    def _grid_error(cls, value, handler):
+        try:
+            return handler(value)
+        except ValidationError:
+            raise ValueError(
+                f"{_as_yaml(value)}: give auto (on for hpfcan solve, off for hpfcan "
+                "montecarlo), true or false"
+            ) from None
 
 
 class AgentConfig(_Section):

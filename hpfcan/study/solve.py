@@ -45,6 +45,7 @@ from hpfcan.output.tables import (
     branches_frame,
     candidates_frame,
     fork_notes,
+    grid_notes,
     samples_frame,
     spread_notes,
     summary_frame,
@@ -89,6 +90,23 @@ def _pair_notes(pair: PairResult) -> tuple[str, ...]:
             f"{MAX_COST_RATIO:.0e} times the smallest (SNR some 200 dB under the best cell)"
         )
     return tuple(notes)
+
+
+def _grid_error_entry(ctx: PlanningContext, pair: PairResult) -> dict:
+    """The manifest's ``grid_error``: whether it was estimated, the 2h grid, and per planner
+    the estimate [m] (None: none) and the reason when there is none."""
+    entry: dict = {"estimated": ctx.grid_error}
+    if ctx.coarse is not None:
+        entry["resolution_m"] = ctx.coarse.resolution_m
+        entry["unknowns"] = {name: op.nodes for name, op in ctx.coarse.operators.items()}
+    if ctx.grid_error:
+        for planner, result in pair.planners.items():
+            error = result.grid_error
+            entry[planner] = {
+                "grid_error_m": error.distance_m if np.isfinite(error.distance_m) else None,
+                "reason": error.reason,
+            }
+    return entry
 
 
 def _csi_outputs(ctx: PlanningContext, pair: PairResult, stage: Path) -> dict:
@@ -142,8 +160,9 @@ def run_solve(
         staged_output(out_dir, "solve", overwrite=overwrite) as stage,
     ):
         t0 = time.perf_counter()
-        ctx = build_context(cfg)
-        for op in ctx.operators.values():
+        ctx = build_context(cfg, grid_error_default=True)
+        coarse = ctx.coarse.operators.values() if ctx.coarse is not None else ()
+        for op in (*ctx.operators.values(), *coarse):
             op.factor  # noqa: B018 - factor now so that the timing is attributed to this stage
         if trajectory_id is not None:
             cfg = _pair_config(ctx, trajectory_id)
@@ -164,6 +183,7 @@ def run_solve(
             + _pair_notes(pair)
             + tuple(fork_notes(ctx, pair))
             + tuple(spread_notes(ctx, pair))
+            + tuple(grid_notes(ctx, pair))
         )
 
         t0 = time.perf_counter()
@@ -196,6 +216,7 @@ def run_solve(
                 name: {"unknowns": op.nodes, "factor_nnz": op.factor_nnz}
                 for name, op in ctx.operators.items()
             },
+            "grid_error": _grid_error_entry(ctx, pair),
             "timings_s": timings,
             "conductivity_floor": {
                 "gamma_floor_db": ctx.gamma_floor_db,

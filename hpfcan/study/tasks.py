@@ -95,8 +95,9 @@ TRAJECTORY_COLUMNS = (
     "trajectory_id",
     *SUMMARY_COLUMNS[:2],
     *_PAIR_COLUMNS[1:],
-    *SUMMARY_COLUMNS[2:],
+    *SUMMARY_COLUMNS[2:-1],
     "error",
+    "grid_error_m",  # added later, after the columns before it
 )
 SAMPLE_TABLE_COLUMNS = ("trajectory_id", "method", "s_m", "x_m", "y_m", "snr_db", "in_dcz")
 #: Multi-robot studies: one row per trajectory, robot and method (metrics of the robot's SINR).
