@@ -9,10 +9,13 @@ every grid). Between successive grids a and b (a coarser) the Hausdorff distance
 blind and aware paths is measured; they *agree* when it is at most ``2 a`` (issue 9: two cells
 of the coarser grid). Where they do not, the pair is *a fork* when either grid reports one
 (:mod:`hpfcan.planning.routes`: near-best starts of S on more than one branch), otherwise
-*unexplained*. The *common start* column re-traces every grid from the finest grid's chosen
-direction of S, which separates the start direction (rho on S) from the rest of the field as
-the cause of a disagreement (:func:`_cause`); every disagreement at the two finest levels is
-listed with that evidence.
+*within grid error* when the finer grid's path lies in the coarser grid's reported band
+widened by that grid's own a-posteriori grid error (``grid_error_m``,
+:mod:`hpfcan.pipeline.grid_error`: the same planner on a grid of twice its cell size), plus 2
+cells, otherwise *unexplained*. The *common start* column re-traces every grid from the
+finest grid's chosen direction of S, which separates the start direction (rho on S) from the
+rest of the field as the cause of a disagreement (:func:`_cause`); every disagreement at the
+two finest levels is listed with that evidence.
 """
 
 from __future__ import annotations
@@ -68,6 +71,8 @@ class Route(NamedTuple):
     #: S passes a wall: the planner's a-posteriori error of rho on S is not 0 somewhere
     #: (:func:`hpfcan.planning.start_circle.wall_uncertainty`)
     wall: bool
+    #: the planner's own grid error estimate [m] (NaN: none; the finest grid computes none)
+    grid_error_m: float
 
 
 def _levels(cfg) -> tuple[float, ...]:
@@ -102,6 +107,7 @@ def _routes(ctx, pairs, angles=None) -> tuple[list[dict[str, Route]], list[dict[
                 r.route_spread_m,
                 tuple(edge.xy_m for edge in r.edge_paths),
                 bool(np.nan_to_num(r.circle.uncertainty).max() > 0),
+                r.grid_error.distance_m,
             )
             angle = r.trajectory.start_angle_deg if angles is None else angles[k][p]
             own = angle == r.trajectory.start_angle_deg or not np.isfinite(angle)
@@ -137,7 +143,7 @@ def _within_family(path_m: np.ndarray, family: Route, limit_m: float) -> bool:
 
 
 def _compare(a: Route, b: Route, limit_m: float) -> tuple[float, str]:
-    """Hausdorff distance of the chosen paths and the verdict: agree / fork / spread /
+    """Hausdorff distance of the chosen paths and the verdict: agree / fork / spread / grid /
     unexplained.
 
     A pair that does not agree is a *fork* when either grid's planner reports one (more than
@@ -145,7 +151,10 @@ def _compare(a: Route, b: Route, limit_m: float) -> tuple[float, str]:
     said that the choice between corridors is not the physics', and reported every branch.
     Otherwise it *agrees within the reported spread* when one grid's path lies inside the
     other grid's reported family (the band of its near-best arc of S, `route_spread_m`,
-    within `limit_m`): the planner said that rho on S does not decide the path finer.
+    within `limit_m`): the planner said that rho on S does not decide the path finer. Otherwise
+    it is *within grid error* when the finer path lies in the coarser grid's family widened by
+    that grid's own estimate `grid_error_m` (plus `limit_m`): the coarser planner said that
+    its grid does not decide the path finer.
     """
     distance = hausdorff_m(a.xy_m, b.xy_m)
     if distance <= limit_m:
@@ -154,6 +163,8 @@ def _compare(a: Route, b: Route, limit_m: float) -> tuple[float, str]:
         return distance, "fork"
     if _within_family(b.xy_m, a, limit_m) or _within_family(a.xy_m, b, limit_m):
         return distance, "spread"
+    if np.isfinite(a.grid_error_m) and _within_family(b.xy_m, a, limit_m + a.grid_error_m):
+        return distance, "grid"
     return distance, "unexplained"
 
 
@@ -182,7 +193,10 @@ def _overlap_m(a_xy: np.ndarray, b_xy: np.ndarray, limit_m: float) -> float:
 def _scenario(path: Path, pair_count: int) -> dict:
     base = load_config(path)
     levels = _levels(base)
-    contexts = {h: build_context(_on_grid(base, h)) for h in levels}
+    # every grid but the finest estimates its own grid error (the coarser grid of each step)
+    contexts = {
+        h: build_context(_on_grid(base, h), grid_error_default=h != levels[-1]) for h in levels
+    }
     finest = contexts[levels[-1]]
     drawn = random_pairs(finest, 4 * pair_count)
     usable = [
@@ -227,6 +241,7 @@ def _scenario(path: Path, pair_count: int) -> dict:
                             "common_m": fixed,
                             "angles_deg": (ra.start_angle_deg, rb.start_angle_deg),
                             "wall": ra.wall or rb.wall,
+                            "grid_error_m": ra.grid_error_m,
                             "apart_m": _overlap_m(rb.xy_m, ra.xy_m, limit),
                             "length_m": float(np.sum(np.hypot(*np.diff(rb.xy_m, axis=0).T))),
                         }
@@ -248,6 +263,10 @@ def _scenario(path: Path, pair_count: int) -> dict:
                     "agree": float(np.mean([v == "agree" for v in verdicts[1:]])),
                     "fork": float(np.mean([v == "fork" for v in verdicts[1:]])),
                     "spread": float(np.mean([v == "spread" for v in verdicts[1:]])),
+                    "grid": float(np.mean([v == "grid" for v in verdicts[1:]])),
+                    "grid_error_median_m": float(
+                        np.nanmedian([routes[a][k][p].grid_error_m for k in range(1, len(pairs))])
+                    ),
                     "spread_median_m": float(
                         np.nanmedian([routes[b][k][p].spread_m for k in range(1, len(pairs))])
                     ),
@@ -276,8 +295,10 @@ def _table(studies: list[dict]) -> str:
     lines = [
         "| scenario | grids [m] | planner | agent's pair [m] | agent, common start [m] | "
         f"pairs: median [m] | 90th pct [m] | agree (<= {AGREE_CELLS} cells) | fork | "
-        "within spread | unexplained | agree, common start | route spread, median [m] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "within spread | within grid error | unexplained | agree, common start | "
+        "route spread, median [m] | grid error of the coarser grid, median [m] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+        "| --- |",
     ]
     for study in studies:
         for s in study["steps"]:
@@ -285,8 +306,9 @@ def _table(studies: list[dict]) -> str:
                 f"| {s['scenario']} | {s['step']} | {s['planner']} | {s['agent_m']:.3f} "
                 f"({s['agent_verdict']}) | {s['agent_common_m']:.3f} | {s['median_m']:.3f} | "
                 f"{s['p90_m']:.3f} | {pct(s['agree'])} | {pct(s['fork'])} | "
-                f"{pct(s['spread'])} | {pct(s['unexplained'])} | {pct(s['common_agree'])} | "
-                f"{s['spread_median_m']:.3f} |"
+                f"{pct(s['spread'])} | {pct(s['grid'])} | {pct(s['unexplained'])} | "
+                f"{pct(s['common_agree'])} | {s['spread_median_m']:.3f} | "
+                f"{s['grid_error_median_m']:.3f} |"
             )
     return "\n".join(lines)
 
@@ -295,8 +317,9 @@ def _disagreement_table(studies: list[dict]) -> str:
     """Every pair that does not agree at the two finest levels, with its evidence."""
     lines = [
         "| scenario | grids [m] | planner | pair | Hausdorff [m] | verdict | cause | "
-        "common start [m] | start angles [deg] | S by a wall | apart over [m] of [m] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "common start [m] | start angles [deg] | S by a wall | apart over [m] of [m] | "
+        "grid error of the coarser grid [m] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for study in studies:
         finest = f"{study['levels'][-2]} -> {study['levels'][-1]}"
@@ -307,7 +330,8 @@ def _disagreement_table(studies: list[dict]) -> str:
                 f"| {d['scenario']} | {d['step']} | {d['planner']} | {d['pair']} | "
                 f"{d['hausdorff_m']:.3f} | {d['verdict']} | {d['cause']} | {d['common_m']:.3f} | "
                 f"{d['angles_deg'][0]:g} / {d['angles_deg'][1]:g} | "
-                f"{'yes' if d['wall'] else 'no'} | {d['apart_m']:.2f} of {d['length_m']:.2f} |"
+                f"{'yes' if d['wall'] else 'no'} | {d['apart_m']:.2f} of {d['length_m']:.2f} | "
+                f"{d['grid_error_m']:.3f} |"
             )
     return "\n".join(lines)
 
@@ -327,13 +351,14 @@ def run(opts: Options) -> StudyResult:
         Finding(
             "(our check, issue 9) Blind and aware paths agree within "
             f"{AGREE_CELLS} cells of the coarser grid at the two finest levels, or the "
-            "planner reports a fork or a route spread that holds the other grid's path, on "
-            "every shipped scenario and on random pairs.",
+            "planner reports a fork, a route spread or a grid error that holds the other "
+            "grid's path, on every shipped scenario and on random pairs.",
             "; ".join(
                 f"{s['scenario']} {s['planner']} ({s['step']} m): agent's pair "
                 f"{s['agent_m']:.3f} m ({s['agent_verdict']}), {pct(s['agree'])} of "
                 f"{s['pairs']} pairs agree, {pct(s['fork'])} flagged forks, "
                 f"{pct(s['spread'])} within the reported spread, "
+                f"{pct(s['grid'])} within the reported grid error, "
                 f"{pct(s['unexplained'])} unexplained"
                 for s in finest_steps
             ),
@@ -362,7 +387,10 @@ def run(opts: Options) -> StudyResult:
         "pair, and random pairs); 'common start': every grid traced from the finest grid's "
         "start direction; 'within spread': not within 2 cells, no fork, but one grid's path "
         "lies in the band the other grid reports (the paths from the two ends of its "
-        "near-best arc of S, route_spread_m, within 2 cells).",
+        "near-best arc of S, route_spread_m, within 2 cells); 'within grid error': not "
+        "within spread, but the finer path lies in the coarser grid's band widened by that "
+        "grid's own grid_error_m (the same planner on a grid of twice its cell size), plus 2 "
+        "cells.",
         "",
         _table(studies),
         "",
