@@ -221,10 +221,10 @@ def grid_notes(ctx, pair) -> list[str]:
             notes.append(f"grid: no grid error estimate for the {planner} path: {error.reason}")
         elif error.distance_m > 2 * h:
             notes.append(
-                f"grid: the {planner} path moves up to {error.distance_m:.2f} m when the same "
-                f"start on S is traced on a grid of twice the cell size ({2 * h:g} m; "
-                "grid_error_m); first-order convergence puts the path about as far from the "
-                "converged one: refine workspace.resolution_m to decide it finer"
+                f"grid: the {planner} path moves up to {error.distance_m:.2f} m when the planner "
+                f"runs again on a grid of twice the cell size ({2 * h:g} m; grid_error_m): by "
+                "first-order convergence it lies about that far from the converged path; refine "
+                "workspace.resolution_m to decide it finer"
             )
     return notes
 
