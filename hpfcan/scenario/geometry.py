@@ -17,6 +17,7 @@ edge crossing or one set inside the other).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -27,6 +28,8 @@ __all__ = [
     "box_distance",
     "contains",
     "crossed_by_rays",
+    "pack_shapes",
+    "polyline_clearance",
     "polygon_vertices",
     "polyline_distance",
     "segment_distance",
@@ -159,6 +162,93 @@ def segment_distance(shape: Shape, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarr
     return np.where(meet, 0.0, gap)
 
 
+@dataclass(frozen=True, eq=False)
+class PackedShapes:
+    """Obstacle shapes as flat arrays for :func:`polyline_clearance` (:func:`pack_shapes`).
+
+    `kind` (k,): 0 disc, 1 rectangle, 2 polygon; `params` (k, 4): a disc's (cx, cy, r, 0), a
+    rectangle's (x0, y0, x1, y1), unused for a polygon; the vertices of shape s (rectangles
+    counter-clockwise from `min_m`, as :func:`polygon_vertices`) are
+    ``vertices[first[s]:first[s + 1]]``.
+    """
+
+    kind: np.ndarray
+    params: np.ndarray
+    first: np.ndarray
+    vertices: np.ndarray
+
+
+def pack_shapes(shapes) -> PackedShapes:
+    """The shapes of `shapes` as a :class:`PackedShapes`."""
+    kind = np.zeros(len(shapes), dtype=np.int64)
+    params = np.zeros((len(shapes), 4))
+    blocks = [np.zeros((0, 2))]
+    for s, shape in enumerate(shapes):
+        if isinstance(shape, CircleObstacle):
+            params[s, :3] = (*shape.center_m, shape.radius_m)
+            blocks.append(np.zeros((0, 2)))
+            continue
+        kind[s] = 1 if isinstance(shape, RectangleObstacle) else 2
+        if kind[s] == 1:
+            params[s] = (*shape.min_m, *shape.max_m)
+        blocks.append(polygon_vertices(shape))
+    first = np.cumsum([0] + [len(b) for b in blocks[1:]]).astype(np.int64)
+    return PackedShapes(kind, params, first, np.ascontiguousarray(np.vstack(blocks)))
+
+
+def polyline_clearance(packed: PackedShapes, xy_m: np.ndarray, size_m) -> float:
+    """Least distance [m] from the polyline `xy_m` (K, 2) to the packed shapes and the border
+    of the room ``[0, W] x [0, H]`` (`size_m`): the minimum of :func:`polyline_distance` over
+    the shapes and ``max(0, least distance to the border)``, the same arithmetic in one
+    compiled pass (each shape's segment loop also skips what cannot beat the least so far)."""
+    xy = np.ascontiguousarray(xy_m, dtype=float).reshape(-1, 2)
+    width, height = size_m
+    return float(
+        _polyline_clearance(
+            xy, packed.kind, packed.params, packed.first, packed.vertices, width, height
+        )
+    )
+
+
+@njit(cache=True)
+def _inside_shape(kind, params, vertices, x, y):
+    """Scalar :func:`contains` for a rectangle (closed box) or a polygon (even-odd rule)."""
+    if kind == 1:
+        return params[0] <= x <= params[2] and params[1] <= y <= params[3]
+    inside = False
+    n_v = vertices.shape[0]
+    for e in range(n_v):
+        xa, ya = vertices[e, 0], vertices[e, 1]
+        xb, yb = vertices[(e + 1) % n_v, 0], vertices[(e + 1) % n_v, 1]
+        if (ya > y) != (yb > y) and x < xa + (y - ya) * (xb - xa) / (yb - ya):
+            inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def _polyline_clearance(xy, kind, params, first, vertices, width, height):
+    """:func:`polyline_clearance`."""
+    best = min(xy[:, 0].min(), xy[:, 1].min(), width - xy[:, 0].max(), height - xy[:, 1].max())
+    best = max(best, 0.0)
+    n_seg = max(xy.shape[0] - 1, 1)
+    for s in range(kind.shape[0]):
+        if best == 0.0:
+            return 0.0
+        if kind[s] == 0:
+            cx, cy, r = params[s, 0], params[s, 1], params[s, 2]
+            for k in range(n_seg):
+                j = min(k + 1, xy.shape[0] - 1)
+                d = _point_segment_gap(cx, cy, xy[k, 0], xy[k, 1], xy[j, 0], xy[j, 1])
+                best = min(best, max(d - r, 0.0))
+            continue
+        shape_vertices = vertices[first[s] : first[s + 1]]
+        for k in range(n_seg):
+            if _inside_shape(kind[s], params[s], shape_vertices, xy[k, 0], xy[k, 1]):
+                return 0.0
+        best = min(best, _polyline_polygon_gap(xy, shape_vertices, best))
+    return best
+
+
 def polyline_distance(shape: Shape, xy_m: np.ndarray) -> float:
     """Least distance [m] from the polyline `xy_m` (K, 2) to `shape`: the minimum of
     :func:`segment_distance` over its segments (one point counts as one segment), the same
@@ -169,7 +259,7 @@ def polyline_distance(shape: Shape, xy_m: np.ndarray) -> float:
         return float(segment_distance(shape, a, b).min())
     if contains(shape, a[:, 0], a[:, 1]).any():
         return 0.0
-    return _polyline_polygon_gap(xy, np.ascontiguousarray(polygon_vertices(shape)))
+    return _polyline_polygon_gap(xy, np.ascontiguousarray(polygon_vertices(shape)), np.inf)
 
 
 @njit(cache=True)
@@ -197,9 +287,10 @@ def _segments_touch(ax, ay, bx, by, cx, cy, dx, dy):
 
 
 @njit(cache=True)
-def _polyline_polygon_gap(xy, vertices):
+def _polyline_polygon_gap(xy, vertices, bound):
     """Least distance from the segments of `xy` (a single point: one segment) to the polygon
-    `vertices` (edges v_e -> v_e+1, closed); 0 as soon as a segment meets an edge.
+    `vertices` (edges v_e -> v_e+1, closed), or `bound` when none is nearer; 0 as soon as a
+    segment meets an edge.
 
     A segment whose bounding box lies farther from the polygon's than the least distance so far
     (with a relative margin far above round-off) cannot lower it and is skipped.
@@ -208,7 +299,7 @@ def _polyline_polygon_gap(xy, vertices):
     n_v = vertices.shape[0]
     px0, py0 = vertices[:, 0].min(), vertices[:, 1].min()
     px1, py1 = vertices[:, 0].max(), vertices[:, 1].max()
-    best = np.inf
+    best = bound
     for k in range(n_seg):
         ax, ay = xy[k, 0], xy[k, 1]
         j = min(k + 1, xy.shape[0] - 1)

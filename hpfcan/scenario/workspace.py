@@ -27,6 +27,7 @@ rule, and clearances are measured to their cells.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import ndimage
@@ -34,10 +35,12 @@ from scipy import ndimage
 from hpfcan.errors import WorkspaceError
 from hpfcan.scenario.config import CircleObstacle, ScenarioConfig, WorkspaceConfig
 from hpfcan.scenario.geometry import (
+    PackedShapes,
     box_distance,
     contains,
+    pack_shapes,
     polygon_vertices,
-    polyline_distance,
+    polyline_clearance,
     segment_distance,
 )
 from hpfcan.scenario.grid import cell_index
@@ -145,23 +148,21 @@ class Workspace:
             columns.append(self.raster.segment_distance(a, b))
         return np.column_stack([*columns, np.maximum(border, 0.0)])
 
+    @cached_property
+    def packed_obstacles(self) -> PackedShapes:
+        """The physical obstacle shapes packed once for :meth:`clearance_m`."""
+        return pack_shapes(self.obstacles)
+
     def clearance_m(self, xy_m: np.ndarray) -> float:
         """Least distance [m] from a polyline (K, 2) to the physical obstacles, the map's
         blocked cells and the border: the minimum of :meth:`clearances_m`, one compiled pass
-        per obstacle (:func:`~hpfcan.scenario.geometry.polyline_distance`)."""
+        over the shapes (:func:`~hpfcan.scenario.geometry.polyline_clearance`)."""
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
-        width, height = self.size_m
-        border = min(
-            float(xy[:, 0].min()),
-            float(xy[:, 1].min()),
-            float(width - xy[:, 0].max()),
-            float(height - xy[:, 1].max()),
-        )
-        gaps = [polyline_distance(shape, xy) for shape in self.obstacles]
+        gap = polyline_clearance(self.packed_obstacles, xy, self.size_m)
         if self.raster is not None:
             a, b = (xy[:-1], xy[1:]) if len(xy) > 1 else (xy, xy)
-            gaps.append(float(self.raster.segment_distance(a, b).min()))
-        return min([*gaps, max(border, 0.0)])
+            gap = min(gap, float(self.raster.segment_distance(a, b).min()))
+        return gap
 
     def summary(self) -> str:
         """One line for the CLI."""
