@@ -298,11 +298,16 @@ def _reference_branches(planner, ctx, start, goal):
     ]
 
 
-def test_branches_are_the_plain_fork_check_bit_for_bit():
-    """The fork check's shortcuts (compiled resampling, distances computed only above the
-    threshold they are compared with) change no branch: on Monte-Carlo pairs of the default
-    room, forks among them, every field of every branch equals the plain check's."""
+def test_branches_are_the_plain_fork_check_bit_for_bit(monkeypatch):
+    """The fork check's shortcuts (the sandwich: starts between two paths that bound an open
+    region of smooth conductivity are not traced; compiled resampling; distances computed
+    only above the threshold they are compared with) change no branch: on Monte-Carlo pairs
+    of the default room, forks among them, every field of every branch equals the plain
+    check's, which traces every near-best start. Pair 485's aware field has a cut in open
+    space across a shadow edge (paths 0.25 deg apart, 0.14 m apart) that the sandwich must not
+    hide."""
     from hpfcan.pipeline import solve_pairs
+    from hpfcan.planning import routes
     from hpfcan.scenario.config import load_config
     from hpfcan.study.tasks import draw_pair
 
@@ -312,10 +317,22 @@ def test_branches_are_the_plain_fork_check_bit_for_bit():
     free = np.flatnonzero(ws.region.ravel() == ctx.region_label)
     pairs = [
         draw_pair(free, ws.shape[1], ws.resolution_m, cfg.seed, i, cfg.montecarlo.min_separation_m)
-        for i in range(24)
+        for i in [*range(24), 485]
     ]
+    traced = []
+
+    def counted(*args, **kwargs):
+        traced.append(kwargs["index"])
+        return trace_from_best_start(*args, **kwargs)
+
+    monkeypatch.setattr(routes, "trace_from_best_start", counted)
+    results = list(solve_pairs(ctx, pairs))
+    monkeypatch.undo()
+    near = sum(b.starts for pair in results for p in pair.planners.values() for b in p.branches)
+    chosen = sum(p.trajectory.reached for pair in results for p in pair.planners.values())
+    assert len(traced) < 0.8 * (near - chosen)  # the sandwich skipped starts
     forks = 0
-    for (start, goal), pair in zip(pairs, solve_pairs(ctx, pairs), strict=True):
+    for (start, goal), pair in zip(pairs, results, strict=True):
         for planner in pair.planners.values():
             expected = _reference_branches(planner, ctx, start, goal)
             got = planner.branches

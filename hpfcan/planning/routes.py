@@ -37,10 +37,28 @@ distance of the two paths unchanged, where a continuous fan of streamlines halve
 zone, low gamma, is no such split: the streamlines cross it, refracted, continuously.) Each
 connected run of near-best starts is one :class:`Branch`; :func:`find_branches` returns them
 best first (the chosen path's branch is branch 0); more than one branch is a fork.
+
+The sandwich (what the check need not trace): streamlines do not cross, so the paths from the
+starts between two near-best starts i and j lie between the paths from i and j. When those
+two arrive on one route and the loop they close (start, path i, goal, path j back) passes
+through and encloses only free cells whose 3 x 3 blocks are free and of smooth conductivity
+(:func:`_smooth_interior`), no wall, hole, border or shadow edge lies between them: every start
+between i and j arrives on that route and the path changes continuously, so the pairs between
+i and j are joined untraced. :func:`find_branches` tries the ends of the near-best run first
+and halves it where the sandwich fails, down to neighbours, which get the check above. The
+conductivity condition is needed: across a shadow edge of the aware map the staggered
+interpolant of the lattice field can turn sharply, and a path from 0.25 deg beside another
+lies 0.14 m from it in open space (the default room's Monte-Carlo pair 485). Measured against
+tracing every near-best start: identical branches (count, signature, index, starts, rho share,
+merit, path) on 1000 Monte-Carlo pairs each of paper-cluttered, office-rooms and smoke, 200
+each of paper-winner and two-robots, and 200 each of paper-cluttered and office-rooms at
+0.025 m (1621 forked planners among the 7600).
 """
 
 from __future__ import annotations
 
+import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -212,6 +230,105 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
     return distance > tol_m
 
 
+#: The most the conductivity may change over a 3 x 3 block of cells [dB] for the sandwich of
+#: :func:`find_branches` (:func:`_smooth_interior`).
+SMOOTH_DB = 1.0
+_SMOOTH_INTERIOR: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _smooth_interior(op) -> np.ndarray:
+    """Cells (ny, nx) bool whose 3 x 3 block is free and whose conductivity changes by at most
+    :data:`SMOOTH_DB` over it. Across a conductivity step (a shadow edge of the aware map) the
+    staggered interpolant of the lattice field can turn sharply: on the default room's aware
+    map a path from 0.25 deg beside another lies 0.14 m from it in open space, a cut the fork
+    check finds, so the sandwich does not skip starts across such a step."""
+    if op not in _SMOOTH_INTERIOR:
+        log_gamma = np.log(np.where(op.in_region, op.gamma, np.nan))
+        ny, nx = log_gamma.shape
+        blocks = [
+            log_gamma[1 + dy : ny - 1 + dy, 1 + dx : nx - 1 + dx]
+            for dy in (-1, 0, 1)
+            for dx in (-1, 0, 1)
+        ]
+        spread = np.max(blocks, axis=0) - np.min(blocks, axis=0)
+        mask = np.zeros((ny, nx), dtype=bool)
+        mask[1:-1, 1:-1] = spread <= SMOOTH_DB * np.log(10) / 10
+        _SMOOTH_INTERIOR[op] = mask & op.interior
+    return _SMOOTH_INTERIOR[op]
+
+
+def _near_run(near: np.ndarray, best: int, n: int) -> tuple[int, int] | None:
+    """(first, last) index of S (``last`` may exceed n) of the run of consecutive near-best
+    points that holds `best`, when it holds every near-best point and is not all of S; else
+    None."""
+    members = set(near.tolist())
+    if len(members) == n:
+        return None
+    first, last = best, best
+    while (first - 1) % n in members:
+        first -= 1
+    while (last + 1) % n in members:
+        last += 1
+    return (first % n, first % n + last - first) if last - first + 1 == len(members) else None
+
+
+@njit(cache=True)
+def _open_between(a, b, interior, h):
+    """True when the closed loop `a` then `b` reversed ((Ta, 2), (Tb, 2) [m], both from the
+    start to the goal) passes through and encloses only `interior` cells (3 x 3 blocks of free
+    cells of a smooth conductivity, :func:`_smooth_interior`): the region between the two
+    paths holds no wall, border, hole or conductivity step, nor touches one.
+
+    The loop is checked every quarter cell along its edges (a point within a quarter cell of a
+    blocked cell lies in a cell next to it, which is not interior); enclosed cells are found by
+    the even-odd rule on the rows of cell centres (the crossings of each row, sorted, pair up).
+    """
+    ny, nx = interior.shape
+    na, nb = a.shape[0], b.shape[0]
+    n = na + nb
+    loop = np.empty((n, 2))
+    loop[:na] = a
+    loop[na:] = b[::-1]
+    capacity = n
+    for k in range(n):
+        capacity += int(abs(loop[(k + 1) % n, 1] - loop[k, 1]) / h) + 1
+    rows = np.empty(capacity, dtype=np.int64)
+    xs = np.empty(capacity)
+    count = 0
+    for k in range(n):
+        x0, y0 = loop[k, 0], loop[k, 1]
+        x1, y1 = loop[(k + 1) % n, 0], loop[(k + 1) % n, 1]
+        pieces = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / (0.25 * h))))
+        for t in range(pieces + 1):
+            x = x0 + (x1 - x0) * (t / pieces)
+            y = y0 + (y1 - y0) * (t / pieces)
+            ix, iy = int(math.floor(x / h)), int(math.floor(y / h))
+            if not (0 <= ix < nx and 0 <= iy < ny and interior[iy, ix]):
+                return False
+        # rows of cell centres y_c = (iy + 0.5) h the edge crosses (half-open in y)
+        lo, hi = min(y0, y1), max(y0, y1)
+        for iy in range(max(int(math.floor(lo / h - 0.5)), 0), min(int(math.ceil(hi / h)), ny)):
+            yc = (iy + 0.5) * h
+            if (y0 > yc) != (y1 > yc):
+                rows[count] = iy
+                xs[count] = x0 + (yc - y0) * (x1 - x0) / (y1 - y0)
+                count += 1
+    if count % 2:
+        return False
+    # every crossing lies in the grid (its edge was checked): sort by row, then by x
+    order = np.argsort(rows[:count] * (nx + 1.0) * h + xs[:count])
+    for k in range(0, count, 2):
+        row, x_lo, x_hi = rows[order[k]], xs[order[k]], xs[order[k + 1]]
+        if rows[order[k + 1]] != row:
+            return False
+        for ix in range(max(int(math.ceil(x_lo / h - 0.5)), 0), nx):
+            if (ix + 0.5) * h > x_hi:
+                break
+            if not interior[row, ix]:
+                return False
+    return True
+
+
 def find_branches(
     field: PotentialField,
     start_m,
@@ -237,29 +354,101 @@ def find_branches(
     best = circle.best
     if best < 0 or not chosen.reached:
         return []
+    traced: dict[int, Trajectory] = {best: chosen}
+    trace = (field, start_m, goal_m, circle, anchors, step_m, goal_tolerance_m, max_length_m)
+    branches = _branches(*trace, traced, candidates, merit, sandwich=True)
+    if branches is None:
+        # a sandwiched start's path did not arrive after all: decide with every start traced
+        branches = _branches(*trace, traced, candidates, merit, sandwich=False)
+    return branches
+
+
+def _branches(
+    field: PotentialField,
+    start_m,
+    goal_m,
+    circle: StartCircle,
+    anchors: np.ndarray,
+    step_m: float,
+    goal_tolerance_m: float,
+    max_length_m: float,
+    traced: dict[int, Trajectory],
+    candidates: list[Trajectory] | None,
+    merit: float,
+    sandwich: bool,
+) -> list[Branch] | None:
+    """:func:`find_branches` given the paths `traced` so far (index -> path, the chosen one
+    among them); with `sandwich`, the starts between two paths that bound an open region are
+    not traced (None when a branch's best start among them does not arrive after all)."""
+    best = circle.best
     rho = circle.rho
     n = len(rho)
     span = rho[best] - np.nanmin(rho)
     merits = (rho - np.nanmin(rho)) / span if span > 0 else np.where(np.isfinite(rho), 1.0, 0.0)
     near = np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= merit)
-    paths: dict[int, Trajectory] = {}
-    for k in near:
-        if k == best:
-            path = chosen
-        elif candidates is not None:
-            path = candidates[k]
-        else:
-            path = trace_from_best_start(
-                field, start_m, goal_m, circle, step_m, goal_tolerance_m, max_length_m, index=k
+
+    def path_of(k: int) -> Trajectory:
+        if k not in traced:
+            traced[k] = (
+                candidates[k]
+                if candidates is not None
+                else trace_from_best_start(
+                    field, start_m, goal_m, circle, step_m, goal_tolerance_m, max_length_m, index=k
+                )
             )
-        if path.reached:
-            paths[k] = path
-    signatures = {k: route_signature(p.xy_m, anchors) for k, p in paths.items()}
+        return traced[k]
+
+    signatures: dict[int, tuple[int, ...]] = {}
+
+    def signature_of(k: int) -> tuple[int, ...]:
+        if k not in signatures:
+            signatures[k] = route_signature(path_of(k).xy_m, anchors)
+        return signatures[k]
+
+    # adjacent near-best pairs (k, k + 1) joined by the sandwich, with their route
+    run = _near_run(near, best, n) if sandwich else None
+    joined: dict[int, tuple[int, ...]] = {}
+    if run is not None:
+        interior, h = _smooth_interior(field.operator), field.operator.resolution_m
+
+        def sandwich(i: int, j: int) -> None:
+            # the paths from i and j bound every path from between them (streamlines do not
+            # cross); both arriving on one route with only open cells between them, every
+            # start between them arrives on that route, continuously: no cut between i and j
+            a, b = path_of(i % n), path_of(j % n)
+            if (
+                a.reached
+                and b.reached
+                and signature_of(i % n) == signature_of(j % n)
+                and _open_between(a.xy_m, b.xy_m, interior, h)
+            ):
+                joined.update((k % n, signatures[i % n]) for k in range(i, j))
+            elif j - i > 1:
+                sandwich(i, (i + j) // 2)
+                sandwich((i + j) // 2, j)
+
+        if run[1] > run[0]:
+            sandwich(*run)
+    # the near-best points whose path arrives: traced, or between two sandwiching paths
+    members = [
+        int(k)
+        for k in near
+        if int(k) in joined or (int(k) - 1) % n in joined or path_of(int(k)).reached
+    ]
+    for k in members:
+        if k not in traced:
+            signatures[k] = joined.get(k, joined.get((k - 1) % n))
+    paths = {k: traced[k] for k in members if k in traced}
     start = np.asarray(start_m, dtype=float)
     radius = float(np.hypot(*(circle.points_m[best] - start)))
     in_region = field.operator.in_region
     tol = CONTINUITY_CELLS * field.operator.resolution_m
-    coarse = {k: _coarse(p.xy_m, tol) for k, p in paths.items()}
+    coarse: dict[int, np.ndarray] = {}
+
+    def coarse_of(k: int) -> np.ndarray:
+        if k not in coarse:
+            coarse[k] = _coarse(paths[k].xy_m, tol)
+        return coarse[k]
 
     def trace_at(angle_deg: float) -> np.ndarray | None:
         theta = np.deg2rad(angle_deg)
@@ -272,7 +461,7 @@ def find_branches(
         return _coarse(xy, tol) if status == "reached" else None
 
     # union of neighbouring near-best starts on one continuous route
-    parent = {k: k for k in paths}
+    parent = {k: k for k in members}
 
     def root(k: int) -> int:
         while parent[k] != k:
@@ -280,26 +469,31 @@ def find_branches(
         return k
 
     step_deg = 360.0 / n
-    for k in paths:
+    for k in members:
         nxt = (k + 1) % n
-        if nxt == k or nxt not in paths or signatures[k] != signatures[nxt]:
+        if nxt == k or nxt not in parent:
             continue
-        a = (float(circle.angles_deg[k]), coarse[k])
-        b = (float(circle.angles_deg[k]) + step_deg, coarse[nxt])
-        if not _jumps(trace_at, a, b, tol):
-            parent[root(nxt)] = root(k)
+        if k not in joined:
+            if signature_of(k) != signature_of(nxt):
+                continue
+            a = (float(circle.angles_deg[k]), coarse_of(k))
+            b = (float(circle.angles_deg[k]) + step_deg, coarse_of(nxt))
+            if _jumps(trace_at, a, b, tol):
+                continue
+        parent[root(nxt)] = root(k)
     groups: dict[int, list[int]] = {}
-    for k in sorted(paths, key=lambda k: (-rho[k], k)):
+    for k in sorted(members, key=lambda k: (-rho[k], k)):
         groups.setdefault(root(k), []).append(k)
+    if not all(path_of(ks[0]).reached for ks in groups.values()):
+        return None
     return [
         Branch(
-            signatures[ks[0]],
+            signature_of(ks[0]),
             ks[0],
-            paths[ks[0]],
+            path_of(ks[0]),
             len(ks),
             float(rho[ks[0]] / rho[best]),
             float(merits[ks[0]]),
         )
         for ks in groups.values()
     ]
-
