@@ -17,6 +17,7 @@ from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.lattice_green import potential_kernel
 from hpfcan.planning.potential import build_operator
 from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import empty_room, wall_room
 
 RADIUS_M = 0.1
@@ -166,3 +167,49 @@ def test_start_direction_and_path_length_converge_over_four_grids():
             assert np.allclose(lengths[planner], lengths[planner][-1], rtol=0.015)
         if make is empty_room:  # nearly straight: 3.30 m for a 3.00 m pair before
             assert lengths["blind"][-1] == pytest.approx(3.0, rel=0.01)
+
+
+def _plain_conductivity(field, pts):
+    """gamma at points written out in numpy: ln gamma interpolated bilinearly between the
+    region's cell centres, the own cell's gamma where none of the four is in the region."""
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    fx, fy = pts[:, 0] / h - 0.5, pts[:, 1] / h - 0.5
+    ix0, iy0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    tx, ty = fx - ix0, fy - iy0
+    log_sum, weight_sum = np.zeros(len(pts)), np.zeros(len(pts))
+    for dy, wy in ((0, 1 - ty), (1, ty)):
+        for dx, wx in ((0, 1 - tx), (1, tx)):
+            cy, cx = iy0 + dy, ix0 + dx
+            inside = (cy >= 0) & (cy < ny) & (cx >= 0) & (cx < nx)
+            cy, cx = np.clip(cy, 0, ny - 1), np.clip(cx, 0, nx - 1)
+            use = inside & op.in_region[cy, cx]
+            w = np.where(use, wx * wy, 0.0)
+            log_sum += w * np.log(np.where(use, op.gamma[cy, cx], 1.0))
+            weight_sum += w
+    home = op.gamma[
+        np.clip(np.floor(pts[:, 1] / h).astype(int), 0, ny - 1),
+        np.clip(np.floor(pts[:, 0] / h).astype(int), 0, nx - 1),
+    ]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
+
+
+def test_conductivity_on_s_is_the_plain_interpolation_bit_for_bit():
+    """The compiled gamma at points equals the numpy formula to the last bit on the default
+    room's aware map (points anywhere: free, next to walls, inside obstacles, on the border),
+    and is the cell's own gamma at a free cell's centre."""
+    from hpfcan.planning.start_circle import conductivity_at
+
+    ctx = build_context(load_config())
+    field = ctx.operators["aware"].solve((1.0, 9.0), (9.0, 9.0))
+    rng = np.random.default_rng(7)
+    pts = np.vstack([rng.uniform(0.0, 10.0, (4000, 2)), [[0.0, 0.0], [10.0, 10.0], [5.0, 0.0]]])
+    got, expected = conductivity_at(field, pts), _plain_conductivity(field, pts)
+    assert np.array_equal(got, expected, equal_nan=True)
+    assert np.isfinite(got).sum() > 3000
+    op = field.operator
+    iy, ix = np.argwhere(op.interior)[:: 97].T
+    centres = np.column_stack([(ix + 0.5), (iy + 0.5)]) * op.resolution_m
+    np.testing.assert_allclose(conductivity_at(field, centres), op.gamma[iy, ix], rtol=1e-13)

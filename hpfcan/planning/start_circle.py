@@ -99,6 +99,7 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.lattice_green import potential_kernel
@@ -111,7 +112,6 @@ from hpfcan.planning.trajectory import (
     segment_is_free,
     trace_from_best_start,
 )
-from hpfcan.scenario.grid import cell_index
 
 __all__ = [
     "StartCircle",
@@ -139,6 +139,8 @@ RHO_ACCURACY_UNIFORM = 2e-4
 #: paper-winner (local-mean fading map), 0.0008 on office-rooms (log-distance); the larger.
 RHO_ACCURACY_MAP = 0.007
 _UNIFORM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: ln gamma of each operator's cells (0 outside the region), for :func:`conductivity_at`
+_LOG_GAMMA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True, eq=False)
@@ -369,31 +371,52 @@ def wall_uncertainty(
 
 
 def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
-    """gamma (k,) at points: bilinear interpolation of ln gamma between free cell centres."""
+    """gamma (k,) at points: bilinear interpolation of ln gamma between free cell centres.
+
+    At p, with the four cell centres around it weighted bilinearly (w_c) and only the cells of
+    the region counted, ``gamma = exp(sum w_c ln gamma_c / sum w_c)``; the gamma of p's own
+    cell where none of the four is in the region.
+    """
     op = field.operator
-    h = op.resolution_m
-    ny, nx = op.shape
-    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
-    fx = pts[:, 0] / h - 0.5
-    fy = pts[:, 1] / h - 0.5
-    ix0 = np.floor(fx).astype(int)
-    iy0 = np.floor(fy).astype(int)
-    tx, ty = fx - ix0, fy - iy0
-    log_sum = np.zeros(len(pts))
-    weight_sum = np.zeros(len(pts))
-    home_iy, home_ix = cell_index(pts, h, op.shape)
-    for dy, wy in ((0, 1 - ty), (1, ty)):
-        for dx, wx in ((0, 1 - tx), (1, tx)):
-            cy, cx = iy0 + dy, ix0 + dx
-            inside = (cy >= 0) & (cy < ny) & (cx >= 0) & (cx < nx)
-            cy, cx = np.clip(cy, 0, ny - 1), np.clip(cx, 0, nx - 1)
-            use = inside & op.in_region[cy, cx]
-            w = np.where(use, wx * wy, 0.0)
-            log_sum += w * np.log(np.where(use, op.gamma[cy, cx], 1.0))
-            weight_sum += w
-    home = op.gamma[home_iy, home_ix]
+    if op not in _LOG_GAMMA:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            _LOG_GAMMA[op] = np.log(np.where(op.in_region, op.gamma, 1.0))
+    pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
+    log_sum, weight_sum, home = _log_gamma_sums(
+        op.in_region, _LOG_GAMMA[op], op.gamma, op.resolution_m, pts
+    )
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
+
+
+@njit(cache=True)
+def _log_gamma_sums(in_region, log_gamma, gamma, h, pts):
+    """:func:`conductivity_at`'s sums ``sum w_c ln gamma_c`` and ``sum w_c`` (k,) over the
+    cells of the region, and the gamma of each point's own cell (k,), in numpy's order."""
+    ny, nx = in_region.shape
+    k = pts.shape[0]
+    log_sum = np.zeros(k)
+    weight_sum = np.zeros(k)
+    home = np.empty(k)
+    for p in range(k):
+        fx = pts[p, 0] / h - 0.5
+        fy = pts[p, 1] / h - 0.5
+        ix0 = int(np.floor(fx))
+        iy0 = int(np.floor(fy))
+        tx, ty = fx - ix0, fy - iy0
+        for dy in range(2):
+            wy = ty if dy else 1 - ty
+            for dx in range(2):
+                wx = tx if dx else 1 - tx
+                cy, cx = iy0 + dy, ix0 + dx
+                if 0 <= cy < ny and 0 <= cx < nx and in_region[cy, cx]:
+                    w = wx * wy
+                    log_sum[p] += w * log_gamma[cy, cx]
+                    weight_sum[p] += w
+        hx = min(max(int(np.floor(pts[p, 0] / h)), 0), nx - 1)
+        hy = min(max(int(np.floor(pts[p, 1] / h)), 0), ny - 1)
+        home[p] = gamma[hy, hx]
+    return log_sum, weight_sum, home
 
 
 def merit_tolerance(rho: np.ndarray, accuracy: float) -> float:
