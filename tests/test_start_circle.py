@@ -213,3 +213,72 @@ def test_conductivity_on_s_is_the_plain_interpolation_bit_for_bit():
     iy, ix = np.argwhere(op.interior)[:: 97].T
     centres = np.column_stack([(ix + 0.5), (iy + 0.5)]) * op.resolution_m
     np.testing.assert_allclose(conductivity_at(field, centres), op.gamma[iy, ix], rtol=1e-13)
+
+
+def _plain_regular_faces(field, pts, images=()):
+    """The regular part's face gradients around `pts` written out in numpy (window, lattice
+    Green's functions of the sources within reach subtracted, closed faces from the continuum
+    singular part)."""
+    from hpfcan.planning.start_circle import (
+        MAX_OFFSET_CELLS,
+        _points_window,
+        _singular_gradient,
+    )
+
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    ix0, iy0, ix1, iy1 = _points_window(pts, h)
+    ix0, iy0, ix1, iy1 = max(ix0, 0), max(iy0, 0), min(ix1, nx), min(iy1, ny)
+    iy, ix = np.mgrid[iy0:iy1, ix0:ix1]
+    regular = field.phi[iy0:iy1, ix0:ix1].copy()
+    included = []
+    for src in (field.source, field.sink, *images):
+        dy = np.abs(iy[..., None] - src.cells[:, 0])
+        dx = np.abs(ix[..., None] - src.cells[:, 1])
+        reach = int(max(dx.max(), dy.max()))
+        if reach > MAX_OFFSET_CELLS:
+            continue
+        regular += src.strength * (potential_kernel(reach)[dy, dx] @ src.weights)
+        included.append(src)
+    height, width = regular.shape
+    xs, ys = (ix0 + np.arange(width + 1)) * h, (iy0 + np.arange(height) + 0.5) * h
+    face_x = -_singular_gradient(included, np.stack(np.meshgrid(xs, ys), axis=-1))[..., 0]
+    xs, ys = (ix0 + np.arange(width) + 0.5) * h, (iy0 + np.arange(height + 1)) * h
+    face_y = -_singular_gradient(included, np.stack(np.meshgrid(xs, ys), axis=-1))[..., 1]
+    open_x = op.weight_x[iy0:iy1, ix0 : ix1 - 1] > 0
+    open_y = op.weight_y[iy0 : iy1 - 1, ix0:ix1] > 0
+    face_x[:, 1:-1] = np.where(open_x, np.diff(regular, axis=1) / h, face_x[:, 1:-1])
+    face_y[1:-1, :] = np.where(open_y, np.diff(regular, axis=0) / h, face_y[1:-1, :])
+    return face_x, face_y, (ix0, iy0), included
+
+
+def test_regular_faces_are_the_plain_formula_bit_for_bit():
+    """The compiled face gradients of the regular part around S equal the numpy formula to
+    the last bit, with and without wall images, on pairs of the default room whose start is
+    in open space, next to a wall or in a corner, and whose goal is near S or far from it."""
+    from hpfcan.planning.start_circle import _regular_faces, _wall_images
+
+    ctx = build_context(load_config())
+    seen = {"images": 0, "sink": 0}
+    for start, goal in (
+        ((1.0, 9.0), (9.0, 9.0)),  # open space, sink far away
+        ((1.0, 9.0), (1.8, 9.3)),  # the sink within reach of S
+        ((4.07, 1.0), (8.0, 3.0)),  # next to the first wall (x = 4 + inflation)
+        ((0.2, 0.2), (3.0, 1.0)),  # the room's corner
+    ):
+        for planner in ("aware", "blind"):
+            field = ctx.operators[planner].solve(start, goal)
+            pts = sample_start_circle(field, start, 0.1, 72).points_m
+            for images in ((), _wall_images(field, 0.1)):
+                got = _regular_faces(field, pts, images)
+                expected = _plain_regular_faces(field, pts, images)
+                seen["images"] += len(images) > 0
+                seen["sink"] += any(s is field.sink for s in got[4])
+                assert got[2] == expected[2]
+                assert [s.point_m.tolist() for s in got[4]] == [
+                    s.point_m.tolist() for s in expected[3]
+                ]
+                for face, plain in zip(got[:2], expected[:2], strict=True):
+                    assert np.array_equal(face, plain, equal_nan=True)
+    assert seen["images"] >= 2 and seen["sink"] >= 2

@@ -228,17 +228,51 @@ def _regular_faces(field: PotentialField, pts: np.ndarray, images=()):
         included.append(src)
     if not included:
         return None
-    # face differences of the regular part; closed faces carry -d(singular)/dn
-    height, width = regular.shape
-    xs, ys = (ix0 + np.arange(width + 1)) * h, (iy0 + np.arange(height) + 0.5) * h
-    face_x = -_singular_gradient(included, np.stack(np.meshgrid(xs, ys), axis=-1))[..., 0]
-    xs, ys = (ix0 + np.arange(width) + 0.5) * h, (iy0 + np.arange(height + 1)) * h
-    face_y = -_singular_gradient(included, np.stack(np.meshgrid(xs, ys), axis=-1))[..., 1]
-    open_x = op.weight_x[iy0:iy1, ix0 : ix1 - 1] > 0
-    open_y = op.weight_y[iy0 : iy1 - 1, ix0:ix1] > 0
-    face_x[:, 1:-1] = np.where(open_x, np.diff(regular, axis=1) / h, face_x[:, 1:-1])
-    face_y[1:-1, :] = np.where(open_y, np.diff(regular, axis=0) / h, face_y[1:-1, :])
+    points = np.array([src.point_m for src in included], dtype=float)
+    strengths = np.array([src.strength for src in included], dtype=float)
+    face_x, face_y = _regular_face_gradients(
+        regular, op.weight_x, op.weight_y, h, ix0, iy0, points, strengths
+    )
     return face_x, face_y, (ix0, iy0), op.in_region[iy0:iy1, ix0:ix1], included
+
+
+@njit(cache=True)
+def _singular_at(points, strengths, x, y):
+    """``sum -strength (p - p_s) / (2 pi |p - p_s|^2)`` at (x, y) (0 from a source at p)."""
+    gx, gy = 0.0, 0.0
+    for s in range(points.shape[0]):
+        dx, dy = x - points[s, 0], y - points[s, 1]
+        r2 = dx * dx + dy * dy
+        if r2 > 0:
+            gx -= strengths[s] / (2 * np.pi) * (dx / r2)
+            gy -= strengths[s] / (2 * np.pi) * (dy / r2)
+    return gx, gy
+
+
+@njit(cache=True)
+def _regular_face_gradients(regular, weight_x, weight_y, h, ix0, iy0, points, strengths):
+    """:func:`_regular_faces`' face gradients of the regular part `regular` (the window's
+    cells from (ix0, iy0)): on an open face its difference over h, on a closed face
+    ``-d(singular)/dn`` of the subtracted sources (so that grad phi . n = 0 there); numpy's
+    operations in numpy's order."""
+    height, width = regular.shape
+    face_x = np.empty((height, width + 1))
+    for r in range(height):
+        y = (iy0 + r + 0.5) * h
+        for c in range(width + 1):
+            if 0 < c < width and weight_x[iy0 + r, ix0 + c - 1] > 0:
+                face_x[r, c] = (regular[r, c] - regular[r, c - 1]) / h
+            else:
+                face_x[r, c] = -_singular_at(points, strengths, (ix0 + c) * h, y)[0]
+    face_y = np.empty((height + 1, width))
+    for r in range(height + 1):
+        y = (iy0 + r) * h
+        for c in range(width):
+            if 0 < r < height and weight_y[iy0 + r - 1, ix0 + c] > 0:
+                face_y[r, c] = (regular[r, c] - regular[r - 1, c]) / h
+            else:
+                face_y[r, c] = -_singular_at(points, strengths, (ix0 + c + 0.5) * h, y)[1]
+    return face_x, face_y
 
 
 def near_field_gradient(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
@@ -293,9 +327,12 @@ def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
                 if inside and op.in_region[(iy0, cell) if axis else (cell, ix0)]:
                     continue
                 # the room border, or a closed face line straight over the window
-                straight = not inside or not (
-                    op.in_region[rows, cell] if axis == 1 else op.in_region[cell, cols]
-                ).any()
+                straight = (
+                    not inside
+                    or not (
+                        op.in_region[rows, cell] if axis == 1 else op.in_region[cell, cols]
+                    ).any()
+                )
                 if straight and offset < mirrors.get(axis, (reach + 1,))[0]:
                     face = cell if direction > 0 else cell + 1
                     mirrors[axis] = (offset, face, face * h)
