@@ -335,3 +335,47 @@ def test_valid_solves_on_a_smooth_log_normal_map_pass_at_round_off():
         free = np.setdiff1d(np.arange(op.nodes), known)
         x = spla.spsolve(L[free][:, free].tocsc(), -L[free][:, [known[0]]].toarray().ravel())
         assert np.abs(result.phi.ravel()[free] - x).max() < 1e-7
+
+
+def test_residual_is_the_plain_face_sum_bit_for_bit():
+    """The compiled residual ``r = rhs - L phi`` face by face and its ``max |r_c| / d_c``
+    (grounded node left out) equal a plain loop over the cells to the last bit, on a room with
+    walls and a varying conductivity, for the solved field and a perturbed one (whose worst
+    cell is not the first)."""
+    from hpfcan.planning.potential import _residual
+
+    n = 24
+    rng = np.random.default_rng(4)
+    free = np.ones((n, n), dtype=bool)
+    free[8:16, 10] = False
+    free[6, 2:9] = False
+    cases = []
+    for gamma in (np.exp(rng.normal(0.0, 1.0, (n, n))), np.ones((n, n))):
+        op = build_operator(gamma, free, 0.1, "aware")
+        field = op.solve((0.35, 0.35), (2.05, 2.05))
+        cases.append((op, field.phi, np.zeros(op.nodes)))
+        # the running maximum of |r| / d rises by small steps: every cell must be compared
+        cases += [(op, field.phi, rng.normal(0.0, 1e-3, op.nodes)) for _ in range(10)]
+        cases.append((op, field.phi + rng.normal(0.0, 1e-6, field.phi.shape), cases[-1][2]))
+    for op, phi, rhs in cases:
+        r, worst = _residual(op.in_region, op.weight_x, op.weight_y, phi, rhs, op.ground)
+        plain_r, plain_worst, node = [], 0.0, 0
+        for iy in range(n):
+            for ix in range(n):
+                if not op.in_region[iy, ix]:
+                    continue
+                total = degree = 0.0
+                for w, other in (
+                    (op.weight_x[iy, ix - 1] if ix > 0 else 0.0, (iy, ix - 1)),
+                    (op.weight_x[iy, ix] if ix < n - 1 else 0.0, (iy, ix + 1)),
+                    (op.weight_y[iy - 1, ix] if iy > 0 else 0.0, (iy - 1, ix)),
+                    (op.weight_y[iy, ix] if iy < n - 1 else 0.0, (iy + 1, ix)),
+                ):
+                    if w > 0:
+                        total += w * (phi[iy, ix] - phi[other])
+                        degree += w
+                plain_r.append(rhs[node] - total)
+                if node != op.ground and degree > 0:
+                    plain_worst = max(plain_worst, abs(plain_r[-1]) / degree)
+                node += 1
+        assert np.array_equal(r, plain_r) and worst == plain_worst

@@ -396,6 +396,10 @@ class LDLFactor:
         return _ldl_solve(self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, b, columns)
 
 
+#: 1 - 2^-40: ``|r| < worst d (1 - 2^-40)`` implies ``fl(|r| / d) <= worst`` (round-off 2^-52)
+_BELOW = 1.0 - 2.0**-40
+
+
 @njit(cache=True)
 def _residual(in_region, weight_x, weight_y, phi, rhs, ground):
     """Residual ``r = rhs - L phi`` (nodes,) in face form, and ``max |r_c| / d_c`` (ground out).
@@ -414,17 +418,22 @@ def _residual(in_region, weight_x, weight_y, phi, rhs, ground):
             centre = phi[iy, ix]
             total = 0.0
             degree = 0.0
-            for w, other in (
-                (weight_x[iy, ix - 1] if ix > 0 else 0.0, phi[iy, max(ix - 1, 0)]),
-                (weight_x[iy, ix] if ix < nx - 1 else 0.0, phi[iy, min(ix + 1, nx - 1)]),
-                (weight_y[iy - 1, ix] if iy > 0 else 0.0, phi[max(iy - 1, 0), ix]),
-                (weight_y[iy, ix] if iy < ny - 1 else 0.0, phi[min(iy + 1, ny - 1), ix]),
-            ):
-                if w > 0:
-                    total += w * (centre - other)
-                    degree += w
+            # the open faces left, right, below, above, in this order
+            if ix > 0 and weight_x[iy, ix - 1] > 0:
+                total += weight_x[iy, ix - 1] * (centre - phi[iy, ix - 1])
+                degree += weight_x[iy, ix - 1]
+            if ix < nx - 1 and weight_x[iy, ix] > 0:
+                total += weight_x[iy, ix] * (centre - phi[iy, ix + 1])
+                degree += weight_x[iy, ix]
+            if iy > 0 and weight_y[iy - 1, ix] > 0:
+                total += weight_y[iy - 1, ix] * (centre - phi[iy - 1, ix])
+                degree += weight_y[iy - 1, ix]
+            if iy < ny - 1 and weight_y[iy, ix] > 0:
+                total += weight_y[iy, ix] * (centre - phi[iy + 1, ix])
+                degree += weight_y[iy, ix]
             r[node] = rhs[node] - total
-            if node != ground and degree > 0:
+            # |r| / d can beat `worst` only when |r| is above worst d (less round-off)
+            if node != ground and degree > 0 and not abs(r[node]) < worst * degree * _BELOW:
                 worst = max(worst, abs(r[node]) / degree)
             node += 1
     return r, worst
