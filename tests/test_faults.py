@@ -603,7 +603,15 @@ def _start_held_study(
         stderr=subprocess.PIPE,
         cwd=REPO,
         start_new_session=True,  # its own process group, as a terminal job has
+        preexec_fn=_default_sigint,
     )
+
+
+def _default_sigint() -> None:
+    """SIGINT at its default in the study, as in a terminal's foreground job: a test suite run
+    in the background (``make test &``) inherits SIGINT ignored, and Python then installs no
+    handler, in the study or its workers."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _give_up(proc: subprocess.Popen, why: str) -> None:

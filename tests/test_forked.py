@@ -353,9 +353,14 @@ def test_ctrl_c_here_ends_the_zygote_and_its_children_at_once(tmp_path):
         Job("here", 2.0, functools.partial(_sleep_then_write, tmp_path, "zygote", None)),
         Job("there", 1.0, functools.partial(_sleep_then_write, tmp_path, "child", os.getpid())),
     ]
+    # Python's own Ctrl-C handler, also when the suite runs in the background with SIGINT ignored
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt), Zygote(lambda: None) as zygote:
-        zygote.run(jobs, workers=2)
+    try:
+        with pytest.raises(KeyboardInterrupt), Zygote(lambda: None) as zygote:
+            zygote.run(jobs, workers=2)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - t0 < 20
     for name in ("zygote", "child"):  # killed and reaped: no zombie either
         with pytest.raises(ProcessLookupError):
