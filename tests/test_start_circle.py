@@ -121,6 +121,36 @@ def test_blind_rho_on_s_matches_the_image_series(resolution_m):
         assert _angle_error(circle.angles_deg[circle.best], best) <= STEP_DEG / 2 + 1e-9
 
 
+#: starts whose S crosses the room's border (one of them in a corner), with their goals
+WALL_PAIRS = [
+    ((0.05, 1.5), (3.5, 1.0)),
+    ((0.03, 1.2), (2.5, 2.0)),
+    ((1.9, 0.07), (1.0, 2.5)),
+    ((0.06, 0.08), (3.0, 2.0)),
+    ((3.93, 2.5), (1.0, 1.2)),
+    ((2.0, 2.95), (2.5, 0.5)),
+    ((0.09, 2.0), (2.0, 0.4)),
+]
+
+
+@pytest.mark.parametrize("resolution_m", [0.1, 0.05, 0.025])
+def test_blind_rho_on_s_next_to_the_walls_matches_the_image_series(resolution_m):
+    """S crosses the wall: rho / mean on its free samples within 1e-3 of the image series
+    (measured at most 6e-4; without the wall correction 5 to 27 % at 0.05 m), the start the
+    reference's best free sample."""
+    width, height = 4.0, 3.0
+    shape = (round(height / resolution_m), round(width / resolution_m))
+    op = build_operator(np.ones(shape), np.ones(shape, dtype=bool), resolution_m, "blind")
+    for start, goal in WALL_PAIRS:
+        circle = sample_start_circle(op.solve(start, goal), start, RADIUS_M, DIRECTIONS)
+        free = np.isfinite(circle.rho)
+        assert 0 < free.sum() < DIRECTIONS
+        rho = circle.rho[free]
+        ref = np.hypot(*_rectangle_gradient(circle.points_m[free], start, goal, width, height).T)
+        np.testing.assert_allclose(rho / rho.mean(), ref / ref.mean(), atol=1e-3)
+        assert circle.angles_deg[circle.best] == circle.angles_deg[free][np.argmax(ref)]
+
+
 def test_aware_rho_on_s_matches_the_analytic_ghpf():
     """gamma = exp(2 kappa x), kappa = 1/m (8.7 dB/m) in a 6 m room; second-order convergence."""
     kappa, size = 1.0, 6.0
@@ -257,7 +287,7 @@ def test_regular_faces_are_the_plain_formula_bit_for_bit():
     """The compiled face gradients of the regular part around S equal the numpy formula to
     the last bit, with and without wall images, on pairs of the default room whose start is
     in open space, next to a wall or in a corner, and whose goal is near S or far from it."""
-    from hpfcan.planning.start_circle import _regular_faces, _wall_images
+    from hpfcan.planning.start_circle import _regular_faces, _wall_images, _wall_mirrors
 
     ctx = build_context(load_config())
     seen = {"images": 0, "sink": 0}
@@ -270,7 +300,7 @@ def test_regular_faces_are_the_plain_formula_bit_for_bit():
         for planner in ("aware", "blind"):
             field = ctx.operators[planner].solve(start, goal)
             pts = sample_start_circle(field, start, 0.1, 72).points_m
-            for images in ((), _wall_images(field, 0.1)):
+            for images in ((), _wall_images(field, _wall_mirrors(field, 0.1))):
                 got = _regular_faces(field, pts, images)
                 expected = _plain_regular_faces(field, pts, images)
                 seen["images"] += len(images) > 0

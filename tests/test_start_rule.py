@@ -159,34 +159,30 @@ WALL_STARTS = [
 
 
 @pytest.mark.parametrize("start, goal", WALL_STARTS)
-def test_the_wall_estimate_bounds_the_grid_change_of_rho_on_s(start, goal):
-    """rho on S at 0.025 m and at 0.0125 m, each normalised by its mean over the samples
-    without a wall error: their difference stays within the two grids' own estimates plus
-    the accuracy left after the correction (measured at most 2.3e-3 against a 0.00625 m grid,
-    0.0125 m itself 2e-4), while the change alone reaches 10 to 40 % next to the wall."""
+def test_rho_next_to_a_wall_is_the_same_on_two_grids_and_within_its_estimate(start, goal):
+    """rho on S at 0.025 m and at 0.0125 m, each normalised by its mean: with the wall
+    correction they differ by at most 1.6e-3 (measured; the plain evaluation changed by 4 to
+    25 % here), within the two grids' own relative error estimates, which are not zero."""
     coarse, fine = (_wall_room_circle(start, goal, h) for h in (0.025, 0.0125))
     free = np.isfinite(coarse.rho) & np.isfinite(fine.rho)
-    # the estimate in rho units (it is kept in merit units: rho / (max - min))
-    errors = [np.nan_to_num(c.uncertainty) * np.ptp(c.rho[free]) for c in (coarse, fine)]
-    quiet = free & (errors[0] < 1e-3 * coarse.rho) & (errors[1] < 1e-3 * fine.rho)
-    assert quiet.sum() >= 10
-    scale = [c.rho[quiet].mean() for c in (coarse, fine)]
-    change = np.abs(coarse.rho / scale[0] - fine.rho / scale[1])[free]
-    bound = (errors[0] / scale[0] + errors[1] / scale[1])[free] + 3e-3
-    assert np.all(change <= bound)
-    assert np.any(errors[0] > 0)
-    # measured 0.04 to 0.25: without the estimates the bound would fail
-    assert change.max() > 10 * 3e-3
+    change = np.abs(coarse.rho / coarse.rho[free].mean() - fine.rho / fine.rho[free].mean())
+    assert change[free].max() < 2.5e-3
+    # the estimate, relative (it is kept in merit units: rho / (max - min))
+    estimates = [np.nanmax(c.uncertainty * np.ptp(c.rho[free]) / c.rho) for c in (coarse, fine)]
+    assert min(estimates) > 0
+    assert change[free].max() <= sum(estimates)
 
 
-def test_the_arc_holds_the_finer_grid_s_start_where_s_meets_a_wall():
-    """The smoke grid study's pair 27: the rho maximum sits where S meets the wall, and each
-    grid cuts rho off over its last half cell there; the 0.025 m planner still starts at its
-    rho maximum (70 deg) but its arc reaches the 0.0125 m grid's start (65 deg)."""
+def test_the_start_next_to_a_wall_is_the_same_on_three_grids():
+    """The smoke grid study's pair 27: the rho maximum sits where S meets the wall. The plain
+    evaluation cut rho off over each grid's last half cell there and started at 75, 70, 65 deg
+    on the 0.05, 0.025, 0.0125 m grids; corrected, all three start at 60 deg (the 0.00625 m
+    grid too), inside each arc."""
     start, goal = WALL_STARTS[1]
-    coarse, fine = (_wall_room_circle(start, goal, h) for h in (0.025, 0.0125))
-    assert coarse.angles_deg[coarse.best] == 70.0 and fine.angles_deg[fine.best] == 65.0
-    assert coarse.arc_deg[0] <= 65.0 <= coarse.arc_deg[1]
+    for h in (0.05, 0.025, 0.0125):
+        circle = _wall_room_circle(start, goal, h)
+        assert circle.angles_deg[circle.best] == 60.0
+        assert circle.arc_deg[0] <= 60.0 <= circle.arc_deg[1]
     # far from every wall the estimate is exactly 0 and the arc is the one of rho's accuracy
     far = _wall_room_circle((0.8, 1.5), goal, 0.025)
     assert np.nanmax(far.uncertainty) == 0.0

@@ -69,7 +69,7 @@ class Route(NamedTuple):
     spread_m: float
     edges: tuple[np.ndarray, ...]
     #: S passes a wall: the planner's a-posteriori error of rho on S is not 0 somewhere
-    #: (:func:`hpfcan.planning.start_circle.wall_uncertainty`)
+    #: (:func:`hpfcan.planning.start_circle.wall_corrected_speed`)
     wall: bool
     #: the planner's own grid error estimate [m] (NaN: none; the finest grid computes none)
     grid_error_m: float

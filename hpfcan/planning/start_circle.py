@@ -68,24 +68,25 @@ sampling makes 5 of it. :func:`near_best_arc` gives the arc of S around the best
 66.7 -> 83.3 % on paper-winner, but its start can sit where the robot's path leaves the arc's
 band on the default room with every wall charged; not adopted.)
 
-S next to a wall (:func:`wall_uncertainty`): when the start is closer to a wall than about
-the radius, rho on S is far less accurate than eps, on any grid. The wall's image of the
+S next to a wall (:func:`wall_corrected_speed`): when the start is closer to a wall than
+about the radius, the evaluation above is far from eps, on any grid. The wall's image of the
 source stays in the regular part with the stencil's anisotropy, and within half a cell of the
 wall the tangential gradient is interpolated towards a node inside the blocked cells, where
 the wall condition makes the total gradient 0, so rho is cut to 0 over the last half cell.
-Where S meets a wall the rho maximum is usually at the wall, and each grid picks the last
-sample before its own cut (the smoke grid study's pair 27: 70 deg at 0.025 m, 65 deg at
-0.0125 m; rho there changes by 10 to 25 % between the grids). A second evaluation on the same
-grid subtracts the images in the straight walls near the start as lattice Green's functions
-(a straight closed face line is an exact mirror of the 5-point stencil), adds them back as
-continuum terms and extrapolates those blocked-cell nodes from the free side; its difference
-from the shipped rho is each sample's a-posteriori error (`StartCircle.uncertainty`, merit
-units, exactly 0 away from walls), and a sample joins the arc when its rho and the best's
-differ by less than delta plus both errors (:func:`near_best_arc`). The start stays the
-shipped rho maximum. Measured (tests/test_start_rule.py): the change of the normalised rho
-on S from 0.025 m to 0.0125 m, 4 to 25 % next to a wall, stays within the two grids'
-estimates plus 3e-3. Not covered: a convex obstacle corner within about two cells of S (the
-field is singular there) and a shadow edge crossing S.
+Where S meets a wall the rho maximum is usually at the wall, and each grid picked the last
+sample before its own cut: against the Neumann rectangle's image series, rho / mean was off
+by 5 to 27 % and the start by 5 to 55 deg at 0.05 m. So next to a wall rho comes from a
+second evaluation that subtracts the source's images in the straight walls near the start as
+lattice Green's functions (a straight closed face line is an exact mirror of the 5-point
+stencil), adds them back as continuum terms and extrapolates those blocked-cell nodes from
+the free side: within 6e-4 of the image series at 0.1 to 0.0125 m, start and corner starts
+included (tests/test_start_circle.py). Each sample keeps an a-posteriori error
+(`StartCircle.uncertainty`, merit units, exactly 0 away from walls): the size of its
+correction, which bounds the error of the plain evaluation, and where every wall in the
+window is one of the mirrors, at most :func:`wall_accuracy` of rho; a sample joins the arc
+when its rho and the best's differ by less than delta plus both errors (:func:`near_best_arc`).
+Not treated exactly, so keeping the whole correction as the error: a convex obstacle corner or
+a second wall in the window, and a shadow edge crossing S.
 
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
 ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
@@ -123,7 +124,9 @@ __all__ = [
     "RHO_ACCURACY_MAP",
     "RHO_ACCURACY_UNIFORM",
     "merit_tolerance",
-    "wall_uncertainty",
+    "wall_corrected_speed",
+    "wall_accuracy",
+    "RHO_ACCURACY_WALL",
 ]
 
 #: Sources farther than this from the S window [cells] keep their lattice field: there the
@@ -138,6 +141,9 @@ RHO_ACCURACY_UNIFORM = 2e-4
 #: of the largest change of rho / mean on S from the 0.025 m to the 0.0125 m grid, 0.007 on
 #: paper-winner (local-mean fading map), 0.0008 on office-rooms (log-distance); the larger.
 RHO_ACCURACY_MAP = 0.007
+#: Relative accuracy of rho next to straight walls after :func:`wall_corrected_speed`, at
+#: S one cell wide (h = radius); it falls like (h / radius)^1.5 (:func:`wall_accuracy`).
+RHO_ACCURACY_WALL = 0.03
 _UNIFORM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: ln gamma of each operator's cells (0 outside the region), for :func:`conductivity_at`
 _LOG_GAMMA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -301,24 +307,19 @@ def _ghost_extrapolated(face: np.ndarray, ghost: np.ndarray, axis: int) -> np.nd
     return np.where(ghost & (number > 0), fill, face)
 
 
-def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
-    """The lattice images of the start's source in the straight walls near it.
+def _wall_mirrors(field: PotentialField, radius_m: float) -> dict[int, tuple[int, int, int]]:
+    """The straight walls near the start that mirror its source: axis (1: x, 0: y) ->
+    (distance [cells], index of the wall's first face, direction -1 / +1 from the start).
 
-    A closed cell-face line is a mirror of the 5-point stencil with zero face flux: near a
-    straight wall the discrete field of a source is exactly that of the source plus its
-    mirror image (cell c -> 2 c_w - 1 - c). The nearest wall in each axis direction within
-    S's window counts when it is straight over the window (every face of the line closed);
-    two perpendicular ones add their corner image.
+    The nearest wall in each axis direction within S's window counts when it is straight over
+    the window (every face of the line closed); of two in one axis, the nearer.
     """
     op = field.operator
-    h = op.resolution_m
     ny, nx = op.shape
-    src = field.source
     iy0, ix0, reach = _source_reach(field, radius_m)
     rows = slice(max(iy0 - reach, 0), min(iy0 + reach + 1, ny))
     cols = slice(max(ix0 - reach, 0), min(ix0 + reach + 1, nx))
-    # axis (1: x, 0: y) -> (distance [cells], face index, face [m]) of the nearest wall
-    mirrors: dict[int, tuple[int, int, float]] = {}
+    mirrors: dict[int, tuple[int, int, int]] = {}
     for axis, home, size in ((1, ix0, nx), (0, iy0, ny)):
         for direction in (-1, 1):
             for offset in range(1, reach + 1):
@@ -335,76 +336,118 @@ def _wall_images(field: PotentialField, radius_m: float) -> list[PointSource]:
                 )
                 if straight and offset < mirrors.get(axis, (reach + 1,))[0]:
                     face = cell if direction > 0 else cell + 1
-                    mirrors[axis] = (offset, face, face * h)
+                    mirrors[axis] = (offset, face, direction)
                 break
+    return mirrors
+
+
+def _wall_images(field: PotentialField, mirrors: dict) -> list[PointSource]:
+    """The lattice images of the start's source in the walls `mirrors` (:func:`_wall_mirrors`).
+
+    A closed cell-face line is a mirror of the 5-point stencil with zero face flux: near a
+    straight wall the discrete field of a source is exactly that of the source plus its
+    mirror image (cell c -> 2 c_w - 1 - c); two perpendicular walls add their corner image.
+    """
+    h = field.operator.resolution_m
+    src = field.source
     images = []
     for axes in ([1], [0], [1, 0]):
         if not all(a in mirrors for a in axes):
             continue
         cells, point = src.cells.copy(), src.point_m.copy()
         for a in axes:
-            _, face, at = mirrors[a]
+            face = mirrors[a][1]
             cells[:, a] = 2 * face - 1 - cells[:, a]
-            point[1 - a] = 2 * at - point[1 - a]
+            point[1 - a] = 2 * face * h - point[1 - a]
         images.append(PointSource(point, cells, src.weights, src.current, src.strength))
     return images
 
 
+def _look_window(field: PotentialField, pts: np.ndarray, radius_m: float):
+    """Cells (x0, y0, x1, y1), half-open and not clipped to the grid, that
+    :func:`_wall_mirrors` and :func:`_regular_faces` look at for the points `pts` of S."""
+    iy, ix, reach = _source_reach(field, radius_m)
+    x0, y0, x1, y1 = _points_window(pts, field.operator.resolution_m)
+    return (
+        min(x0, ix - reach),
+        min(y0, iy - reach),
+        max(x1, ix + reach + 1),
+        max(y1, iy + reach + 1),
+    )
+
+
 def _wall_within_reach(field: PotentialField, pts: np.ndarray, radius_m: float) -> bool:
-    """False when every cell of the windows :func:`_wall_images` and :func:`_regular_faces`
-    look at is in the region and none reaches the room border: no image, no ghost node, an
-    error of exactly 0 (the common case, decided without building the faces)."""
+    """False when every cell of :func:`_look_window` is in the region and none reaches the
+    room border: no image, no ghost node, no correction (the common case, decided without
+    building the faces)."""
     op = field.operator
     ny, nx = op.shape
-    iy, ix, reach = _source_reach(field, radius_m)
-    x0, y0, x1, y1 = _points_window(pts, op.resolution_m)
-    x0, y0 = min(x0, ix - reach), min(y0, iy - reach)
-    x1, y1 = max(x1, ix + reach + 1), max(y1, iy + reach + 1)
+    x0, y0, x1, y1 = _look_window(field, pts, radius_m)
     if x0 < 0 or y0 < 0 or x1 > nx or y1 > ny:
         return True
     return not op.in_region[y0:y1, x0:x1].all()
 
 
-def wall_uncertainty(
-    field: PotentialField, points_m: np.ndarray, radius_m: float, shipped: np.ndarray
-) -> np.ndarray:
-    """A-posteriori error [1/m] (k,) of `shipped`, the |grad phi| (k,) of
-    :func:`near_field_gradient` at the points of S (`points_m`, radius `radius_m`), from the
-    walls near the start; exactly 0 when no wall is that near.
+def _walls_are_mirrored(field: PotentialField, pts: np.ndarray, radius_m: float, mirrors) -> bool:
+    """True when every cell of :func:`_look_window` outside the region (room border included)
+    lies behind one of the `mirrors`' face lines: the walls near S are one straight wall or
+    two meeting in a concave corner, which the images treat exactly."""
+    op = field.operator
+    ny, nx = op.shape
+    x0, y0, x1, y1 = _look_window(field, pts, radius_m)
+    iy, ix = np.mgrid[y0:y1, x0:x1]
+    on_grid = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
+    outside = ~on_grid
+    outside[on_grid] = ~op.in_region[iy[on_grid], ix[on_grid]]
+    behind = np.zeros_like(outside)
+    for axis, (_, face, direction) in mirrors.items():
+        index = ix if axis == 1 else iy
+        behind |= index >= face if direction > 0 else index < face
+    return bool(np.all(behind | ~outside))
 
-    Two parts of the shipped evaluation are not accurate next to a wall. (1) The wall's
-    image of the source (at twice the start's distance to the wall, as close to S as that
-    distance minus the radius) stays in the regular part with the 5-point stencil's
+
+def wall_corrected_speed(
+    field: PotentialField, points_m: np.ndarray, radius_m: float, plain: np.ndarray
+) -> tuple[np.ndarray, str]:
+    """(|grad phi| (k,) [1/m] at the points of S (`points_m`, radius `radius_m`) with the walls
+    near the start treated, the walls: "none", "mirrored" (treated exactly) or "other").
+
+    `plain` (k,) is the |grad phi| of :func:`near_field_gradient`, returned as it is when
+    no wall is near ("none") or none changes it. Two parts of it are not accurate next to a wall. (1) The
+    wall's image of the source (at twice the start's distance to the wall, as close to S as
+    that distance minus the radius) stays in the regular part with the 5-point stencil's
     anisotropy and the interpolation error of a near-singular field. (2) At a point within
-    half a cell of a wall the staggered interpolation takes the tangential face gradient of
-    a node inside the blocked cells, where the wall condition makes the total gradient 0, so
-    |grad phi| falls to 0 over the last half cell whatever the field does. A second
-    evaluation on the same grid treats both exactly: the images in the straight walls
-    (:func:`_wall_images`) subtracted as lattice Green's functions and added back as
-    continuum ``-ln r / (2 pi)`` terms, and those ghost nodes extrapolated from the free side
-    (the mean of the non-ghost neighbours along the wall). Its difference from the shipped
-    value is the error estimate (the shipped value still decides the start).
+    half a cell of a wall the staggered interpolation takes the tangential face gradient of a
+    node inside the blocked cells, where the wall condition makes the total gradient 0, so
+    |grad phi| falls to 0 over the last half cell whatever the field does. Here the images
+    in the straight walls (:func:`_wall_images`) are subtracted as lattice Green's functions
+    and added back as continuum ``-ln r / (2 pi)`` terms, and those ghost nodes are
+    extrapolated from the free side (the mean of the non-ghost neighbours along the wall).
+    "mirrored": every wall in the window is one of those mirrors (:func:`_walls_are_mirrored`);
+    "other": a corner of an obstacle or a second wall is in the window too.
     """
     pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
     if not _wall_within_reach(field, pts, radius_m):
-        return np.zeros(len(pts))
-    images = _wall_images(field, radius_m)
+        return plain, "none"
+    mirrors = _wall_mirrors(field, radius_m)
+    images = _wall_images(field, mirrors)
     faces = _regular_faces(field, pts, images)
     if faces is None:
-        return np.zeros(len(pts))
+        return plain, "other"
     face_x, face_y, (ix0, iy0), region, included = faces
     outside = np.pad(~region, 1, constant_values=False)
     # a ghost node: a face with no region cell on either side (inside an obstacle)
     ghost_x = outside[1:-1, :-1] & outside[1:-1, 1:]
     ghost_y = outside[:-1, 1:-1] & outside[1:, 1:-1]
+    walls = "mirrored" if _walls_are_mirrored(field, pts, radius_m, mirrors) else "other"
     if not images and not (ghost_x.any() or ghost_y.any()):
-        return np.zeros(len(pts))
+        return plain, walls
     h = field.operator.resolution_m
     local = pts - np.array([ix0 * h, iy0 * h])
-    improved = interpolate_face_gradients(
+    corrected = interpolate_face_gradients(
         _ghost_extrapolated(face_x, ghost_x, 0), _ghost_extrapolated(face_y, ghost_y, 1), h, local
     ) + _singular_gradient(included, pts)
-    return np.abs(np.hypot(*improved.T) - shipped)
+    return np.hypot(*corrected.T), walls
 
 
 def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
@@ -454,6 +497,17 @@ def _log_gamma_sums(in_region, log_gamma, gamma, h, pts):
         hy = min(max(int(np.floor(pts[p, 1] / h)), 0), ny - 1)
         home[p] = gamma[hy, hx]
     return log_sum, weight_sum, home
+
+
+def wall_accuracy(resolution_m: float, radius_m: float) -> float:
+    """Relative accuracy of rho on S after an exact wall correction:
+    ``RHO_ACCURACY_WALL (h / radius)^1.5``, h the cell size.
+
+    Measured against a 0.00625 m grid (blind, the smoke room's wall, S crossing it): at most
+    6.5e-3, 2.2e-3, 6e-4 at h / radius = 0.5, 0.25, 0.125; against the Neumann rectangle's
+    image series at most 6e-4 from h = radius down.
+    """
+    return RHO_ACCURACY_WALL * (resolution_m / radius_m) ** 1.5
 
 
 def merit_tolerance(rho: np.ndarray, accuracy: float) -> float:
@@ -527,17 +581,23 @@ def sample_start_circle(
     # a point of S counts only if the straight segment from the start to it stays in the region
     blocked = ~op.in_region
     free = _rays_free(blocked, h, float(start[0]), float(start[1]), points)
-    # rho = gamma |grad phi| (near the start: the singular parts exact)
+    # rho = gamma |grad phi| (near the start: the singular parts exact, walls near S too)
     gamma = conductivity_at(field, points)
     grad = near_field_gradient(field, points)
-    speed = np.hypot(grad[:, 0], grad[:, 1])
+    plain = np.hypot(grad[:, 0], grad[:, 1])
+    speed, walls = wall_corrected_speed(field, points, radius_m, plain)
     rho = np.where(free, gamma * speed, np.nan)
     circle = StartCircle(angles, points, rho, start, float(radius_m))
     best = circle.best
     if best < 0:
         return circle
     span = np.nanmax(rho) - np.nanmin(rho)
-    wall = gamma * wall_uncertainty(field, points, radius_m, speed)
+    # each sample's error next to a wall: after an exact correction its accuracy, else at
+    # most the size of the correction
+    if walls == "mirrored":
+        wall = gamma * wall_accuracy(h, radius_m) * speed
+    else:
+        wall = gamma * np.abs(speed - plain)
     uncertainty = np.where(free, wall / span if span > 0 else 0.0 * wall, np.nan)
     lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)), uncertainty)
     # an end between two free samples may still cut a blocked corner: pull it back to the
