@@ -413,16 +413,18 @@ def wall_corrected_speed(
     near the start treated, the walls: "none", "mirrored" (treated exactly) or "other").
 
     `plain` (k,) is the |grad phi| of :func:`near_field_gradient`, returned as it is when
-    no wall is near ("none") or none changes it. Two parts of it are not accurate next to a wall. (1) The
-    wall's image of the source (at twice the start's distance to the wall, as close to S as
-    that distance minus the radius) stays in the regular part with the 5-point stencil's
-    anisotropy and the interpolation error of a near-singular field. (2) At a point within
-    half a cell of a wall the staggered interpolation takes the tangential face gradient of a
-    node inside the blocked cells, where the wall condition makes the total gradient 0, so
-    |grad phi| falls to 0 over the last half cell whatever the field does. Here the images
-    in the straight walls (:func:`_wall_images`) are subtracted as lattice Green's functions
-    and added back as continuum ``-ln r / (2 pi)`` terms, and those ghost nodes are
-    extrapolated from the free side (the mean of the non-ghost neighbours along the wall).
+    no wall is near ("none") or none changes it. Two parts of it are not accurate next to a
+    wall. (1) The wall's image of the source (at twice the start's distance to the wall, as
+    close to S as that distance minus the radius) stays in the regular part with the 5-point
+    stencil's anisotropy and the interpolation error of a near-singular field. (2) At a point
+    within half a cell of a wall the staggered interpolation takes the tangential face
+    gradient of a node inside the blocked cells, where the wall condition makes the total
+    gradient 0, so |grad phi| falls to 0 over the last half cell whatever the field does.
+    Here the images in the straight walls (:func:`_wall_images`) are subtracted as lattice
+    Green's functions and added back as continuum ``-ln r / (2 pi)`` terms, and those ghost
+    nodes are extrapolated from the free side (the mean of the non-ghost neighbours along
+    the wall).
+
     "mirrored": every wall in the window is one of those mirrors (:func:`_walls_are_mirrored`);
     "other": a corner of an obstacle or a second wall is in the window too.
     """
