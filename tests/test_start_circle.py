@@ -312,3 +312,38 @@ def test_regular_faces_are_the_plain_formula_bit_for_bit():
                 for face, plain in zip(got[:2], expected[:2], strict=True):
                     assert np.array_equal(face, plain, equal_nan=True)
     assert seen["images"] >= 2 and seen["sink"] >= 2
+
+
+def _field_on(gamma: np.ndarray, resolution_m: float):
+    op = build_operator(gamma, np.ones(gamma.shape, dtype=bool), resolution_m, "aware")
+    return op.solve((0.5, 0.5), (1.5, 1.5))
+
+
+def test_the_conductivity_error_on_s_is_zero_on_smooth_maps_and_the_jump_at_an_edge():
+    """conductivity_uncertainty: 0 (to round-off) on a uniform and on an exponential map (ln
+    gamma linear, where the interpolation is exact), O(h^2) on a curved one, and at a 10 dB
+    edge between two cell centres the distance of the interpolated ln gamma to the farther
+    side, 0 beyond."""
+    from hpfcan.planning.start_circle import conductivity_at, conductivity_uncertainty
+
+    h, n = 0.05, 40
+    centres = (np.arange(n) + 0.5) * h
+    x = np.linspace(0.3, 1.7, 141)
+    pts = np.column_stack([x, np.full_like(x, 1.01)])
+    for gamma in (np.ones((n, n)), np.exp(3.0 * centres)[None, :].repeat(n, axis=0)):
+        assert np.all(conductivity_uncertainty(_field_on(gamma, h), pts) < 1e-12)
+    # ln gamma = c x^2: second difference 2 c h^2 everywhere
+    curved = np.exp(2.0 * centres**2)[None, :].repeat(n, axis=0)
+    e = conductivity_uncertainty(_field_on(curved, h), pts)
+    assert np.all(e <= 2 * 2.0 * h**2 + 1e-12) and e.max() > 0
+    # an edge at x = 1.0 m (a cell face): the centres 0.975 and 1.025 straddle it
+    jump = np.log(10.0)
+    step = np.where(centres < 1.0, 1.0, 10.0)[None, :].repeat(n, axis=0)
+    field = _field_on(step, h)
+    e = conductivity_uncertainty(field, pts)
+    between = (x > 0.975) & (x < 1.025)
+    log_gamma = np.log(conductivity_at(field, pts))
+    np.testing.assert_allclose(
+        e[between], np.maximum(log_gamma[between], jump - log_gamma[between]), atol=1e-12
+    )
+    assert np.all(e[(x < 0.975 - 1e-9) | (x > 1.025 + 1e-9)] == 0.0)

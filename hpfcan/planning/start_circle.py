@@ -86,7 +86,20 @@ correction, which bounds the error of the plain evaluation, and where every wall
 window is one of the mirrors, at most :func:`wall_accuracy` of rho; a sample joins the arc
 when its rho and the best's differ by less than delta plus both errors (:func:`near_best_arc`).
 Not treated exactly, so keeping the whole correction as the error: a convex obstacle corner or
-a second wall in the window, and a shadow edge crossing S.
+a second wall in the window.
+
+A shadow edge crossing S (:func:`conductivity_uncertainty`): the grid knows the map at cell
+centres, so an edge lies anywhere between the two centres that straddle it, while gamma on S
+ramps across that interval; a sample there may have the gamma of either side, and that
+error, ``rho (exp(e) - 1)``, joins its uncertainty (0 on a uniform map, O(h^2) on a smooth
+one). Measured on 300 Monte-Carlo pairs of the default room (aware, 0.05 -> 0.025 m): the
+start moves by 15 deg or more on 28; the finer start lies in either grid's arc for 7 of them,
+1 without this term. Most of the rest start in a narrow lit strip between two shadows, a
+10-15 dB jump a cell or two from the start that acts on the lattice field like a soft wall:
+rho on S is rough at 0.05 m (samples 5 deg apart differ by 30 %) and has several maxima of
+similar height, and the grid picks among them. That error has no estimate here; the Branch
+check (:mod:`hpfcan.planning.routes`) still reports a fork when the maxima lead to different
+routes, and the grid error of the path (:mod:`hpfcan.pipeline.grid_error`) measures the move.
 
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
 ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
@@ -147,6 +160,8 @@ RHO_ACCURACY_WALL = 0.03
 _UNIFORM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: ln gamma of each operator's cells (0 outside the region), for :func:`conductivity_at`
 _LOG_GAMMA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: each operator's second differences of ln gamma, for :func:`conductivity_uncertainty`
+_LOG_GAMMA_JUMP: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True, eq=False)
@@ -501,6 +516,66 @@ def _log_gamma_sums(in_region, log_gamma, gamma, h, pts):
     return log_sum, weight_sum, home
 
 
+def conductivity_uncertainty(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
+    """e (k,): how far ln gamma at the points can be from :func:`conductivity_at`'s value
+    because the grid places the map's edges (shadow boundaries) only between two cell centres.
+
+    Between the four cell centres around p the true ln gamma may lie anywhere between their
+    values where the map jumps, while the interpolation ramps across:
+    ``e = min(max_c |ln gamma_c - ln gamma(p)|, max_c J_c)``, J_c the cell's largest second
+    difference of ln gamma along x or y (neighbours in the region; h^2 times the curvature on
+    a smooth map, the jump itself at an edge), so a smooth map gives e = O(h^2) and a point
+    between the two cells that straddle an edge up to the jump; 0 on a uniform map.
+    """
+    op = field.operator
+    if op not in _LOG_GAMMA_JUMP:
+        conductivity_at(field, np.zeros((1, 2)))  # fills _LOG_GAMMA
+        _LOG_GAMMA_JUMP[op] = _second_differences(op.in_region, _LOG_GAMMA[op])
+    pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
+    log_gamma = np.log(conductivity_at(field, pts))
+    return _edge_uncertainty(
+        op.in_region, _LOG_GAMMA[op], _LOG_GAMMA_JUMP[op], op.resolution_m, pts, log_gamma
+    )
+
+
+@njit(cache=True)
+def _second_differences(in_region, log_gamma):
+    """J (ny, nx): the largest |second difference| of `log_gamma` along x or y at each cell of
+    the region whose two neighbours on that axis are in the region too (0 elsewhere)."""
+    ny, nx = in_region.shape
+    jump = np.zeros((ny, nx))
+    for y in range(ny):
+        for x in range(nx):
+            if not in_region[y, x]:
+                continue
+            if 0 < x < nx - 1 and in_region[y, x - 1] and in_region[y, x + 1]:
+                d = abs(log_gamma[y, x - 1] - 2 * log_gamma[y, x] + log_gamma[y, x + 1])
+                jump[y, x] = max(jump[y, x], d)
+            if 0 < y < ny - 1 and in_region[y - 1, x] and in_region[y + 1, x]:
+                d = abs(log_gamma[y - 1, x] - 2 * log_gamma[y, x] + log_gamma[y + 1, x])
+                jump[y, x] = max(jump[y, x], d)
+    return jump
+
+
+@njit(cache=True)
+def _edge_uncertainty(in_region, log_gamma, jump, h, pts, log_gamma_at):
+    """:func:`conductivity_uncertainty` over the (up to) four region cells around each point."""
+    ny, nx = in_region.shape
+    k = pts.shape[0]
+    out = np.zeros(k)
+    for p in range(k):
+        ix0 = int(np.floor(pts[p, 0] / h - 0.5))
+        iy0 = int(np.floor(pts[p, 1] / h - 0.5))
+        spread, edge = 0.0, 0.0
+        for cy in range(iy0, iy0 + 2):
+            for cx in range(ix0, ix0 + 2):
+                if 0 <= cy < ny and 0 <= cx < nx and in_region[cy, cx]:
+                    spread = max(spread, abs(log_gamma[cy, cx] - log_gamma_at[p]))
+                    edge = max(edge, jump[cy, cx])
+        out[p] = min(spread, edge)
+    return out
+
+
 def wall_accuracy(resolution_m: float, radius_m: float) -> float:
     """Relative accuracy of rho on S after an exact wall correction:
     ``RHO_ACCURACY_WALL (h / radius)^1.5``, h the cell size.
@@ -588,7 +663,8 @@ def sample_start_circle(
     grad = near_field_gradient(field, points)
     plain = np.hypot(grad[:, 0], grad[:, 1])
     speed, walls = wall_corrected_speed(field, points, radius_m, plain)
-    rho = np.where(free, gamma * speed, np.nan)
+    rho_all = gamma * speed
+    rho = np.where(free, rho_all, np.nan)
     circle = StartCircle(angles, points, rho, start, float(radius_m))
     best = circle.best
     if best < 0:
@@ -600,6 +676,8 @@ def sample_start_circle(
         wall = gamma * wall_accuracy(h, radius_m) * speed
     else:
         wall = gamma * np.abs(speed - plain)
+    # and where an edge of the conductivity map crosses S
+    wall += rho_all * np.expm1(conductivity_uncertainty(field, points))
     uncertainty = np.where(free, wall / span if span > 0 else 0.0 * wall, np.nan)
     lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)), uncertainty)
     # an end between two free samples may still cut a blocked corner: pull it back to the
