@@ -467,6 +467,14 @@ def wall_corrected_speed(
     return np.hypot(*corrected.T), walls
 
 
+def _log_gamma(op) -> np.ndarray:
+    """ln gamma (ny, nx) of the operator's cells, 0 outside the region (cached)."""
+    if op not in _LOG_GAMMA:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            _LOG_GAMMA[op] = np.log(np.where(op.in_region, op.gamma, 1.0))
+    return _LOG_GAMMA[op]
+
+
 def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
     """gamma (k,) at points: bilinear interpolation of ln gamma between free cell centres.
 
@@ -475,12 +483,9 @@ def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
     cell where none of the four is in the region.
     """
     op = field.operator
-    if op not in _LOG_GAMMA:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            _LOG_GAMMA[op] = np.log(np.where(op.in_region, op.gamma, 1.0))
     pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
     log_sum, weight_sum, home = _log_gamma_sums(
-        op.in_region, _LOG_GAMMA[op], op.gamma, op.resolution_m, pts
+        op.in_region, _log_gamma(op), op.gamma, op.resolution_m, pts
     )
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
@@ -529,12 +534,11 @@ def conductivity_uncertainty(field: PotentialField, points_m: np.ndarray) -> np.
     """
     op = field.operator
     if op not in _LOG_GAMMA_JUMP:
-        conductivity_at(field, np.zeros((1, 2)))  # fills _LOG_GAMMA
-        _LOG_GAMMA_JUMP[op] = _second_differences(op.in_region, _LOG_GAMMA[op])
+        _LOG_GAMMA_JUMP[op] = _second_differences(op.in_region, _log_gamma(op))
     pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
     log_gamma = np.log(conductivity_at(field, pts))
     return _edge_uncertainty(
-        op.in_region, _LOG_GAMMA[op], _LOG_GAMMA_JUMP[op], op.resolution_m, pts, log_gamma
+        op.in_region, _log_gamma(op), _LOG_GAMMA_JUMP[op], op.resolution_m, pts, log_gamma
     )
 
 
