@@ -136,7 +136,7 @@ WALL_PAIRS = [
 @pytest.mark.parametrize("resolution_m", [0.1, 0.05, 0.025])
 def test_blind_rho_on_s_next_to_the_walls_matches_the_image_series(resolution_m):
     """S crosses the wall: rho / mean on its free samples within 1e-3 of the image series
-    (measured at most 6e-4; without the wall correction 5 to 27 % at 0.05 m), the start the
+    (measured at most 6e-4; without the wall correction 2 to 15 % at 0.05 m), the start the
     reference's best free sample."""
     width, height = 4.0, 3.0
     shape = (round(height / resolution_m), round(width / resolution_m))

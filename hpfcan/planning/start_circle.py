@@ -75,11 +75,11 @@ wall the tangential gradient is interpolated towards a node inside the blocked c
 the wall condition makes the total gradient 0, so rho is cut to 0 over the last half cell.
 Where S meets a wall the rho maximum is usually at the wall, and each grid picked the last
 sample before its own cut: against the Neumann rectangle's image series, rho / mean was off
-by 5 to 27 % and the start by 5 to 55 deg at 0.05 m. So next to a wall rho comes from a
+by 2 to 15 % and the start by 5 to 135 deg at 0.05 m. So next to a wall rho comes from a
 second evaluation that subtracts the source's images in the straight walls near the start as
 lattice Green's functions (a straight closed face line is an exact mirror of the 5-point
 stencil), adds them back as continuum terms and extrapolates those blocked-cell nodes from
-the free side: within 6e-4 of the image series at 0.1 to 0.0125 m, start and corner starts
+the free side: within 6e-4 of the image series at 0.1 to 0.0125 m, wall and corner starts
 included (tests/test_start_circle.py). Each sample keeps an a-posteriori error
 (`StartCircle.uncertainty`, merit units, exactly 0 away from walls): the size of its
 correction, which bounds the error of the plain evaluation, and where every wall in the
