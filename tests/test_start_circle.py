@@ -16,7 +16,7 @@ from scipy.special import k0, k1
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.lattice_green import potential_kernel
 from hpfcan.planning.potential import build_operator
-from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.start_circle import near_field_gradient, sample_start_circle
 from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import empty_room, wall_room
 
@@ -347,3 +347,47 @@ def test_the_conductivity_error_on_s_is_zero_on_smooth_maps_and_the_jump_at_an_e
         e[between], np.maximum(log_gamma[between], jump - log_gamma[between]), atol=1e-12
     )
     assert np.all(e[(x < 0.975 - 1e-9) | (x > 1.025 + 1e-9)] == 0.0)
+
+
+def test_walls_near_s_are_mirrored_only_when_the_images_treat_them_exactly():
+    """A start by one wall or in a corner of the room: "mirrored" (the error estimate is the
+    correction's accuracy); in a corridor as wide as S (a second wall in the same
+    axis) or by the end of a wall: "other" (the error is the correction's size); in open
+    space: "none" (no correction, no error)."""
+    from hpfcan.planning.start_circle import wall_accuracy, wall_corrected_speed
+
+    h = 0.05
+    free = np.ones((60, 80), dtype=bool)
+    corridor = free.copy()
+    corridor[34:, :] = False  # the room is 1.7 m high: a corridor 0.1 m above y = 1.6 m
+    corridor[:30, :] = False
+    stub = free.copy()
+    stub[:, 40:] = False
+    stub[45:, 40:] = True  # the wall x = 2 m ends at y = 2.25 m
+    cases = [
+        (free, (0.05, 1.5), (3.5, 0.5), "mirrored"),
+        (free, (0.06, 0.08), (3.5, 0.5), "mirrored"),
+        (corridor, (2.0, 1.6), (3.5, 1.6), "other"),
+        (stub, (1.96, 2.2), (3.5, 2.8), "other"),
+        (free, (2.0, 1.5), (3.5, 0.5), "none"),
+    ]
+    for in_region, start, goal, expected in cases:
+        op = build_operator(np.ones(in_region.shape), in_region, h, "blind")
+        field = op.solve(start, goal)
+        circle = sample_start_circle(field, start, RADIUS_M, DIRECTIONS)
+        pts = circle.points_m
+        plain = np.hypot(*near_field_gradient(field, pts).T)
+        speed, walls = wall_corrected_speed(field, pts, RADIUS_M, plain)
+        assert walls == expected, (start, walls)
+        free_samples = np.isfinite(circle.rho)
+        error = circle.uncertainty * np.ptp(circle.rho[free_samples])  # rho units
+        if expected == "mirrored":
+            np.testing.assert_allclose(
+                error[free_samples], wall_accuracy(h, RADIUS_M) * circle.rho[free_samples]
+            )
+        elif expected == "other":
+            np.testing.assert_allclose(
+                error[free_samples], (circle.rho * np.abs(speed - plain) / speed)[free_samples]
+            )
+        else:
+            assert np.all(error[free_samples] == 0.0) and speed is plain
