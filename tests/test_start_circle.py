@@ -16,7 +16,7 @@ from scipy.special import k0, k1
 from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.lattice_green import potential_kernel
 from hpfcan.planning.potential import build_operator
-from hpfcan.planning.start_circle import sample_start_circle
+from hpfcan.planning.start_circle import near_field_gradient, sample_start_circle
 from hpfcan.scenario.config import load_config
 from hpfcan.scenario.gallery import empty_room, wall_room
 
@@ -136,7 +136,7 @@ WALL_PAIRS = [
 @pytest.mark.parametrize("resolution_m", [0.1, 0.05, 0.025])
 def test_blind_rho_on_s_next_to_the_walls_matches_the_image_series(resolution_m):
     """S crosses the wall: rho / mean on its free samples within 1e-3 of the image series
-    (measured at most 6e-4; without the wall correction 5 to 27 % at 0.05 m), the start the
+    (measured at most 6e-4; without the wall correction 2 to 15 % at 0.05 m), the start the
     reference's best free sample."""
     width, height = 4.0, 3.0
     shape = (round(height / resolution_m), round(width / resolution_m))
@@ -312,3 +312,82 @@ def test_regular_faces_are_the_plain_formula_bit_for_bit():
                 for face, plain in zip(got[:2], expected[:2], strict=True):
                     assert np.array_equal(face, plain, equal_nan=True)
     assert seen["images"] >= 2 and seen["sink"] >= 2
+
+
+def _field_on(gamma: np.ndarray, resolution_m: float):
+    op = build_operator(gamma, np.ones(gamma.shape, dtype=bool), resolution_m, "aware")
+    return op.solve((0.5, 0.5), (1.5, 1.5))
+
+
+def test_the_conductivity_error_on_s_is_zero_on_smooth_maps_and_the_jump_at_an_edge():
+    """conductivity_uncertainty: 0 (to round-off) on a uniform and on an exponential map (ln
+    gamma linear, where the interpolation is exact), O(h^2) on a curved one, and at a 10 dB
+    edge between two cell centres the distance of the interpolated ln gamma to the farther
+    side, 0 beyond."""
+    from hpfcan.planning.start_circle import conductivity_at, conductivity_uncertainty
+
+    h, n = 0.05, 40
+    centres = (np.arange(n) + 0.5) * h
+    x = np.linspace(0.3, 1.7, 141)
+    pts = np.column_stack([x, np.full_like(x, 1.01)])
+    for gamma in (np.ones((n, n)), np.exp(3.0 * centres)[None, :].repeat(n, axis=0)):
+        assert np.all(conductivity_uncertainty(_field_on(gamma, h), pts) < 1e-12)
+    # ln gamma = c x^2: second difference 2 c h^2 everywhere
+    curved = np.exp(2.0 * centres**2)[None, :].repeat(n, axis=0)
+    e = conductivity_uncertainty(_field_on(curved, h), pts)
+    assert np.all(e <= 2 * 2.0 * h**2 + 1e-12) and e.max() > 0
+    # an edge at x = 1.0 m (a cell face): the centres 0.975 and 1.025 straddle it
+    jump = np.log(10.0)
+    step = np.where(centres < 1.0, 1.0, 10.0)[None, :].repeat(n, axis=0)
+    field = _field_on(step, h)
+    e = conductivity_uncertainty(field, pts)
+    between = (x > 0.975) & (x < 1.025)
+    log_gamma = np.log(conductivity_at(field, pts))
+    np.testing.assert_allclose(
+        e[between], np.maximum(log_gamma[between], jump - log_gamma[between]), atol=1e-12
+    )
+    assert np.all(e[(x < 0.975 - 1e-9) | (x > 1.025 + 1e-9)] == 0.0)
+
+
+def test_walls_near_s_are_mirrored_only_when_the_images_treat_them_exactly():
+    """A start by one wall or in a corner of the room: "mirrored" (the error estimate is the
+    correction's accuracy); in a corridor as wide as S (a second wall in the same
+    axis) or by the end of a wall: "other" (the error is the correction's size); in open
+    space: "none" (no correction, no error)."""
+    from hpfcan.planning.start_circle import wall_accuracy, wall_corrected_speed
+
+    h = 0.05
+    free = np.ones((60, 80), dtype=bool)
+    corridor = free.copy()
+    corridor[34:, :] = False  # the room is 1.7 m high: a corridor 0.1 m above y = 1.6 m
+    corridor[:30, :] = False
+    stub = free.copy()
+    stub[:, 40:] = False
+    stub[45:, 40:] = True  # the wall x = 2 m ends at y = 2.25 m
+    cases = [
+        (free, (0.05, 1.5), (3.5, 0.5), "mirrored"),
+        (free, (0.06, 0.08), (3.5, 0.5), "mirrored"),
+        (corridor, (2.0, 1.6), (3.5, 1.6), "other"),
+        (stub, (1.96, 2.2), (3.5, 2.8), "other"),
+        (free, (2.0, 1.5), (3.5, 0.5), "none"),
+    ]
+    for in_region, start, goal, expected in cases:
+        op = build_operator(np.ones(in_region.shape), in_region, h, "blind")
+        field = op.solve(start, goal)
+        circle = sample_start_circle(field, start, RADIUS_M, DIRECTIONS)
+        pts = circle.points_m
+        plain = np.hypot(*near_field_gradient(field, pts).T)
+        speed, walls = wall_corrected_speed(field, pts, RADIUS_M, plain)
+        assert walls == expected, (start, walls)
+        free_samples = np.isfinite(circle.rho)
+        error = circle.uncertainty * np.ptp(circle.rho[free_samples])  # rho units
+        if expected == "mirrored":
+            np.testing.assert_allclose(
+                error[free_samples], wall_accuracy(h, RADIUS_M) * circle.rho[free_samples]
+            )
+        elif expected == "other":
+            np.testing.assert_allclose(
+                error[free_samples], (circle.rho * np.abs(speed - plain) / speed)[free_samples]
+            )
+        else:
+            assert np.all(error[free_samples] == 0.0) and speed is plain

@@ -75,18 +75,31 @@ wall the tangential gradient is interpolated towards a node inside the blocked c
 the wall condition makes the total gradient 0, so rho is cut to 0 over the last half cell.
 Where S meets a wall the rho maximum is usually at the wall, and each grid picked the last
 sample before its own cut: against the Neumann rectangle's image series, rho / mean was off
-by 5 to 27 % and the start by 5 to 55 deg at 0.05 m. So next to a wall rho comes from a
+by 2 to 15 % and the start by 5 to 135 deg at 0.05 m. So next to a wall rho comes from a
 second evaluation that subtracts the source's images in the straight walls near the start as
 lattice Green's functions (a straight closed face line is an exact mirror of the 5-point
 stencil), adds them back as continuum terms and extrapolates those blocked-cell nodes from
-the free side: within 6e-4 of the image series at 0.1 to 0.0125 m, start and corner starts
+the free side: within 6e-4 of the image series at 0.1 to 0.0125 m, wall and corner starts
 included (tests/test_start_circle.py). Each sample keeps an a-posteriori error
 (`StartCircle.uncertainty`, merit units, exactly 0 away from walls): the size of its
 correction, which bounds the error of the plain evaluation, and where every wall in the
 window is one of the mirrors, at most :func:`wall_accuracy` of rho; a sample joins the arc
 when its rho and the best's differ by less than delta plus both errors (:func:`near_best_arc`).
 Not treated exactly, so keeping the whole correction as the error: a convex obstacle corner or
-a second wall in the window, and a shadow edge crossing S.
+a second wall in the window.
+
+A shadow edge crossing S (:func:`conductivity_uncertainty`): the grid knows the map at cell
+centres, so an edge lies anywhere between the two centres that straddle it, while gamma on S
+ramps across that interval; a sample there may have the gamma of either side, and that
+error, ``rho (exp(e) - 1)``, joins its uncertainty (0 on a uniform map, O(h^2) on a smooth
+one). Measured on 300 Monte-Carlo pairs of the default room (aware, 0.05 -> 0.025 m): the
+start moves by 15 deg or more on 28; the finer start lies in either grid's arc for 7 of them,
+1 without this term. Most of the rest start in a narrow lit strip between two shadows, a
+10-15 dB jump a cell or two from the start that acts on the lattice field like a soft wall:
+rho on S is rough at 0.05 m (samples 5 deg apart differ by 30 %) and has several maxima of
+similar height, and the grid picks among them. That error has no estimate here; the Branch
+check (:mod:`hpfcan.planning.routes`) still reports a fork when the maxima lead to different
+routes, and the grid error of the path (:mod:`hpfcan.pipeline.grid_error`) measures the move.
 
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
 ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
@@ -147,6 +160,8 @@ RHO_ACCURACY_WALL = 0.03
 _UNIFORM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: ln gamma of each operator's cells (0 outside the region), for :func:`conductivity_at`
 _LOG_GAMMA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: each operator's second differences of ln gamma, for :func:`conductivity_uncertainty`
+_LOG_GAMMA_JUMP: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True, eq=False)
@@ -452,6 +467,14 @@ def wall_corrected_speed(
     return np.hypot(*corrected.T), walls
 
 
+def _log_gamma(op) -> np.ndarray:
+    """ln gamma (ny, nx) of the operator's cells, 0 outside the region (cached)."""
+    if op not in _LOG_GAMMA:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            _LOG_GAMMA[op] = np.log(np.where(op.in_region, op.gamma, 1.0))
+    return _LOG_GAMMA[op]
+
+
 def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
     """gamma (k,) at points: bilinear interpolation of ln gamma between free cell centres.
 
@@ -460,12 +483,9 @@ def conductivity_at(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
     cell where none of the four is in the region.
     """
     op = field.operator
-    if op not in _LOG_GAMMA:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            _LOG_GAMMA[op] = np.log(np.where(op.in_region, op.gamma, 1.0))
     pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
     log_sum, weight_sum, home = _log_gamma_sums(
-        op.in_region, _LOG_GAMMA[op], op.gamma, op.resolution_m, pts
+        op.in_region, _log_gamma(op), op.gamma, op.resolution_m, pts
     )
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(weight_sum > 0, np.exp(log_sum / weight_sum), home)
@@ -499,6 +519,65 @@ def _log_gamma_sums(in_region, log_gamma, gamma, h, pts):
         hy = min(max(int(np.floor(pts[p, 1] / h)), 0), ny - 1)
         home[p] = gamma[hy, hx]
     return log_sum, weight_sum, home
+
+
+def conductivity_uncertainty(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
+    """e (k,): how far ln gamma at the points can be from :func:`conductivity_at`'s value
+    because the grid places the map's edges (shadow boundaries) only between two cell centres.
+
+    Between the four cell centres around p the true ln gamma may lie anywhere between their
+    values where the map jumps, while the interpolation ramps across:
+    ``e = min(max_c |ln gamma_c - ln gamma(p)|, max_c J_c)``, J_c the cell's largest second
+    difference of ln gamma along x or y (neighbours in the region; h^2 times the curvature on
+    a smooth map, the jump itself at an edge), so a smooth map gives e = O(h^2) and a point
+    between the two cells that straddle an edge up to the jump; 0 on a uniform map.
+    """
+    op = field.operator
+    if op not in _LOG_GAMMA_JUMP:
+        _LOG_GAMMA_JUMP[op] = _second_differences(op.in_region, _log_gamma(op))
+    pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
+    log_gamma = np.log(conductivity_at(field, pts))
+    return _edge_uncertainty(
+        op.in_region, _log_gamma(op), _LOG_GAMMA_JUMP[op], op.resolution_m, pts, log_gamma
+    )
+
+
+@njit(cache=True)
+def _second_differences(in_region, log_gamma):
+    """J (ny, nx): the largest |second difference| of `log_gamma` along x or y at each cell of
+    the region whose two neighbours on that axis are in the region too (0 elsewhere)."""
+    ny, nx = in_region.shape
+    jump = np.zeros((ny, nx))
+    for y in range(ny):
+        for x in range(nx):
+            if not in_region[y, x]:
+                continue
+            if 0 < x < nx - 1 and in_region[y, x - 1] and in_region[y, x + 1]:
+                d = abs(log_gamma[y, x - 1] - 2 * log_gamma[y, x] + log_gamma[y, x + 1])
+                jump[y, x] = max(jump[y, x], d)
+            if 0 < y < ny - 1 and in_region[y - 1, x] and in_region[y + 1, x]:
+                d = abs(log_gamma[y - 1, x] - 2 * log_gamma[y, x] + log_gamma[y + 1, x])
+                jump[y, x] = max(jump[y, x], d)
+    return jump
+
+
+@njit(cache=True)
+def _edge_uncertainty(in_region, log_gamma, jump, h, pts, log_gamma_at):
+    """:func:`conductivity_uncertainty` over the (up to) four region cells around each point."""
+    ny, nx = in_region.shape
+    k = pts.shape[0]
+    out = np.zeros(k)
+    for p in range(k):
+        ix0 = int(np.floor(pts[p, 0] / h - 0.5))
+        iy0 = int(np.floor(pts[p, 1] / h - 0.5))
+        spread, edge = 0.0, 0.0
+        for cy in range(iy0, iy0 + 2):
+            for cx in range(ix0, ix0 + 2):
+                if 0 <= cy < ny and 0 <= cx < nx and in_region[cy, cx]:
+                    spread = max(spread, abs(log_gamma[cy, cx] - log_gamma_at[p]))
+                    edge = max(edge, jump[cy, cx])
+        out[p] = min(spread, edge)
+    return out
 
 
 def wall_accuracy(resolution_m: float, radius_m: float) -> float:
@@ -588,7 +667,8 @@ def sample_start_circle(
     grad = near_field_gradient(field, points)
     plain = np.hypot(grad[:, 0], grad[:, 1])
     speed, walls = wall_corrected_speed(field, points, radius_m, plain)
-    rho = np.where(free, gamma * speed, np.nan)
+    rho_all = gamma * speed
+    rho = np.where(free, rho_all, np.nan)
     circle = StartCircle(angles, points, rho, start, float(radius_m))
     best = circle.best
     if best < 0:
@@ -600,6 +680,8 @@ def sample_start_circle(
         wall = gamma * wall_accuracy(h, radius_m) * speed
     else:
         wall = gamma * np.abs(speed - plain)
+    # and where an edge of the conductivity map crosses S
+    wall += rho_all * np.expm1(conductivity_uncertainty(field, points))
     uncertainty = np.where(free, wall / span if span > 0 else 0.0 * wall, np.nan)
     lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)), uncertainty)
     # an end between two free samples may still cut a blocked corner: pull it back to the
