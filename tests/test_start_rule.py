@@ -181,8 +181,8 @@ def test_the_start_next_to_a_wall_is_the_same_on_three_grids():
     start, goal = WALL_STARTS[1]
     for h in (0.05, 0.025, 0.0125):
         circle = _wall_room_circle(start, goal, h)
-        assert circle.angles_deg[circle.best] == 60.0
+        assert circle.angles_deg[circle.best] == 60.0 and circle.walls == "mirrored"
         assert circle.arc_deg[0] <= 60.0 <= circle.arc_deg[1]
     # far from every wall the estimate is exactly 0 and the arc is the one of rho's accuracy
     far = _wall_room_circle((0.8, 1.5), goal, 0.025)
-    assert np.nanmax(far.uncertainty) == 0.0
+    assert np.nanmax(far.uncertainty) == 0.0 and far.walls == "none"

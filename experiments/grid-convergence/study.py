@@ -68,7 +68,7 @@ class Route(NamedTuple):
     #: the planner's route spread [m] and the two edge paths of its near-best arc of S
     spread_m: float
     edges: tuple[np.ndarray, ...]
-    #: S passes a wall: the planner's a-posteriori error of rho on S is not 0 somewhere
+    #: S passes a wall: a wall lies in the window of rho on S's wall correction
     #: (:func:`hpfcan.planning.start_circle.wall_corrected_speed`)
     wall: bool
     #: the planner's own grid error estimate [m] (NaN: none; the finest grid computes none)
@@ -106,7 +106,7 @@ def _routes(ctx, pairs, angles=None) -> tuple[list[dict[str, Route]], list[dict[
                 r.branches[0].signature if r.branches else (),
                 r.route_spread_m,
                 tuple(edge.xy_m for edge in r.edge_paths),
-                bool(np.nan_to_num(r.circle.uncertainty).max() > 0),
+                r.circle.walls != "none",
                 r.grid_error.distance_m,
             )
             angle = r.trajectory.start_angle_deg if angles is None else angles[k][p]
@@ -397,8 +397,9 @@ def run(opts: Options) -> StudyResult:
         "Pairs that do not agree at the two finest levels. Cause: 'route', the chosen paths "
         "go around an obstacle on different sides; 'start', the same route, and they agree "
         "when both grids start from the finer grid's point of S; 'field', they disagree from "
-        "a common start too. 'S by a wall': either grid's planner estimates an error of rho "
-        "on S from a wall near the start (its near-best arc widened by it). 'apart over': the "
+        "a common start too. 'S by a wall': a wall is near enough to S that either grid's "
+        "planner corrects rho on S for it (and widens its near-best arc by the correction's "
+        "error). 'apart over': the "
         "length of the finer path farther than 2 cells of the coarser grid from the coarser "
         "path.",
         "",

@@ -170,8 +170,10 @@ class StartCircle:
 
     `arc_deg` (lo, hi) is the near-best arc around the best sample (:func:`near_best_arc`,
     ``hi`` may exceed 360), `start_m` and `radius_m` the circle's centre and radius,
-    `uncertainty` (k,) each sample's a-posteriori error of rho next to a wall, in merit units
-    (:func:`wall_uncertainty`; 0 away from walls, NaN where blocked).
+    `uncertainty` (k,) each sample's a-posteriori error of rho next to a wall and where a
+    shadow edge crosses S, in merit units (:func:`sample_start_circle`; 0 away from both, NaN
+    where blocked), `walls` the walls near S (:func:`wall_corrected_speed`: "none",
+    "mirrored" or "other").
     """
 
     angles_deg: np.ndarray
@@ -181,6 +183,7 @@ class StartCircle:
     radius_m: float = float("nan")
     arc_deg: tuple[float, float] = (float("nan"), float("nan"))
     uncertainty: np.ndarray | None = None
+    walls: str = "none"
 
     @property
     def best(self) -> int:
@@ -691,7 +694,9 @@ def sample_start_circle(
         end if segment_is_free(op.in_region, h, start, circle.point_at(end)) else fallback
         for end in (lo, hi)
     )
-    return StartCircle(angles, points, rho, start, float(radius_m), (lo, hi), uncertainty)
+    return StartCircle(
+        angles, points, rho, start, float(radius_m), (lo, hi), uncertainty, walls
+    )
 
 
 def route_spread(
