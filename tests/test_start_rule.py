@@ -147,8 +147,8 @@ def _wall_room_circle(start, goal, h):
 
 
 # starts 0.03 to 0.09 m from the face x = 1.6 m (S, radius 0.1 m, meets the wall), one 0.05 m
-# from the room border; the smoke grid study's pair 27 (its start 70 deg at 0.025 m, 65 deg at
-# 0.0125 m) among them
+# from the room border; the smoke grid study's pair 27 (the plain evaluation of rho started it at
+# 70 deg at 0.025 m and 65 deg at 0.0125 m; corrected, 60 deg on both) among them
 WALL_STARTS = [
     ((1.57, 1.2), (3.7, 1.4)),
     ((1.548, 1.91), (3.7296, 1.3838)),
