@@ -94,12 +94,13 @@ ramps across that interval; a sample there may have the gamma of either side, an
 error, ``rho (exp(e) - 1)``, joins its uncertainty (0 on a uniform map, O(h^2) on a smooth
 one). Measured on 300 Monte-Carlo pairs of the default room (aware, 0.05 -> 0.025 m): the
 start moves by 15 deg or more on 28; the finer start lies in either grid's arc for 7 of them,
-1 without this term. Most of the rest start in a narrow lit strip between two shadows, a
-10-15 dB jump a cell or two from the start that acts on the lattice field like a soft wall:
-rho on S is rough at 0.05 m (samples 5 deg apart differ by 30 %) and has several maxima of
-similar height, and the grid picks among them. That error has no estimate here; the Branch
-check (:mod:`hpfcan.planning.routes`) still reports a fork when the maxima lead to different
-routes, and the grid error of the path (:mod:`hpfcan.pipeline.grid_error`) measures the move.
+1 without this term. For 14 of the 28 a 10-15 dB edge crosses S. The one examined closely
+(pair 26) starts in a narrow lit strip between two shadows, a jump a cell or two from the
+start that acts on the lattice field like a soft wall: rho on S is rough at 0.05 m (samples
+5 deg apart differ by 30 %) and has several maxima of similar height, and the grid picks
+among them. That error has no estimate here; the Branch check (:mod:`hpfcan.planning.routes`)
+still reports a fork when the maxima lead to different routes, and the grid error of the path
+(:mod:`hpfcan.pipeline.grid_error`) measures the move.
 
 Route spread: within the arc, rho on S cannot tell the starts apart. The paths from its two
 ends bound every path from inside it (streamlines do not cross); their Hausdorff distance
