@@ -38,6 +38,7 @@ from hpfcan.pipeline import build_context, solve_pair
 from hpfcan.planning.trajectory import gradient_at
 from hpfcan.scenario.config import ScenarioConfig, load_config, parse_config
 from hpfcan.study.montecarlo import run_montecarlo
+from hpfcan.study.report import bootstrap_share_interval
 
 RANK = 35
 NAME = "fig5-gap"
@@ -94,29 +95,42 @@ def _room_dcz_area(cfg: ScenarioConfig) -> float:
     return float(np.mean(ctx.channel.snr_db[region] <= cfg.planner.dcz_threshold_db))
 
 
-def _time_weighted(cfg: ScenarioConfig, pairs: int) -> dict[str, tuple[float, float]]:
-    """Per method: (arc-length share, equal-time share) over the first `pairs` pairs.
+def _time_weighted(cfg: ScenarioConfig, pairs: int) -> dict[str, dict[str, float]]:
+    """Per method over the first `pairs` pairs: the arc-length share, the equal-time share
+    with its 95 % bootstrap interval over pairs, and the share of all the time that the 3
+    slowest pairs hold.
 
     Along p' = -grad phi the speed is |grad phi|, so a sample spaced ds in arc length lasts
-    ds / |grad phi|: equal-time sampling weighs each arc-length sample by 1 / |grad phi|.
+    ds / |grad phi|: equal-time sampling weighs each arc-length sample by 1 / |grad phi|,
+    which a path passing near a stagnation point makes heavy-tailed.
     """
     ctx = build_context(cfg)
     threshold = cfg.planner.dcz_threshold_db
-    hits = {m: [0.0, 0.0] for m in METHODS}
-    totals = {m: [0.0, 0.0] for m in METHODS}
-    for start, goal in random_pairs(ctx, pairs):
+    # per pair (rows) and method (columns): DCZ and total samples, by arc length and by time
+    arc_hits, arc_totals, time_hits, time_totals = (np.zeros((pairs, len(METHODS))) for _ in "abcd")
+    for i, (start, goal) in enumerate(random_pairs(ctx, pairs)):
         pair = solve_pair(ctx, start, goal)
-        for m in METHODS:
+        for j, m in enumerate(METHODS):
             result = pair.methods[m]
             if result.status != "reached":
                 continue
             grad = gradient_at(pair.planners[result.planner].field, result.xy_m)
             weight = 1.0 / np.maximum(np.hypot(grad[:, 0], grad[:, 1]), 1e-300)
             dead = result.snr_db <= threshold
-            for k, w in enumerate((np.ones_like(weight), weight)):
-                hits[m][k] += float(np.sum(w * dead))
-                totals[m][k] += float(np.sum(w))
-    return {m: (hits[m][0] / totals[m][0], hits[m][1] / totals[m][1]) for m in METHODS}
+            arc_hits[i, j], arc_totals[i, j] = float(np.sum(dead)), float(dead.size)
+            time_hits[i, j], time_totals[i, j] = float(np.sum(weight * dead)), float(np.sum(weight))
+    interval = bootstrap_share_interval(time_hits, time_totals, np.random.default_rng(cfg.seed))
+    slowest = np.sort(time_totals, axis=0)[-3:].sum(axis=0) / time_totals.sum(axis=0)
+    return {
+        m: {
+            "arc": arc_hits[:, j].sum() / arc_totals[:, j].sum(),
+            "time": time_hits[:, j].sum() / time_totals[:, j].sum(),
+            "time_low": interval[j, 0],
+            "time_high": interval[j, 1],
+            "slowest_3": slowest[j],
+        }
+        for j, m in enumerate(METHODS)
+    }
 
 
 def _line(shares: dict[str, float]) -> str:
@@ -248,9 +262,15 @@ def run(opts: Options) -> StudyResult:
     findings.append(
         Finding(
             "Sampling rule: equal time along p' = -grad phi instead of equal arc length.",
-            "arc length / equal time: "
-            + ", ".join(f"{m} {pct(a)} / {pct(t)}" for m, (a, t) in timed.items())
-            + f" ({100 if opts.quick else 300} pairs, eps_D = 0 dB)",
+            "arc length / equal time (95 % bootstrap interval over pairs): "
+            + ", ".join(
+                f"{m} {pct(t['arc'])} / {pct(t['time'])} [{pct(t['time_low'])}, "
+                f"{pct(t['time_high'])}]"
+                for m, t in timed.items()
+            )
+            + f" ({100 if opts.quick else 300} pairs, eps_D = 0 dB); the 3 slowest pairs hold "
+            + ", ".join(f"{m} {pct(t['slowest_3'])}" for m, t in timed.items())
+            + " of the time",
             "holds",
         )
     )
