@@ -331,18 +331,21 @@ def test_the_conductivity_error_on_s_is_zero_on_smooth_maps_and_the_jump_at_an_e
     x = np.linspace(0.3, 1.7, 141)
     pts = np.column_stack([x, np.full_like(x, 1.01)])
     for gamma in (np.ones((n, n)), np.exp(3.0 * centres)[None, :].repeat(n, axis=0)):
-        assert np.all(conductivity_uncertainty(_field_on(gamma, h), pts) < 1e-12)
+        field = _field_on(gamma, h)
+        assert np.all(conductivity_uncertainty(field, pts, conductivity_at(field, pts)) < 1e-12)
     # ln gamma = c x^2: second difference 2 c h^2 everywhere
     curved = np.exp(2.0 * centres**2)[None, :].repeat(n, axis=0)
-    e = conductivity_uncertainty(_field_on(curved, h), pts)
+    field = _field_on(curved, h)
+    e = conductivity_uncertainty(field, pts, conductivity_at(field, pts))
     assert np.all(e <= 2 * 2.0 * h**2 + 1e-12) and e.max() > 0
     # an edge at x = 1.0 m (a cell face): the centres 0.975 and 1.025 straddle it
     jump = np.log(10.0)
     step = np.where(centres < 1.0, 1.0, 10.0)[None, :].repeat(n, axis=0)
     field = _field_on(step, h)
-    e = conductivity_uncertainty(field, pts)
+    gamma_at = conductivity_at(field, pts)
+    e = conductivity_uncertainty(field, pts, gamma_at)
     between = (x > 0.975) & (x < 1.025)
-    log_gamma = np.log(conductivity_at(field, pts))
+    log_gamma = np.log(gamma_at)
     np.testing.assert_allclose(
         e[between], np.maximum(log_gamma[between], jump - log_gamma[between]), atol=1e-12
     )

@@ -107,7 +107,7 @@ def _time_weighted(cfg: ScenarioConfig, pairs: int) -> dict[str, dict[str, float
     ctx = build_context(cfg)
     threshold = cfg.planner.dcz_threshold_db
     # per pair (rows) and method (columns): DCZ and total samples, by arc length and by time
-    arc_hits, arc_totals, time_hits, time_totals = (np.zeros((pairs, len(METHODS))) for _ in "abcd")
+    arc_hits, arc_totals, time_hits, time_totals = np.zeros((4, pairs, len(METHODS)))
     for i, (start, goal) in enumerate(random_pairs(ctx, pairs)):
         pair = solve_pair(ctx, start, goal)
         for j, m in enumerate(METHODS):

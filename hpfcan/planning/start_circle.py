@@ -395,25 +395,25 @@ def _look_window(field: PotentialField, pts: np.ndarray, radius_m: float):
     )
 
 
-def _wall_within_reach(field: PotentialField, pts: np.ndarray, radius_m: float) -> bool:
-    """False when every cell of :func:`_look_window` is in the region and none reaches the
-    room border: no image, no ghost node, no correction (the common case, decided without
-    building the faces)."""
+def _wall_within_reach(field: PotentialField, window) -> bool:
+    """False when every cell of `window` (:func:`_look_window`) is in the region and none
+    reaches the room border: no image, no ghost node, no correction (the common case,
+    decided without building the faces)."""
     op = field.operator
     ny, nx = op.shape
-    x0, y0, x1, y1 = _look_window(field, pts, radius_m)
+    x0, y0, x1, y1 = window
     if x0 < 0 or y0 < 0 or x1 > nx or y1 > ny:
         return True
     return not op.in_region[y0:y1, x0:x1].all()
 
 
-def _walls_are_mirrored(field: PotentialField, pts: np.ndarray, radius_m: float, mirrors) -> bool:
-    """True when every cell of :func:`_look_window` outside the region (room border included)
-    lies behind one of the `mirrors`' face lines: the walls near S are one straight wall or
-    two meeting in a concave corner, which the images treat exactly."""
+def _walls_are_mirrored(field: PotentialField, window, mirrors) -> bool:
+    """True when every cell of `window` (:func:`_look_window`) outside the region (room border
+    included) lies behind one of the `mirrors`' face lines: the walls near S are one straight
+    wall or two meeting in a concave corner, which the images treat exactly."""
     op = field.operator
     ny, nx = op.shape
-    x0, y0, x1, y1 = _look_window(field, pts, radius_m)
+    x0, y0, x1, y1 = window
     iy, ix = np.mgrid[y0:y1, x0:x1]
     on_grid = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
     outside = ~on_grid
@@ -448,7 +448,8 @@ def wall_corrected_speed(
     "other": a corner of an obstacle or a second wall is in the window too.
     """
     pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
-    if not _wall_within_reach(field, pts, radius_m):
+    window = _look_window(field, pts, radius_m)
+    if not _wall_within_reach(field, window):
         return plain, "none"
     mirrors = _wall_mirrors(field, radius_m)
     images = _wall_images(field, mirrors)
@@ -460,7 +461,7 @@ def wall_corrected_speed(
     # a ghost node: a face with no region cell on either side (inside an obstacle)
     ghost_x = outside[1:-1, :-1] & outside[1:-1, 1:]
     ghost_y = outside[:-1, 1:-1] & outside[1:, 1:-1]
-    walls = "mirrored" if _walls_are_mirrored(field, pts, radius_m, mirrors) else "other"
+    walls = "mirrored" if _walls_are_mirrored(field, window, mirrors) else "other"
     if not images and not (ghost_x.any() or ghost_y.any()):
         return plain, walls
     h = field.operator.resolution_m
@@ -525,9 +526,12 @@ def _log_gamma_sums(in_region, log_gamma, gamma, h, pts):
     return log_sum, weight_sum, home
 
 
-def conductivity_uncertainty(field: PotentialField, points_m: np.ndarray) -> np.ndarray:
-    """e (k,): how far ln gamma at the points can be from :func:`conductivity_at`'s value
-    because the grid places the map's edges (shadow boundaries) only between two cell centres.
+def conductivity_uncertainty(
+    field: PotentialField, points_m: np.ndarray, gamma: np.ndarray
+) -> np.ndarray:
+    """e (k,): how far ln gamma at the points can be from `gamma` (k,), :func:`conductivity_at`'s
+    value there, because the grid places the map's edges (shadow boundaries) only between two
+    cell centres.
 
     Between the four cell centres around p the true ln gamma may lie anywhere between their
     values where the map jumps, while the interpolation ramps across:
@@ -540,7 +544,7 @@ def conductivity_uncertainty(field: PotentialField, points_m: np.ndarray) -> np.
     if op not in _LOG_GAMMA_JUMP:
         _LOG_GAMMA_JUMP[op] = _second_differences(op.in_region, _log_gamma(op))
     pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 2))
-    log_gamma = np.log(conductivity_at(field, pts))
+    log_gamma = np.log(np.asarray(gamma, dtype=float))
     return _edge_uncertainty(
         op.in_region, _log_gamma(op), _LOG_GAMMA_JUMP[op], op.resolution_m, pts, log_gamma
     )
@@ -681,12 +685,12 @@ def sample_start_circle(
     # each sample's error next to a wall: after an exact correction its accuracy, else at
     # most the size of the correction
     if walls == "mirrored":
-        wall = gamma * wall_accuracy(h, radius_m) * speed
+        error = gamma * wall_accuracy(h, radius_m) * speed
     else:
-        wall = gamma * np.abs(speed - plain)
+        error = gamma * np.abs(speed - plain)
     # and where an edge of the conductivity map crosses S
-    wall += rho_all * np.expm1(conductivity_uncertainty(field, points))
-    uncertainty = np.where(free, wall / span if span > 0 else 0.0 * wall, np.nan)
+    error += rho_all * np.expm1(conductivity_uncertainty(field, points, gamma))
+    uncertainty = np.where(free, error / span if span > 0 else 0.0 * error, np.nan)
     lo, hi = near_best_arc(angles, rho, merit_tolerance(rho, _rho_accuracy(field)), uncertainty)
     # an end between two free samples may still cut a blocked corner: pull it back to the
     # best sample
