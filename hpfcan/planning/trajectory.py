@@ -221,10 +221,16 @@ def _rays_free(blocked, h, x0, y0, points):
 
 @njit(cache=True)
 def _direction(gx, gy, h, x, y):
+    """The unit descent direction -grad phi / |grad phi| at (x, y), and |grad phi| [1/m].
+
+    |grad phi| is ``sqrt(vx^2 + vy^2)``, within an ulp of math.hypot, which cost the tracer's
+    serial chain of four of these a step a third of its time. Below 1e-150 (the squares'
+    underflow range) the field counts as stagnant: (0, 0, 0)."""
     vx, vy = _interp_faces(gx, gy, h, x, y)
-    norm = math.hypot(vx, vy)
-    if norm < 1e-300:
+    squares = vx * vx + vy * vy
+    if squares < 1e-300:
         return 0.0, 0.0, 0.0
+    norm = math.sqrt(squares)
     return -vx / norm, -vy / norm, norm
 
 
