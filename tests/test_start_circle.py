@@ -355,9 +355,15 @@ def test_the_conductivity_error_on_s_is_zero_on_smooth_maps_and_the_jump_at_an_e
 def test_walls_near_s_are_mirrored_only_when_the_images_treat_them_exactly():
     """A start by one wall or in a corner of the room: "mirrored" (the error estimate is the
     correction's accuracy); in a corridor as wide as S (a second wall in the same
-    axis) or by the end of a wall: "other" (the error is the correction's size); in open
-    space: "none" (no correction, no error)."""
-    from hpfcan.planning.start_circle import wall_accuracy, wall_corrected_speed
+    axis) or by the end of a wall: "other" (the error is the correction's size or the
+    envelope of :func:`other_wall_error`, the larger); in open space: "none" (no correction,
+    no error)."""
+    from hpfcan.planning.start_circle import (
+        _look_window,
+        other_wall_error,
+        wall_accuracy,
+        wall_corrected_speed,
+    )
 
     h = 0.05
     free = np.ones((60, 80), dtype=bool)
@@ -389,8 +395,58 @@ def test_walls_near_s_are_mirrored_only_when_the_images_treat_them_exactly():
                 error[free_samples], wall_accuracy(h, RADIUS_M) * circle.rho[free_samples]
             )
         elif expected == "other":
+            window = _look_window(field, pts, RADIUS_M)
+            envelope = np.nanmean(circle.rho) * other_wall_error(field, pts, window)
+            correction = circle.rho * np.abs(speed - plain) / speed
             np.testing.assert_allclose(
-                error[free_samples], (circle.rho * np.abs(speed - plain) / speed)[free_samples]
+                error[free_samples], np.maximum(correction, envelope)[free_samples]
             )
         else:
             assert np.all(error[free_samples] == 0.0) and speed is plain
+
+
+def _room_with_a_block(h: float) -> np.ndarray:
+    """A 3 m x 2 m room with a block over x >= 1.5 m, y >= 1 m: a convex corner at (1.5, 1)."""
+    in_region = np.ones((round(2 / h), round(3 / h)), dtype=bool)
+    in_region[round(1.0 / h) :, round(1.5 / h) :] = False
+    return in_region
+
+
+def test_rho_by_a_convex_corner_changes_with_the_grid_within_its_error():
+    """Next to an obstacle's convex corner no image applies ("other") and the lattice field is
+    singular there, so rho on S changes with the grid by far more than away from walls. The
+    error each sample carries must hold that change against a grid four times finer: for
+    every sample, the change of its rho difference to the best sample (rho / mean) is within
+    the two samples' errors (what the near-best arc compares), and the finer grid's start
+    lies in the coarser grid's arc. The size of the wall correction alone, the error these
+    starts had before, holds none of them."""
+    from hpfcan.planning.start_circle import wall_corrected_speed
+
+    goal = (0.3, 1.7)
+    largest = 0.0
+    for start in [(1.45, 0.95), (1.45, 0.88), (1.42, 0.93)]:
+        fields = {}
+        for h in (0.05, 0.0125):
+            in_region = _room_with_a_block(h)
+            op = build_operator(np.ones(in_region.shape), in_region, h, "blind")
+            fields[h] = op.solve(start, goal)
+        coarse, fine = (
+            sample_start_circle(fields[h], start, RADIUS_M, DIRECTIONS) for h in (0.05, 0.0125)
+        )
+        field, pts = fields[0.05], coarse.points_m
+        plain = np.hypot(*near_field_gradient(field, pts).T)
+        speed, walls = wall_corrected_speed(field, pts, RADIUS_M, plain)
+        assert walls == "other"
+        free = np.isfinite(coarse.rho) & np.isfinite(fine.rho)
+        mean = np.nanmean(coarse.rho[free])
+        a, b = coarse.rho / mean, fine.rho / np.nanmean(fine.rho[free])
+        best = coarse.best
+        change = np.abs((a - a[best]) - (b - b[best]))[free]
+        error = coarse.uncertainty * np.ptp(coarse.rho[np.isfinite(coarse.rho)]) / mean
+        assert np.all(change <= (error + error[best])[free]), start
+        correction = coarse.rho * np.abs(speed - plain) / speed / mean
+        assert not np.all(change <= (correction + correction[best])[free]), start
+        lo, hi = coarse.arc_deg
+        assert (fine.angles_deg[fine.best] - lo) % 360 <= hi - lo, start
+        largest = max(largest, change.max())
+    assert largest > 0.2  # the grid does move rho here: the check is not vacuous

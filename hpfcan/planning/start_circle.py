@@ -85,8 +85,10 @@ included (tests/test_start_circle.py). Each sample keeps an a-posteriori error
 correction, which bounds the error of the plain evaluation, and where every wall in the
 window is one of the mirrors, at most :func:`wall_accuracy` of rho; a sample joins the arc
 when its rho and the best's differ by less than delta plus both errors (:func:`near_best_arc`).
-Not treated exactly, so keeping the whole correction as the error: a convex obstacle corner or
-a second wall in the window.
+Not treated exactly: an obstacle's convex corner, a staircase edge, a wall's end or a second
+wall in the window ("other"). There the field is singular or the lattice wall moves with the
+grid, and each sample keeps the larger of its correction and the measured envelope of
+:func:`other_wall_error`: the arc is then wide, as the grid does not decide the start.
 
 A shadow edge crossing S (:func:`conductivity_uncertainty`): the grid knows the map at cell
 centres, so an edge lies anywhere between the two centres that straddle it, while gamma on S
@@ -141,6 +143,8 @@ __all__ = [
     "wall_corrected_speed",
     "wall_accuracy",
     "RHO_ACCURACY_WALL",
+    "other_wall_error",
+    "RHO_ERROR_OTHER",
 ]
 
 #: Sources farther than this from the S window [cells] keep their lattice field: there the
@@ -158,6 +162,17 @@ RHO_ACCURACY_MAP = 0.007
 #: Relative accuracy of rho next to straight walls after :func:`wall_corrected_speed`, at
 #: S one cell wide (h = radius); it falls like (h / radius)^1.5 (:func:`wall_accuracy`).
 RHO_ACCURACY_WALL = 0.03
+#: Error of rho at a sample of S next to walls the images do not treat exactly ("other": an
+#: obstacle's corner, a staircase edge, a wall's end, a second wall), at d from the nearest
+#: blocked cell: ``min(1, RHO_ERROR_OTHER (h / (d + h))^2)`` of the mean rho on S
+#: (:func:`other_wall_error`). The arc compares each sample with the best one, so this bounds
+#: the change of their difference: from each grid to one four times finer (blind; 0.05 ->
+#: 0.0125 m on paper-cluttered, office-rooms, paper-winner and smoke, 0.025 -> 0.00625 m on
+#: paper-cluttered and office-rooms: 122 starts, 7,842 samples) ``|change of (rho_k - rho_best)
+#: / mean| <= C (e_k + e_best)`` needed C = 1.26 at most (the samples' own values: 1.72).
+RHO_ERROR_OTHER = 1.3
+#: Cells beyond the look window searched for the blocked cell nearest a sample of S.
+_ERROR_REACH = 8
 _UNIFORM: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: ln gamma of each operator's cells (0 outside the region), for :func:`conductivity_at`
 _LOG_GAMMA: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -425,6 +440,40 @@ def _walls_are_mirrored(field: PotentialField, window, mirrors) -> bool:
     return bool(np.all(behind | ~outside))
 
 
+def other_wall_error(field: PotentialField, points_m: np.ndarray, window) -> np.ndarray:
+    """Error (k,) of rho at the points of S next to walls the images do not treat, in units of
+    the mean rho on S:
+    ``min(1, RHO_ERROR_OTHER (h / (d + h))^2)``, d [m] the distance from the point to the
+    nearest cell outside the region (room border included) within :data:`_ERROR_REACH`
+    cells of `window` (:func:`_look_window`), or to that search box's edge.
+
+    Near a convex corner the field is singular (``|grad phi| ~ r^(-1/3)``) and a staircase
+    edge moves with the grid, so the lattice field there is not that of the physical room and
+    no local correction applies: a grid four times finer changed rho / mean by up to 1 within
+    a cell of such a wall, 0.1 at two cells and 0.02 at six, and moved the start by 15 deg
+    or more for 26 of 122 such starts, by up to 165 deg (:data:`RHO_ERROR_OTHER`)."""
+    op = field.operator
+    h = op.resolution_m
+    ny, nx = op.shape
+    x0, y0, x1, y1 = window
+    x0, y0, x1, y1 = x0 - _ERROR_REACH, y0 - _ERROR_REACH, x1 + _ERROR_REACH, y1 + _ERROR_REACH
+    iy, ix = np.mgrid[y0:y1, x0:x1]
+    on_grid = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
+    blocked = ~on_grid
+    blocked[on_grid] = ~op.in_region[iy[on_grid], ix[on_grid]]
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    px, py = pts[:, :1], pts[:, 1:]
+    edge = np.minimum.reduce(
+        [px[:, 0] - x0 * h, x1 * h - px[:, 0], py[:, 0] - y0 * h, y1 * h - py[:, 0]]
+    )
+    if blocked.any():
+        left, bottom = ix[blocked] * h, iy[blocked] * h
+        gap_x = np.maximum(np.maximum(left - px, px - (left + h)), 0.0)
+        gap_y = np.maximum(np.maximum(bottom - py, py - (bottom + h)), 0.0)
+        edge = np.minimum(edge, np.hypot(gap_x, gap_y).min(axis=1))
+    return np.minimum(1.0, RHO_ERROR_OTHER * (h / (edge + h)) ** 2)
+
+
 def wall_corrected_speed(
     field: PotentialField, points_m: np.ndarray, radius_m: float, plain: np.ndarray
 ) -> tuple[np.ndarray, str]:
@@ -682,12 +731,16 @@ def sample_start_circle(
     if best < 0:
         return circle
     span = np.nanmax(rho) - np.nanmin(rho)
-    # each sample's error next to a wall: after an exact correction its accuracy, else at
-    # most the size of the correction
+    # each sample's error next to a wall: after an exact correction its accuracy; else the
+    # size of the correction, and where a wall is no mirror at least the envelope of
+    # other_wall_error (measured in units of the mean rho on S)
     if walls == "mirrored":
         error = gamma * wall_accuracy(h, radius_m) * speed
     else:
         error = gamma * np.abs(speed - plain)
+    if walls == "other":
+        envelope = other_wall_error(field, points, _look_window(field, points, radius_m))
+        error = np.maximum(error, np.nanmean(rho) * envelope)
     # and where an edge of the conductivity map crosses S
     error += rho_all * np.expm1(conductivity_uncertainty(field, points, gamma))
     uncertainty = np.where(free, error / span if span > 0 else 0.0 * error, np.nan)
