@@ -268,11 +268,12 @@ def test_default_scenario_4000_trajectories(tmp_path):
 #: 1000 Fig. 5 pairs: blind / aware / aware_zf DCZ shares with one wall counted twice (the rule
 #: before) and with A1's rule (the NLOS fit holds the first wall). Issue 10 measured 0.470 /
 #: 0.236 / 0.198 and 0.227 / 0.114 / 0.033 with the grid-snapped start circle; these are the
-#: shares with the start direction of issue 9 (point sources, exact near field), which moves the
-#: blind paths of many pairs.
+#: shares with the start direction of issue 9 (point sources, exact near field, and rho on S
+#: next to walls from the wall images, which moved the blind shares from 0.469 / 0.195 to
+#: 0.4654 / 0.2013: the blind paths of many pairs start next to a wall).
 FIG5_SHARES = {
-    "every_wall": {"blind": 0.469, "aware": 0.241, "aware_zf": 0.1988},
-    "a1": {"blind": 0.195, "aware": 0.1074, "aware_zf": 0.0321},
+    "every_wall": {"blind": 0.4654, "aware": 0.2432, "aware_zf": 0.2013},
+    "a1": {"blind": 0.2013, "aware": 0.1086, "aware_zf": 0.0319},
 }
 
 
