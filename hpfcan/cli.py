@@ -297,8 +297,11 @@ def _echo_team(outcome) -> None:
         ("mean_sinr_db", "mean SINR", "[dB]", "{:.2f}"),
         ("dcz_percent", "DCZ", "[%]", "{:.1f}"),
         ("mean_rate_bps_hz", "rate", "[b/s/Hz]", "{:.2f}"),
+        ("branches", "branches", "", "{}"),
     )
     typer.echo(text_table(table[[c[0] for c in columns]].to_dict("records"), columns))
+    for note in outcome.result.route_notes():
+        _echo_wrapped(_note_line(note))
     coupled = outcome.result.coupled
     rounds = ", ".join(f"{j:.1f}" for j in coupled.objective_by_round)
     _echo_wrapped(

@@ -105,6 +105,13 @@ def test_a_team_of_one_reproduces_the_single_robot_numbers(team_room):
             assert by_method[f"{planner}_zf"][column] == pytest.approx(
                 expected.metrics[key], abs=SAME_DB
             )
+        # the robot's own plan reports its forks and route spread as the single-robot tables do
+        alone = single.planners[planner]
+        for kind in ("zf", "mrt"):
+            assert by_method[f"{planner}_{kind}"]["branches"] == len(alone.branches)
+            np.testing.assert_equal(
+                by_method[f"{planner}_{kind}"]["route_spread_m"], alone.route_spread_m
+            )
     # with nobody else there is nothing to respond to: coupled keeps the aware plan
     assert team.coupled.changed_by_round == [0]
     np.testing.assert_array_equal(team.plans["coupled"][0].xy_m, team.plans["aware"][0].xy_m)
@@ -177,6 +184,10 @@ def test_solve_on_the_shipped_team_writes_agents_samples_and_the_figure(shipped_
     assert result.exit_code == 0, result.output
     agents = pd.read_parquet(out / "agents.parquet")
     assert tuple(agents.columns) == AGENT_COLUMNS
+    # robot "top" forks on this room (blind 2 branches, aware 3): the table and a note say so
+    forks = agents.set_index(["agent", "method"])["branches"]
+    assert forks["top", "aware_zf"] > 1 and forks["right", "aware_zf"] == 1
+    assert "fork: robot top, planner aware" in " ".join(result.output.split())
     methods = {f"{p}_{k}" for p in ("blind", "aware", "coupled") for k in ("mrt", "zf")}
     assert set(agents["method"]) == methods
     assert set(agents["agent"]) == {"top", "right"}

@@ -55,7 +55,7 @@ from hpfcan.output.tables import SUMMARY_COLUMNS, sample_columns, summary_rows
 from hpfcan.pipeline import METHODS, STAGES, PlanningContext, build_context, solve_pairs
 from hpfcan.scenario.config import AgentConfig, ScenarioConfig
 from hpfcan.study.workers import guard_worker
-from hpfcan.team.solve import AGENT_COLUMNS, TEAM_METHODS, solve_team
+from hpfcan.team.solve import AGENT_COLUMNS, AGENT_ROUTE_COLUMNS, TEAM_METHODS, solve_team
 
 __all__ = [
     "PAIR_STREAM",
@@ -107,8 +107,9 @@ TEAM_TRAJECTORY_COLUMNS = (
     "method",
     "status",
     *_PAIR_COLUMNS[1:],
-    *AGENT_COLUMNS[3:],
+    *(c for c in AGENT_COLUMNS[3:] if c not in AGENT_ROUTE_COLUMNS),
     "error",
+    *AGENT_ROUTE_COLUMNS,  # added later, after the columns before them
 )
 TEAM_SAMPLE_COLUMNS = ("trajectory_id", "agent", "method", "t_s", *SAMPLE_TABLE_COLUMNS[2:])
 _STRING_COLUMNS = ("method", "status", "planner", "snr_kind", "error", "agent")
@@ -401,7 +402,8 @@ def _team_rows(ctx: PlanningContext, state: _MapState, trajectory_id: int):
     except SolverError as err:
         rows = [
             {"trajectory_id": trajectory_id, "agent": name, "method": method}
-            | {"status": SOLVER_ERROR, **where[name], "n_samples": 0, "error": str(err)}
+            | {"status": SOLVER_ERROR, **where[name], "n_samples": 0, "branches": 0}
+            | {"error": str(err)}
             for method in TEAM_METHODS
             for name, _ in robots
         ]

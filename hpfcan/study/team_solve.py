@@ -4,7 +4,7 @@ Files written into the output directory (atomically):
 
 - ``agents.parquet``: one row per robot and method (:data:`hpfcan.team.solve.AGENT_COLUMNS`:
   ``agent, method, status, length_m, arrival_s, mean_sinr_db, min_sinr_db, dcz_fraction,
-  mean_rate_bps_hz, upsilon``),
+  mean_rate_bps_hz, upsilon, n_samples, branches, route_spread_m``),
 - ``samples.parquet``: ``agent, method, t_s, s_m, x_m, y_m, snr_db, in_dcz`` (``snr_db`` is the
   SINR of that robot at that instant),
 - ``coupled.parquet``: the coupled planner's rounds: ``round, objective, changed`` (the joint
@@ -109,7 +109,7 @@ def run_team_solve(
                 "converged": coupled.converged,
             },
             "timings_s": {**timings, **result.timings_s},
-            "notes": [*ctx.notes(), *result.failure_notes()],
+            "notes": [*ctx.notes(), *result.failure_notes(), *result.route_notes()],
         }
         write_json_atomic(manifest, stage / "manifest.json")
     return TeamOutcome(ctx, result, agents, Path(out_dir), timings)

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from hpfcan.pipeline import PlanningContext, solve_pair
+from hpfcan.pipeline import PlannerResult, PlanningContext, solve_pair
 from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.potential import aware_conductivity, build_operator
 from hpfcan.planning.trajectory import Trajectory, arc_length_m, point_at_arc_length
@@ -60,21 +60,27 @@ IMPROVEMENT = 1e-9
 
 @dataclass(frozen=True, eq=False)
 class CoupledPlan:
-    """The coupled planner's result: its plans and the objective J after every round."""
+    """The coupled planner's result: each robot's plan (its planner result: path, branches,
+    route spread) and the objective J after every round."""
 
-    trajectories: list[Trajectory]
+    planners: list[PlannerResult]
     objective_by_round: list[float]
     changed_by_round: list[int]
     converged: bool
 
+    @property
+    def trajectories(self) -> list[Trajectory]:
+        """Each robot's path."""
+        return [plan.trajectory for plan in self.planners]
 
-def plan_alone(ctx: PlanningContext, robots) -> dict[str, list[Trajectory]]:
-    """Every robot's blind and aware path, each planned alone by :func:`solve_pair`."""
-    plans: dict[str, list[Trajectory]] = {"blind": [], "aware": []}
+
+def plan_alone(ctx: PlanningContext, robots) -> dict[str, list[PlannerResult]]:
+    """Every robot's blind and aware plan, each planned alone by :func:`solve_pair`."""
+    plans: dict[str, list[PlannerResult]] = {"blind": [], "aware": []}
     for _, agent in robots:
         pair = solve_pair(ctx, agent.start_m, agent.goal_m)
         for planner in plans:
-            plans[planner].append(pair.planners[planner].trajectory)
+            plans[planner].append(pair.planners[planner])
     return plans
 
 
@@ -164,28 +170,30 @@ def coupled_conductivity_db(
         return snr_db + 10 * np.log10(eta_map)
 
 
-def plan_coupled(ctx: PlanningContext, robots, aware: list[Trajectory]) -> CoupledPlan:
+def plan_coupled(ctx: PlanningContext, robots, aware: list[PlannerResult]) -> CoupledPlan:
     """Better-response rounds from the aware plans (see the module docstring)."""
     cfg = ctx.cfg
     directions = grid_directions(cfg, ctx.channel)
     in_region = ctx.workspace.region == ctx.region_label
     current = list(aware)
-    value = joint_objective(ctx, [t.xy_m for t in current])
+    value = joint_objective(ctx, [t.trajectory.xy_m for t in current])
     objective = [value]
     changed_by_round: list[int] = []
     converged = False
     for _ in range(cfg.team.max_iterations):
         changed = 0
         for k, (_, agent) in enumerate(robots):
-            snr_db = coupled_conductivity_db(ctx, k, robots, [t.xy_m for t in current], directions)
+            paths = [t.trajectory.xy_m for t in current]
+            snr_db = coupled_conductivity_db(ctx, k, robots, paths, directions)
             gamma = aware_conductivity(snr_db, ctx.gamma_floor_db)
             operator = build_operator(gamma, in_region, ctx.workspace.resolution_m, "coupled")
             own = dataclasses.replace(ctx, operators={**ctx.operators, "aware": operator})
-            response = solve_pair(own, agent.start_m, agent.goal_m).planners["aware"].trajectory
-            if hausdorff_m(response.xy_m, current[k].xy_m) <= ctx.workspace.resolution_m:
+            response = solve_pair(own, agent.start_m, agent.goal_m).planners["aware"]
+            moved = hausdorff_m(response.trajectory.xy_m, current[k].trajectory.xy_m)
+            if moved <= ctx.workspace.resolution_m:
                 continue  # the same route
             trial = [*current[:k], response, *current[k + 1 :]]
-            trial_value = joint_objective(ctx, [t.xy_m for t in trial])
+            trial_value = joint_objective(ctx, [t.trajectory.xy_m for t in trial])
             if trial_value < value * (1 - IMPROVEMENT):  # it lowers J: robot k takes it
                 current, value, changed = trial, trial_value, changed + 1
         objective.append(value)

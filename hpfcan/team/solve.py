@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hpfcan.pipeline import PlanningContext
+from hpfcan.pipeline import PlannerResult, PlanningContext
 from hpfcan.planning.trajectory import Trajectory
 from hpfcan.team.joint import AGENT_METRICS, JointRun, agent_metrics, run_jointly
 from hpfcan.team.planners import CoupledPlan, plan_alone, plan_coupled
@@ -21,6 +21,7 @@ from hpfcan.team.precoding import PRECODERS
 
 __all__ = [
     "AGENT_COLUMNS",
+    "AGENT_ROUTE_COLUMNS",
     "SAMPLE_COLUMNS",
     "TEAM_METHODS",
     "TEAM_PLANNERS",
@@ -33,6 +34,9 @@ TEAM_PLANNERS = ("blind", "aware", "coupled")
 TEAM_METHODS = tuple(f"{planner}_{kind}" for planner in TEAM_PLANNERS for kind in PRECODERS)
 #: Columns of a team's ``samples.parquet``: ``snr_db`` is the SINR.
 SAMPLE_COLUMNS = ("agent", "method", "t_s", "s_m", "x_m", "y_m", "snr_db")
+#: Columns of ``agents.parquet`` about the robot's own plan, as in the single-robot tables:
+#: the branches of its planner's near-best starts (more than one: a fork) and its route spread.
+AGENT_ROUTE_COLUMNS = ("branches", "route_spread_m")
 #: Columns of ``agents.parquet``: one row per robot and method.
 AGENT_COLUMNS = (
     "agent",
@@ -41,6 +45,7 @@ AGENT_COLUMNS = (
     "arrival_s",
     *(c for c, _ in AGENT_METRICS),
     "n_samples",
+    *AGENT_ROUTE_COLUMNS,
 )
 
 
@@ -49,10 +54,16 @@ class TeamResult:
     """Every team method's plans and joint runs for one set of robots."""
 
     names: list[str]
-    plans: dict[str, list[Trajectory]]
+    #: each team planner's plan of every robot (path, branches, route spread)
+    planners: dict[str, list[PlannerResult]]
     runs: dict[str, JointRun]
     coupled: CoupledPlan
     timings_s: dict[str, float]
+
+    @property
+    def plans(self) -> dict[str, list[Trajectory]]:
+        """Each team planner's path of every robot."""
+        return {planner: [p.trajectory for p in plans] for planner, plans in self.planners.items()}
 
     def agent_rows(self, dcz_threshold_db: float) -> list[dict]:
         """One row per robot and method (:data:`AGENT_COLUMNS`); metrics NaN unless reached."""
@@ -61,7 +72,8 @@ class TeamResult:
             planner = method.rsplit("_", 1)[0]
             run = self.runs[method]
             for k, name in enumerate(self.names):
-                status = self.plans[planner][k].status
+                plan = self.planners[planner][k]
+                status = plan.trajectory.status
                 metrics = agent_metrics(run, k, dcz_threshold_db)
                 if status != "reached":
                     metrics = dict.fromkeys(metrics, float("nan"))
@@ -70,7 +82,8 @@ class TeamResult:
                 rows.append(
                     {"agent": name, "method": method, "status": status, "arrival_s": arrival}
                     | metrics
-                    | {"n_samples": samples}
+                    | {"n_samples": samples, "branches": len(plan.branches)}
+                    | {"route_spread_m": plan.route_spread_m}
                 )
         return rows
 
@@ -99,6 +112,18 @@ class TeamResult:
             key: np.concatenate(parts) if parts else np.array([]) for key, parts in columns.items()
         }
 
+    def route_notes(self) -> list[str]:
+        """One note per robot and team planner whose plan forks (more than one branch of
+        near-best starts of S, :mod:`hpfcan.planning.routes`)."""
+        return [
+            f"fork: robot {name}, planner {planner}: the near-best starts of S lead along "
+            f"{len(plan.branches)} branches (other routes around the obstacles, or the other side "
+            "of a split of the field; agents.parquet: branches, route_spread_m)"
+            for planner, plans in self.planners.items()
+            for name, plan in zip(self.names, plans, strict=True)
+            if len(plan.branches) > 1
+        ]
+
     def failure_notes(self) -> list[str]:
         """One note per robot and planner whose path did not reach its goal."""
         return [
@@ -119,11 +144,11 @@ def solve_team(ctx: PlanningContext, robots) -> TeamResult:
     plans = plan_alone(ctx, robots)
     t1 = time.perf_counter()
     coupled = plan_coupled(ctx, robots, plans["aware"])
-    plans["coupled"] = coupled.trajectories
+    plans["coupled"] = coupled.planners
     t2 = time.perf_counter()
     runs = {
         f"{planner}_{kind}": run_jointly(
-            ctx.cfg, ctx.channel, [path.xy_m for path in plans[planner]], kind
+            ctx.cfg, ctx.channel, [plan.trajectory.xy_m for plan in plans[planner]], kind
         )
         for planner in TEAM_PLANNERS
         for kind in PRECODERS
