@@ -114,7 +114,9 @@ def test_a_team_of_one_reproduces_the_single_robot_numbers(team_room):
             )
     # with nobody else there is nothing to respond to: coupled keeps the aware plan
     assert team.coupled.changed_by_round == [0]
-    np.testing.assert_array_equal(team.plans["coupled"][0].xy_m, team.plans["aware"][0].xy_m)
+    np.testing.assert_array_equal(
+        team.planners["coupled"][0].trajectory.xy_m, team.planners["aware"][0].trajectory.xy_m
+    )
 
 
 def test_the_joint_clock_samples_every_robot_and_parks_arrived_ones(team_room):

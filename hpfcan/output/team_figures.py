@@ -47,9 +47,9 @@ def team_figure(ctx, result):
     for k in range(len(result.names)):
         colour = colours(k % 10)
         for method, style, _ in _SHOWN[:2]:
-            path = result.plans[method.rsplit("_", 1)[0]][k].xy_m
+            path = result.planners[method.rsplit("_", 1)[0]][k].trajectory.xy_m
             ax_map.plot(path[:, 0], path[:, 1], style, color=colour, linewidth=1.8, zorder=4)
-        start, goal = result.plans["aware"][k].xy_m[[0, -1]]
+        start, goal = result.planners["aware"][k].trajectory.xy_m[[0, -1]]
         ax_map.plot(*start, "o", color=colour, markeredgecolor="white", markersize=7, zorder=6)
         ax_map.plot(*goal, "*", color=colour, markeredgecolor="white", markersize=12, zorder=6)
         for method, style, _ in _SHOWN:

@@ -422,17 +422,23 @@ def _wall_within_reach(field: PotentialField, window) -> bool:
     return not op.in_region[y0:y1, x0:x1].all()
 
 
-def _walls_are_mirrored(field: PotentialField, window, mirrors) -> bool:
-    """True when every cell of `window` (:func:`_look_window`) outside the region (room border
-    included) lies behind one of the `mirrors`' face lines: the walls near S are one straight
-    wall or two meeting in a concave corner, which the images treat exactly."""
-    op = field.operator
+def _outside_cells(op, window):
+    """(iy, ix, outside): the cell indices of `window` (x0, y0, x1, y1), half-open and not
+    clipped to the grid, and which of them lie outside the region (off the grid included)."""
     ny, nx = op.shape
     x0, y0, x1, y1 = window
     iy, ix = np.mgrid[y0:y1, x0:x1]
     on_grid = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
     outside = ~on_grid
     outside[on_grid] = ~op.in_region[iy[on_grid], ix[on_grid]]
+    return iy, ix, outside
+
+
+def _walls_are_mirrored(field: PotentialField, window, mirrors) -> bool:
+    """True when every cell of `window` (:func:`_look_window`) outside the region (room border
+    included) lies behind one of the `mirrors`' face lines: the walls near S are one straight
+    wall or two meeting in a concave corner, which the images treat exactly."""
+    iy, ix, outside = _outside_cells(field.operator, window)
     behind = np.zeros_like(outside)
     for axis, (_, face, direction) in mirrors.items():
         index = ix if axis == 1 else iy
@@ -454,24 +460,21 @@ def other_wall_error(field: PotentialField, points_m: np.ndarray, window) -> np.
     or more for 26 of 122 such starts, by up to 165 deg (:data:`RHO_ERROR_OTHER`)."""
     op = field.operator
     h = op.resolution_m
-    ny, nx = op.shape
-    x0, y0, x1, y1 = window
-    x0, y0, x1, y1 = x0 - _ERROR_REACH, y0 - _ERROR_REACH, x1 + _ERROR_REACH, y1 + _ERROR_REACH
-    iy, ix = np.mgrid[y0:y1, x0:x1]
-    on_grid = (iy >= 0) & (iy < ny) & (ix >= 0) & (ix < nx)
-    blocked = ~on_grid
-    blocked[on_grid] = ~op.in_region[iy[on_grid], ix[on_grid]]
+    x0, y0, x1, y1 = box = tuple(
+        end + side * _ERROR_REACH for end, side in zip(window, (-1, -1, 1, 1), strict=True)
+    )
+    iy, ix, outside = _outside_cells(op, box)
     pts = np.asarray(points_m, dtype=float).reshape(-1, 2)
     px, py = pts[:, :1], pts[:, 1:]
-    edge = np.minimum.reduce(
+    distance = np.minimum.reduce(
         [px[:, 0] - x0 * h, x1 * h - px[:, 0], py[:, 0] - y0 * h, y1 * h - py[:, 0]]
     )
-    if blocked.any():
-        left, bottom = ix[blocked] * h, iy[blocked] * h
+    if outside.any():
+        left, bottom = ix[outside] * h, iy[outside] * h
         gap_x = np.maximum(np.maximum(left - px, px - (left + h)), 0.0)
         gap_y = np.maximum(np.maximum(bottom - py, py - (bottom + h)), 0.0)
-        edge = np.minimum(edge, np.hypot(gap_x, gap_y).min(axis=1))
-    return np.minimum(1.0, RHO_ERROR_OTHER * (h / (edge + h)) ** 2)
+        distance = np.minimum(distance, np.hypot(gap_x, gap_y).min(axis=1))
+    return np.minimum(1.0, RHO_ERROR_OTHER * (h / (distance + h)) ** 2)
 
 
 def wall_corrected_speed(

@@ -37,7 +37,7 @@ from scipy.sparse.csgraph import dijkstra
 from hpfcan.pipeline import PlannerResult, PlanningContext, solve_pair
 from hpfcan.planning.analysis import hausdorff_m
 from hpfcan.planning.potential import aware_conductivity, build_operator
-from hpfcan.planning.trajectory import Trajectory, arc_length_m, point_at_arc_length
+from hpfcan.planning.trajectory import arc_length_m, point_at_arc_length
 from hpfcan.team.directions import channel_directions, grid_directions
 from hpfcan.team.joint import agent_metrics, run_jointly
 from hpfcan.team.precoding import ZF_RCOND
@@ -67,11 +67,6 @@ class CoupledPlan:
     objective_by_round: list[float]
     changed_by_round: list[int]
     converged: bool
-
-    @property
-    def trajectories(self) -> list[Trajectory]:
-        """Each robot's path."""
-        return [plan.trajectory for plan in self.planners]
 
 
 def plan_alone(ctx: PlanningContext, robots) -> dict[str, list[PlannerResult]]:

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from hpfcan.pipeline import PlannerResult, PlanningContext
-from hpfcan.planning.trajectory import Trajectory
 from hpfcan.team.joint import AGENT_METRICS, JointRun, agent_metrics, run_jointly
 from hpfcan.team.planners import CoupledPlan, plan_alone, plan_coupled
 from hpfcan.team.precoding import PRECODERS
@@ -60,11 +59,6 @@ class TeamResult:
     coupled: CoupledPlan
     timings_s: dict[str, float]
 
-    @property
-    def plans(self) -> dict[str, list[Trajectory]]:
-        """Each team planner's path of every robot."""
-        return {planner: [p.trajectory for p in plans] for planner, plans in self.planners.items()}
-
     def agent_rows(self, dcz_threshold_db: float) -> list[dict]:
         """One row per robot and method (:data:`AGENT_COLUMNS`); metrics NaN unless reached."""
         rows = []
@@ -97,7 +91,7 @@ class TeamResult:
         for method in TEAM_METHODS:
             run = self.runs[method]
             for k, name in enumerate(self.names):
-                if self.plans[method.rsplit("_", 1)[0]][k].status != "reached":
+                if self.planners[method.rsplit("_", 1)[0]][k].trajectory.status != "reached":
                     continue  # a robot that did not arrive has no result to pool or draw
                 mask = run.travelling(k)
                 n = int(mask.sum())
@@ -127,11 +121,11 @@ class TeamResult:
     def failure_notes(self) -> list[str]:
         """One note per robot and planner whose path did not reach its goal."""
         return [
-            f"robot {name}, planner {planner}: the path ended {path.status}; its rows hold no "
-            "metrics and its samples are left out"
-            for planner, paths in self.plans.items()
-            for name, path in zip(self.names, paths, strict=True)
-            if path.status != "reached"
+            f"robot {name}, planner {planner}: the path ended {plan.trajectory.status}; its rows "
+            "hold no metrics and its samples are left out"
+            for planner, plans in self.planners.items()
+            for name, plan in zip(self.names, plans, strict=True)
+            if plan.trajectory.status != "reached"
         ]
 
 
