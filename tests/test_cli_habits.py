@@ -228,6 +228,65 @@ def test_resume_with_other_overrides_is_refused(runner, tmp_path, warm_jit):
     assert "computed 0, reused 3" in " ".join(resumed.split())  # nothing recomputed
 
 
+def test_resume_with_other_code_is_refused(runner, tmp_path, warm_jit, monkeypatch):
+    """One version number covers many builds (every commit of a development tree): a study is
+    resumed only by the code that started it, which the refusal names."""
+    from hpfcan._version import source_sha256
+    from hpfcan.output import provenance
+    from hpfcan.study import chunkstore, tasks
+
+    out = tmp_path / "mc"
+    _ok(_mc(runner, out))
+    (out / "manifest.json").unlink()  # as if interrupted before the end
+    plan = json.loads((out / "chunks" / "plan.json").read_text())
+    assert plan["provenance"]["versions"]["hpfcan_source_sha256"] == source_sha256()
+
+    def files():  # all but the lock that a run takes on the directory
+        return {
+            p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != ".hpfcan.lock"
+        }
+
+    before = files()
+    other = "f" * 64
+    for module in (tasks, chunkstore, provenance):
+        monkeypatch.setattr(module, "source_sha256", lambda: other)
+    result = _mc(runner, out, "--resume")
+    _clean_failure(result, "different Monte-Carlo study", "hpfcan code")
+    assert f"(code {source_sha256()[:12]}) in the directory" in result.stderr
+    assert f"(code {other[:12]}) now" in result.stderr
+    assert files() == before  # nothing written or removed
+    monkeypatch.undo()
+    resumed = _ok(_mc(runner, out, "--resume"))
+    assert "computed 0, reused 3" in " ".join(resumed.split())
+
+
+def test_the_code_digest_follows_code_and_data_not_caches(tmp_path, monkeypatch):
+    from hpfcan import _version
+
+    (tmp_path / "data").mkdir()
+    (tmp_path / "__pycache__").mkdir()
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "data" / "map.yaml").write_text("a: 1\n")
+    (tmp_path / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"1")
+    (tmp_path / "notes.txt").write_text("not code")
+    monkeypatch.setattr(_version, "_PACKAGE", tmp_path)
+    digest = _version.source_sha256.__wrapped__
+
+    first = digest()
+    (tmp_path / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"2")
+    (tmp_path / "notes.txt").write_text("other notes")
+    assert digest() == first
+    (tmp_path / "a.py").write_text("x = 2\n")
+    assert digest() != first
+    (tmp_path / "a.py").write_text("x = 1\n")
+    assert digest() == first
+    (tmp_path / "data" / "map.yaml").write_text("a: 2\n")
+    assert digest() != first
+    (tmp_path / "data" / "map.yaml").write_text("a: 1\n")
+    (tmp_path / "b.py").write_text("")
+    assert digest() != first  # a new empty module counts
+
+
 # --- console tables: 80 columns, DCZ in percent -------------------------------------------------
 def test_console_tables_fit_80_columns_and_show_dcz_in_percent(narrow, tmp_path, warm_jit):
     solve_out, mc_out = tmp_path / "solve", tmp_path / "mc"

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hpfcan._version import __version__
+from hpfcan._version import __version__, source_sha256
 from hpfcan.scenario.config import ScenarioConfig
 
 __all__ = ["provenance"]
@@ -26,6 +26,7 @@ def _versions() -> dict[str, str]:
 
     return {
         "hpfcan": __version__,
+        "hpfcan_source_sha256": source_sha256(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,

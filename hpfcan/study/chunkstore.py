@@ -43,6 +43,7 @@ from typing import Any
 
 import pandas as pd
 
+from hpfcan._version import __version__, source_sha256
 from hpfcan.errors import ResultsError
 from hpfcan.output.atomic import write_json_atomic
 from hpfcan.output.marker import (
@@ -82,6 +83,22 @@ def study_differences(old: Any, new: Any, prefix: str = "") -> list[str]:
             out += study_differences(old.get(key), new.get(key), f"{prefix}{key}.")
         return out
     return [] if old == new else [f"{prefix.rstrip('.')}: {old!r} in the directory, {new!r} now"]
+
+
+def _code_difference(stored: dict[str, Any]) -> str:
+    """The line for a study whose settings match but whose code does not (or whose
+    fingerprint rules changed): which hpfcan started it, which one runs now."""
+    versions = stored.get("provenance", {}).get("versions", {})
+
+    def build(version: Any, source: Any) -> str:
+        return f"hpfcan {version} (code {str(source)[:12] if source else 'not recorded'})"
+
+    then = build(versions.get("hpfcan", "?"), versions.get("hpfcan_source_sha256"))
+    now = build(__version__, source_sha256())
+    return (
+        f"hpfcan code: {then} in the directory, {now} now; chunks of other code are not "
+        "mixed into one study"
+    )
 
 
 def _tmp_path(final: Path) -> Path:
@@ -213,7 +230,7 @@ class ChunkStore:
                 {**stored["study"], "input files": stored.get("inputs")},
                 {**plan["study"], "input files": plan.get("inputs")},
             )
-            listed = "\n  ".join(diff[:8] or ["(hpfcan version or fingerprint rules changed)"])
+            listed = "\n  ".join(diff[:8] or [_code_difference(stored)])
             raise ResultsError(
                 f"{self.root}: holds a different Monte-Carlo study, so it cannot be resumed "
                 f"with these settings:\n  {listed}\nresume with the same CONFIG, input files "

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hpfcan._version import __version__
+from hpfcan._version import __version__, source_sha256
 from hpfcan.errors import ConfigError, SolverError
 from hpfcan.methods import EXTRA_METHODS, scenario_extra_methods
 from hpfcan.output.marker import file_digest
@@ -217,11 +217,15 @@ def study_fingerprint(cfg: ScenarioConfig, inputs: dict[str, str] | None = None)
     """Hash that two runs share exactly when they compute the same numbers.
 
     It covers the study config (without execution settings and without the paths of input
-    files), the contents of the input files (:func:`input_digests`) and the hpfcan version.
+    files), the contents of the input files (:func:`input_digests`), the hpfcan version and
+    the digest of its code (:func:`~hpfcan._version.source_sha256`: chunks computed by other
+    code may differ in numbers or columns, so they are never mixed).
     """
     inputs = input_digests(cfg) if inputs is None else inputs
     study = _without_input_paths(study_config(cfg), inputs)
-    return _json_sha256({"study": study, "inputs": inputs, "hpfcan": __version__})
+    return _json_sha256(
+        {"study": study, "inputs": inputs, "hpfcan": __version__, "source": source_sha256()}
+    )
 
 
 @dataclass(frozen=True)
