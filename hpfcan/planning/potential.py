@@ -396,6 +396,16 @@ class LDLFactor:
         return _ldl_solve(self.Lp, self.Li, self.Lx, self.d, self.perm_r, self.perm_c, b, columns)
 
 
+def _with_ground(reduced: np.ndarray, ground: int) -> np.ndarray:
+    """All node values (n,) from the grounded system's (n - 1,): 0 inserted at `ground`
+    (``numpy.insert``'s result, without its generic index handling)."""
+    full = np.empty(reduced.size + 1)
+    full[:ground] = reduced[:ground]
+    full[ground] = 0.0
+    full[ground + 1 :] = reduced[ground:]
+    return full
+
+
 #: 1 - 2^-40: ``|r| < worst d (1 - 2^-40)`` implies ``fl(|r| / d) <= worst`` (round-off 2^-52)
 _BELOW = 1.0 - 2.0**-40
 
@@ -702,7 +712,7 @@ class PotentialOperator:
                 if isinstance(pair, SolverError):
                     yield pair
                     continue
-                x = np.insert(next(potentials), self.ground, 0.0)
+                x = _with_ground(next(potentials), self.ground)
                 try:
                     yield self._checked_field(pair, x)
                 except SolverError as err:
@@ -809,7 +819,7 @@ class PotentialOperator:
             if error <= ACCURACY_TOL or refinements == MAX_REFINEMENTS:
                 break
             correction = (
-                np.insert(self.factor.solve(np.delete(residual, self.ground)), self.ground, 0.0)
+                _with_ground(self.factor.solve(np.delete(residual, self.ground)), self.ground)
                 * span
             )
             steps.append(float(np.abs(correction).max() / span))

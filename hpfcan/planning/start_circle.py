@@ -114,6 +114,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -201,7 +202,7 @@ class StartCircle:
     uncertainty: np.ndarray | None = None
     walls: str = "none"
 
-    @property
+    @cached_property
     def best(self) -> int:
         """Index of the largest rho among free points (-1 if none is free)."""
         if not np.any(np.isfinite(self.rho)):
