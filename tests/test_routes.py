@@ -257,8 +257,9 @@ def _reference_branches(planner, ctx, start, goal):
         point = start + radius * np.array([np.cos(theta), np.sin(theta)])
         if not segment_is_free(field.operator.in_region, h, start, point):
             return None
-        xy, status = trace_streamline(field, point, goal, ctx.step_m, ctx.goal_tolerance_m,
-                                      ctx.max_length_m)
+        xy, status = trace_streamline(
+            field, point, goal, ctx.step_m, ctx.goal_tolerance_m, ctx.max_length_m
+        )
         return coarse(np.vstack([start, xy])) if status == "reached" else None
 
     field, circle = planner.field, planner.circle
@@ -267,8 +268,9 @@ def _reference_branches(planner, ctx, start, goal):
     rho = circle.rho
     radius = float(np.hypot(*(circle.points_m[circle.best] - start)))
     merits = (rho - np.nanmin(rho)) / (rho[circle.best] - np.nanmin(rho))
-    trace = dict(step_m=ctx.step_m, goal_tolerance_m=ctx.goal_tolerance_m,
-                 max_length_m=ctx.max_length_m)
+    trace = dict(
+        step_m=ctx.step_m, goal_tolerance_m=ctx.goal_tolerance_m, max_length_m=ctx.max_length_m
+    )
     paths = {}
     for k in np.flatnonzero(np.nan_to_num(merits, nan=-np.inf) >= FORK_MERIT):
         path = trace_from_best_start(field, start, goal, circle, index=k, **trace)
@@ -292,8 +294,14 @@ def _reference_branches(planner, ctx, start, goal):
     for k in sorted(paths, key=lambda k: (-rho[k], k)):
         members.setdefault(group[k], []).append(k)
     return [
-        (route_signature(paths[ks[0]].xy_m, ctx.anchors), ks[0], len(ks),
-         float(rho[ks[0]] / rho[circle.best]), float(merits[ks[0]]), paths[ks[0]].xy_m)
+        (
+            route_signature(paths[ks[0]].xy_m, ctx.anchors),
+            ks[0],
+            len(ks),
+            float(rho[ks[0]] / rho[circle.best]),
+            float(merits[ks[0]]),
+            paths[ks[0]].xy_m,
+        )
         for ks in members.values()
     ]
 
@@ -382,3 +390,44 @@ def test_jump_decisions_are_the_plain_ones_near_every_threshold():
         assert _jumps(path_at, a, b, tol) == expected
         decisions.add(expected)
     assert decisions == {True, False}
+
+
+def test_the_sandwich_joins_starts_whose_paths_run_along_a_wall(monkeypatch):
+    """A start and goal next to the room's border: near-best points of S lie in its first row
+    of cells. The region between the run's two end paths touches the wall but holds none, so
+    the starts between them are joined untraced, and the branches are the plain check's (every
+    near-best start traced)."""
+    from hpfcan.planning import routes
+
+    h = 0.05
+    op = build_operator(np.ones((40, 80)), np.ones((40, 80), dtype=bool), h, "blind")
+    start, goal = np.array([0.5, 0.075]), np.array([3.5, 0.075])
+    field = op.solve(start, goal)
+    circle = sample_start_circle(field, start, 0.1, 72)
+    trace = {"step_m": h / 4, "goal_tolerance_m": 1.5 * h, "max_length_m": 24.0}
+    chosen = trace_from_best_start(field, start, goal, circle, **trace)
+    no_holes = np.empty((0, 2))
+    traced = []
+
+    def counted(*args, **kwargs):
+        traced.append(kwargs["index"])
+        return trace_from_best_start(*args, **kwargs)
+
+    monkeypatch.setattr(routes, "trace_from_best_start", counted)
+    branches = find_branches(field, start, goal, circle, no_holes, chosen=chosen, **trace)
+    sandwich_traces = len(traced)
+    monkeypatch.setattr(routes, "_near_run", lambda *args: None)  # the plain check
+    plain = find_branches(field, start, goal, circle, no_holes, chosen=chosen, **trace)
+    near = sum(b.starts for b in plain)
+    assert near >= 8 and len(plain) == 1
+    # some near-best points lie in cells without a 3 x 3 block of free cells around them
+    rho = circle.rho
+    near_points = circle.points_m[
+        (rho - np.nanmin(rho)) >= FORK_MERIT * np.nanmax(rho - np.nanmin(rho))
+    ]
+    rows, cols = (near_points[:, ::-1] // h).astype(int).T
+    assert not op.interior[rows, cols].all()
+    assert sandwich_traces <= 2  # the run's two ends, nothing in between (before: 7)
+    assert [(b.signature, b.index, b.starts, b.rho_share, b.merit) for b in branches] == [
+        (b.signature, b.index, b.starts, b.rho_share, b.merit) for b in plain
+    ]

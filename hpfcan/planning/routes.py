@@ -41,18 +41,23 @@ best first (the chosen path's branch is branch 0); more than one branch is a for
 The sandwich (what the check need not trace): streamlines do not cross, so the paths from the
 starts between two near-best starts i and j lie between the paths from i and j. When those
 two arrive on one route and the loop they close (start, path i, goal, path j back) passes
-through and encloses only free cells whose 3 x 3 blocks are free and of smooth conductivity
-(:func:`_smooth_interior`), no wall, hole, border or shadow edge lies between them: every start
-between i and j arrives on that route and the path changes continuously, so the pairs between
-i and j are joined untraced. :func:`find_branches` tries the ends of the near-best run first
-and halves it where the sandwich fails, down to neighbours, which get the check above. The
-conductivity condition is needed: across a shadow edge of the aware map the staggered
-interpolant of the lattice field can turn sharply, and a path from 0.25 deg beside another
-lies 0.14 m from it in open space (the default room's Monte-Carlo pair 485). Measured against
-tracing every near-best start: identical branches (count, signature, index, starts, rho share,
-merit, path) on 1000 Monte-Carlo pairs each of paper-cluttered, office-rooms and smoke, 200
-each of paper-winner and two-robots, and 200 each of paper-cluttered and office-rooms at
-0.025 m (1621 forked planners among the 7600).
+through and encloses only free cells of smooth conductivity (:func:`_smooth_free`), no wall,
+hole, border or shadow edge lies between them: every start between i and j arrives on that
+route and the path changes continuously, so the pairs between i and j are joined untraced.
+A wall may bound the region (paths i and j may slide along it; their segments never enter a
+blocked cell): the paths from between them stay in the region too, and what could split them,
+an obstacle or a conductivity step, would lie inside it. :func:`find_branches` tries the ends
+of the near-best run first and halves it where the sandwich fails, down to neighbours, which
+get the check above. The conductivity condition is needed: across a shadow edge of the aware
+map the staggered interpolant of the lattice field can turn sharply, and a path from 0.25 deg
+beside another lies 0.14 m from it in open space (the default room's Monte-Carlo pair 485).
+Measured against tracing every near-best start: identical branches (count, signature, index,
+starts, rho share, merit, path) on 1000 Monte-Carlo pairs each of paper-cluttered (seeds 0 and
+7), office-rooms, smoke, paper-winner and warehouse, and 250 each of paper-cluttered and
+office-rooms at 0.025 m (3107 forked planners among the 13000). Until stop 22 the region's
+cells had to keep a cell from every wall as well (3 x 3 blocks of free cells): never needed on
+these pairs, it made the default room's blind check trace 3.9 paths a pair more (17.0 ->
+13.1 streamlines a pair for the fork check, 7.2 -> 3.4 of them blind).
 """
 
 from __future__ import annotations
@@ -230,31 +235,33 @@ def _jumps(trace_at, a: tuple, b: tuple, tol_m: float) -> bool:
     return distance > tol_m
 
 
-#: The most the conductivity may change over a 3 x 3 block of cells [dB] for the sandwich of
-#: :func:`find_branches` (:func:`_smooth_interior`).
+#: The most the conductivity may change over a cell's 3 x 3 block (its free cells) [dB] for
+#: the sandwich of :func:`find_branches` (:func:`_smooth_free`).
 SMOOTH_DB = 1.0
-_SMOOTH_INTERIOR: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_SMOOTH_FREE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _smooth_interior(op) -> np.ndarray:
-    """Cells (ny, nx) bool whose 3 x 3 block is free and whose conductivity changes by at most
-    :data:`SMOOTH_DB` over it. Across a conductivity step (a shadow edge of the aware map) the
-    staggered interpolant of the lattice field can turn sharply: on the default room's aware
-    map a path from 0.25 deg beside another lies 0.14 m from it in open space, a cut the fork
-    check finds, so the sandwich does not skip starts across such a step."""
-    if op not in _SMOOTH_INTERIOR:
-        log_gamma = np.log(np.where(op.in_region, op.gamma, np.nan))
-        ny, nx = log_gamma.shape
-        blocks = [
-            log_gamma[1 + dy : ny - 1 + dy, 1 + dx : nx - 1 + dx]
-            for dy in (-1, 0, 1)
-            for dx in (-1, 0, 1)
-        ]
-        spread = np.max(blocks, axis=0) - np.min(blocks, axis=0)
-        mask = np.zeros((ny, nx), dtype=bool)
-        mask[1:-1, 1:-1] = spread <= SMOOTH_DB * np.log(10) / 10
-        _SMOOTH_INTERIOR[op] = mask & op.interior
-    return _SMOOTH_INTERIOR[op]
+def _smooth_free(op) -> np.ndarray:
+    """Free cells (ny, nx) bool whose conductivity changes by at most :data:`SMOOTH_DB` over
+    the free cells of their 3 x 3 block. Across a conductivity step (a shadow edge of the
+    aware map) the staggered interpolant of the lattice field can turn sharply: on the default
+    room's aware map a path from 0.25 deg beside another lies 0.14 m from it in open space, a
+    cut the fork check finds, so the sandwich does not skip starts across such a step."""
+    if op not in _SMOOTH_FREE:
+        ny, nx = op.shape
+        log_gamma = np.full((ny + 2, nx + 2), np.nan)
+        log_gamma[1:-1, 1:-1] = np.log(np.where(op.in_region, op.gamma, np.nan))
+        blocks = np.stack(
+            [
+                log_gamma[1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+                for dy in (-1, 0, 1)
+                for dx in (-1, 0, 1)
+            ]
+        )
+        # fmax / fmin leave out the NaN of blocked cells; a free cell's own value is never NaN
+        spread = np.fmax.reduce(blocks, axis=0) - np.fmin.reduce(blocks, axis=0)
+        _SMOOTH_FREE[op] = op.in_region & (spread <= SMOOTH_DB * np.log(10) / 10)
+    return _SMOOTH_FREE[op]
 
 
 def _near_run(near: np.ndarray, best: int, n: int) -> tuple[int, int] | None:
@@ -273,17 +280,19 @@ def _near_run(near: np.ndarray, best: int, n: int) -> tuple[int, int] | None:
 
 
 @njit(cache=True)
-def _open_between(a, b, interior, h):
+def _open_between(a, b, smooth, h):
     """True when the closed loop `a` then `b` reversed ((Ta, 2), (Tb, 2) [m], both from the
-    start to the goal) passes through and encloses only `interior` cells (3 x 3 blocks of free
-    cells of a smooth conductivity, :func:`_smooth_interior`): the region between the two
-    paths holds no wall, border, hole or conductivity step, nor touches one.
+    start to the goal) passes through and encloses only `smooth` cells (free cells of a smooth
+    conductivity, :func:`_smooth_free`): the region between the two paths holds no wall,
+    border, hole or conductivity step.
 
-    The loop is checked every quarter cell along its edges (a point within a quarter cell of a
-    blocked cell lies in a cell next to it, which is not interior); enclosed cells are found by
-    the even-odd rule on the rows of cell centres (the crossings of each row, sorted, pair up).
+    The loop's edges are the paths' segments, which never enter a blocked cell; they are
+    checked every quarter cell for the conductivity (a point on a face between a free and a
+    blocked cell may count in the blocked one, which only refuses the sandwich). Enclosed cells
+    are found by the even-odd rule on the rows of cell centres (the crossings of each row,
+    sorted, pair up).
     """
-    ny, nx = interior.shape
+    ny, nx = smooth.shape
     na, nb = a.shape[0], b.shape[0]
     n = na + nb
     loop = np.empty((n, 2))
@@ -303,7 +312,7 @@ def _open_between(a, b, interior, h):
             x = x0 + (x1 - x0) * (t / pieces)
             y = y0 + (y1 - y0) * (t / pieces)
             ix, iy = int(math.floor(x / h)), int(math.floor(y / h))
-            if not (0 <= ix < nx and 0 <= iy < ny and interior[iy, ix]):
+            if not (0 <= ix < nx and 0 <= iy < ny and smooth[iy, ix]):
                 return False
         # rows of cell centres y_c = (iy + 0.5) h the edge crosses (half-open in y)
         lo, hi = min(y0, y1), max(y0, y1)
@@ -324,7 +333,7 @@ def _open_between(a, b, interior, h):
         for ix in range(max(int(math.ceil(x_lo / h - 0.5)), 0), nx):
             if (ix + 0.5) * h > x_hi:
                 break
-            if not interior[row, ix]:
+            if not smooth[row, ix]:
                 return False
     return True
 
@@ -409,7 +418,7 @@ def _branches(
     run = _near_run(near, best, n) if sandwich else None
     joined: dict[int, tuple[int, ...]] = {}
     if run is not None:
-        interior, h = _smooth_interior(field.operator), field.operator.resolution_m
+        smooth, h = _smooth_free(field.operator), field.operator.resolution_m
 
         def sandwich(i: int, j: int) -> None:
             # the paths from i and j bound every path from between them (streamlines do not
@@ -420,7 +429,7 @@ def _branches(
                 a.reached
                 and b.reached
                 and signature_of(i % n) == signature_of(j % n)
-                and _open_between(a.xy_m, b.xy_m, interior, h)
+                and _open_between(a.xy_m, b.xy_m, smooth, h)
             ):
                 joined.update((k % n, signatures[i % n]) for k in range(i, j))
             elif j - i > 1:
