@@ -115,23 +115,25 @@ def test_polyline_distance_is_the_least_segment_distance_bit_for_bit(name):
 
 
 def test_clearance_is_the_least_of_the_clearance_matrix():
-    """The one compiled pass over every shape and the border equals, to the last bit, the least
-    of the vectorised clearance matrix and of the per-shape compiled distances, on walks that
-    stay clear, graze, enter a shape or hold one point."""
+    """The one compiled pass over every shape and the border (pruned by blocks of segments)
+    equals, to the last bit, the least of the vectorised clearance matrix and of the per-shape
+    compiled distances, on walks that stay clear, graze, enter a shape or hold one point."""
     ws = build_workspace(
         WorkspaceConfig(size_m=(5.0, 5.0), resolution_m=0.1, obstacles=list(SHAPES.values()))
     )
     rng = np.random.default_rng(5)
     zero = 0
-    for trial in range(200):
-        steps = rng.normal(0.0, 0.02 * (1 + trial % 5), (int(rng.integers(1, 60)), 2))
+    for trial in range(240):
+        # the last 40 walks are long: many blocks of segments, most of them pruned
+        points = int(rng.integers(1, 60) if trial < 200 else rng.integers(100, 600))
+        steps = rng.normal(0.0, 0.02 * (1 + trial % 5), (points, 2))
         xy = np.clip(rng.uniform(0, 5, 2) + np.cumsum(steps, axis=0), 0, 5)
         clearance = ws.clearance_m(xy)
         assert clearance == ws.clearances_m(xy).min()
         border = max(min(xy.min(), 5.0 - xy.max()), 0.0)
         assert clearance == min([border, *(polyline_distance(s, xy) for s in ws.obstacles)])
         zero += clearance == 0.0
-    assert 0 < zero < 200  # both kinds of walk occur
+    assert 0 < zero < 240  # both kinds of walk occur
 
 
 def test_grown_obstacles_leave_exactly_the_cells_far_enough():

@@ -225,27 +225,64 @@ def _inside_shape(kind, params, vertices, x, y):
     return inside
 
 
+#: Segments of a polyline per bounding box of :func:`_segment_boxes`.
+_BLOCK = 16
+
+
+@njit(cache=True)
+def _segment_boxes(xy):
+    """Bounding boxes (B, 4) ``(x0, y0, x1, y1)`` of the polyline's segments in blocks of
+    :data:`_BLOCK` (block b: segments ``16 b .. 16 b + 15``, each from point k to point k + 1;
+    a single point is one segment)."""
+    last = xy.shape[0] - 1
+    n_seg = max(last, 1)
+    boxes = np.empty(((n_seg + _BLOCK - 1) // _BLOCK, 4))
+    for b in range(boxes.shape[0]):
+        k0 = b * _BLOCK
+        x0 = x1 = xy[k0, 0]
+        y0 = y1 = xy[k0, 1]
+        for k in range(k0 + 1, min(k0 + _BLOCK, last) + 1):
+            x0, x1 = min(x0, xy[k, 0]), max(x1, xy[k, 0])
+            y0, y1 = min(y0, xy[k, 1]), max(y1, xy[k, 1])
+        boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3] = x0, y0, x1, y1
+    return boxes
+
+
 @njit(cache=True)
 def _polyline_clearance(xy, kind, params, first, vertices, width, height):
-    """:func:`polyline_clearance`."""
+    """:func:`polyline_clearance`. Blocks of segments whose bounding box lies farther from a
+    shape than the least distance so far (with the relative margin of
+    :func:`_polyline_polygon_gap`) are skipped: they cannot lower it."""
     best = min(xy[:, 0].min(), xy[:, 1].min(), width - xy[:, 0].max(), height - xy[:, 1].max())
     best = max(best, 0.0)
     n_seg = max(xy.shape[0] - 1, 1)
+    boxes = _segment_boxes(xy)
     for s in range(kind.shape[0]):
         if best == 0.0:
             return 0.0
         if kind[s] == 0:
             cx, cy, r = params[s, 0], params[s, 1], params[s, 2]
-            for k in range(n_seg):
-                j = min(k + 1, xy.shape[0] - 1)
-                d = _point_segment_gap(cx, cy, xy[k, 0], xy[k, 1], xy[j, 0], xy[j, 1])
-                best = min(best, max(d - r, 0.0))
+            for b in range(boxes.shape[0]):
+                gap_x = max(boxes[b, 0] - cx, cx - boxes[b, 2], 0.0)
+                gap_y = max(boxes[b, 1] - cy, cy - boxes[b, 3], 0.0)
+                if (math.hypot(gap_x, gap_y) - r) * (1.0 - _BOX_MARGIN) > best:
+                    continue
+                for k in range(b * _BLOCK, min((b + 1) * _BLOCK, n_seg)):
+                    j = min(k + 1, xy.shape[0] - 1)
+                    d = _point_segment_gap(cx, cy, xy[k, 0], xy[k, 1], xy[j, 0], xy[j, 1])
+                    best = min(best, max(d - r, 0.0))
             continue
         shape_vertices = vertices[first[s] : first[s + 1]]
-        for k in range(n_seg):
-            if _inside_shape(kind[s], params[s], shape_vertices, xy[k, 0], xy[k, 1]):
-                return 0.0
-        best = min(best, _polyline_polygon_gap(xy, shape_vertices, best))
+        px0, py0 = shape_vertices[:, 0].min(), shape_vertices[:, 1].min()
+        px1, py1 = shape_vertices[:, 0].max(), shape_vertices[:, 1].max()
+        for b in range(boxes.shape[0]):
+            # a point inside the shape lies in its bounding box
+            if boxes[b, 2] < px0 or boxes[b, 0] > px1 or boxes[b, 3] < py0 or boxes[b, 1] > py1:
+                continue
+            for k in range(b * _BLOCK, min((b + 1) * _BLOCK, n_seg)):
+                if _inside_shape(kind[s], params[s], shape_vertices, xy[k, 0], xy[k, 1]):
+                    return 0.0
+        best = min(best, _polyline_polygon_gap(xy, shape_vertices, best, boxes))
     return best
 
 
@@ -259,7 +296,8 @@ def polyline_distance(shape: Shape, xy_m: np.ndarray) -> float:
         return float(segment_distance(shape, a, b).min())
     if contains(shape, a[:, 0], a[:, 1]).any():
         return 0.0
-    return _polyline_polygon_gap(xy, np.ascontiguousarray(polygon_vertices(shape)), np.inf)
+    vertices = np.ascontiguousarray(polygon_vertices(shape))
+    return _polyline_polygon_gap(xy, vertices, np.inf, _segment_boxes(xy))
 
 
 @njit(cache=True)
@@ -287,39 +325,45 @@ def _segments_touch(ax, ay, bx, by, cx, cy, dx, dy):
 
 
 @njit(cache=True)
-def _polyline_polygon_gap(xy, vertices, bound):
+def _polyline_polygon_gap(xy, vertices, bound, boxes):
     """Least distance from the segments of `xy` (a single point: one segment) to the polygon
     `vertices` (edges v_e -> v_e+1, closed), or `bound` when none is nearer; 0 as soon as a
     segment meets an edge.
 
-    A segment whose bounding box lies farther from the polygon's than the least distance so far
-    (with a relative margin far above round-off) cannot lower it and is skipped.
+    A block of segments (`boxes`, :func:`_segment_boxes`), then a segment, whose bounding box
+    lies farther from the polygon's than the least distance so far (with a relative margin far
+    above round-off) cannot lower it and is skipped.
     """
     n_seg = max(xy.shape[0] - 1, 1)
     n_v = vertices.shape[0]
     px0, py0 = vertices[:, 0].min(), vertices[:, 1].min()
     px1, py1 = vertices[:, 0].max(), vertices[:, 1].max()
     best = bound
-    for k in range(n_seg):
-        ax, ay = xy[k, 0], xy[k, 1]
-        j = min(k + 1, xy.shape[0] - 1)
-        bx, by = xy[j, 0], xy[j, 1]
-        gap_x = max(px0 - max(ax, bx), min(ax, bx) - px1, 0.0)
-        gap_y = max(py0 - max(ay, by), min(ay, by) - py1, 0.0)
+    for blk in range(boxes.shape[0]):
+        gap_x = max(px0 - boxes[blk, 2], boxes[blk, 0] - px1, 0.0)
+        gap_y = max(py0 - boxes[blk, 3], boxes[blk, 1] - py1, 0.0)
         if math.hypot(gap_x, gap_y) * (1.0 - _BOX_MARGIN) > best:
             continue
-        for e in range(n_v):
-            vx, vy = vertices[e, 0], vertices[e, 1]
-            wx, wy = vertices[(e + 1) % n_v, 0], vertices[(e + 1) % n_v, 1]
-            if _segments_touch(ax, ay, bx, by, vx, vy, wx, wy):
-                return 0.0
-            best = min(
-                best,
-                _point_segment_gap(ax, ay, vx, vy, wx, wy),
-                _point_segment_gap(bx, by, vx, vy, wx, wy),
-                _point_segment_gap(vx, vy, ax, ay, bx, by),
-                _point_segment_gap(wx, wy, ax, ay, bx, by),
-            )
+        for k in range(blk * _BLOCK, min((blk + 1) * _BLOCK, n_seg)):
+            ax, ay = xy[k, 0], xy[k, 1]
+            j = min(k + 1, xy.shape[0] - 1)
+            bx, by = xy[j, 0], xy[j, 1]
+            gap_x = max(px0 - max(ax, bx), min(ax, bx) - px1, 0.0)
+            gap_y = max(py0 - max(ay, by), min(ay, by) - py1, 0.0)
+            if math.hypot(gap_x, gap_y) * (1.0 - _BOX_MARGIN) > best:
+                continue
+            for e in range(n_v):
+                vx, vy = vertices[e, 0], vertices[e, 1]
+                wx, wy = vertices[(e + 1) % n_v, 0], vertices[(e + 1) % n_v, 1]
+                if _segments_touch(ax, ay, bx, by, vx, vy, wx, wy):
+                    return 0.0
+                best = min(
+                    best,
+                    _point_segment_gap(ax, ay, vx, vy, wx, wy),
+                    _point_segment_gap(bx, by, vx, vy, wx, wy),
+                    _point_segment_gap(vx, vy, ax, ay, bx, by),
+                    _point_segment_gap(wx, wy, ax, ay, bx, by),
+                )
     return best
 
 
