@@ -16,6 +16,8 @@ and ``bench/out/montecarlo.md`` (also printed):
 4. The block size: time per right-hand side of one factor against the block size.
 5. Time per trajectory against the grid (0.1, 0.05, 0.025, 0.0125 m): map set-up (channel,
    assembly, two factors) and per-pair time on one core, split by stage.
+5b. The streamlines a pair by what traces them (chosen paths, fork check, route spread) and
+   the block solves' kernel, each counted and timed on one core: the floor they set.
 6. Wall time against N (16, 250, 1000 and the 4000 of step 1), 2 workers; a least-squares
    line through them gives the fixed start-up cost and the marginal cost per trajectory.
 
@@ -229,6 +231,77 @@ def test_bench_time_per_trajectory_vs_grid(benchmark, resolution_m):
     RESULTS.setdefault("grid", []).append(result)
 
 
+#: Pairs of the default study whose streamlines are counted and timed by origin.
+BUDGET_PAIRS = 200
+
+
+def test_bench_streamline_budget(benchmark, monkeypatch):
+    """Streamlines a pair by what traces them, their cost, and the floor they set.
+
+    On the default map, one core: the chosen path of each planner, the fork check's near-best
+    starts and its bisections (:mod:`hpfcan.planning.routes`), and the route spread's two edge
+    paths; next to them the block solves' kernel. With every other stage free, these two alone
+    give the least wall time 4000 pairs can take on 2 workers (perfect scaling, no start-up).
+    """
+    from hpfcan.pipeline import pair as pair_module
+    from hpfcan.planning import potential, routes, start_circle
+
+    cfg = load_config()
+    ctx = build_context(cfg)
+    for op in ctx.operators.values():
+        op.factor  # noqa: B018 - factored before timing
+    pairs = _study_pairs(ctx, cfg, BUDGET_PAIRS + 20)
+    list(solve_pairs(ctx, pairs[:20]))  # compiled and loaded before timing
+    counts: dict[str, int] = {}
+    seconds: dict[str, float] = {}
+
+    def timed(origin, function):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                seconds[origin] = seconds.get(origin, 0.0) + time.perf_counter() - t0
+                counts[origin] = counts.get(origin, 0) + 1
+
+        return wrapper
+
+    for module, name, origin in (
+        (pair_module, "trace_from_best_start", "chosen paths"),
+        (routes, "trace_from_best_start", "fork check: near-best starts"),
+        (routes, "trace_streamline", "fork check: bisections"),
+        (start_circle, "trace_from_best_start", "route spread: arc edges"),
+        (potential, "_solve_block", "block solves (kernel)"),
+    ):
+        monkeypatch.setattr(module, name, timed(origin, getattr(module, name)))
+
+    def run():
+        t0 = time.perf_counter()
+        list(solve_pairs(ctx, pairs[20:]))
+        return time.perf_counter() - t0
+
+    wall = benchmark.pedantic(run, rounds=1, iterations=1)
+    n = BUDGET_PAIRS
+    rows = [
+        {
+            "origin": origin,
+            "calls_per_pair": counts[origin] / n,
+            "us_per_call": 1e6 * seconds[origin] / counts[origin],
+            "ms_per_pair": 1e3 * seconds[origin] / n,
+        }
+        for origin in counts
+    ]
+    floor_ms = sum(row["ms_per_pair"] for row in rows)
+    RESULTS["budget"] = {
+        "pairs": n,
+        "rows": rows,
+        "ms_per_pair": 1e3 * wall / n,
+        "floor_ms_per_pair": floor_ms,
+        "floor_4000_on_2_workers_s": TRAJECTORIES * floor_ms / 1e3 / WORKERS,
+    }
+    benchmark.extra_info.update(RESULTS["budget"])
+
+
 @pytest.mark.parametrize("trajectories", N_SCALING)
 def test_bench_wall_vs_trajectories(benchmark, tmp_path, trajectories):
     result = benchmark.pedantic(
@@ -315,6 +388,26 @@ def _markdown(results: dict) -> str:
             lines.append(
                 f"| {row['block_size']} | {row['ms_per_rhs']:.3f} | {row['cpu_ms_per_rhs']:.3f} |"
             )
+    if "budget" in results:
+        budget = results["budget"]
+        lines += [
+            "",
+            f"## Streamlines and block solves a pair ({budget['pairs']} default pairs, one core)",
+            "",
+            "| traced or solved by | per pair | us each | ms per pair |",
+            "|---|---|---|---|",
+        ]
+        for row in budget["rows"]:
+            lines.append(
+                f"| {row['origin']} | {row['calls_per_pair']:.2f} | {row['us_per_call']:.1f} | "
+                f"{row['ms_per_pair']:.2f} |"
+            )
+        lines += [
+            "",
+            f"These take {budget['floor_ms_per_pair']:.2f} of the {budget['ms_per_pair']:.2f} ms"
+            f" a pair: with every other stage free and no start-up, {TRAJECTORIES} pairs on "
+            f"{WORKERS} workers would still take **{budget['floor_4000_on_2_workers_s']:.1f} s**.",
+        ]
     lines += [
         "",
         "## Time per trajectory against the grid (one core)",
