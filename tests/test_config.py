@@ -22,9 +22,7 @@ def test_every_shipped_config_validates(path):
 STUDY_CONFIGS = sorted((CONFIGS.parent / "experiments").glob("*/config*.yaml"))
 
 
-@pytest.mark.parametrize(
-    "path", STUDY_CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}"
-)
+@pytest.mark.parametrize("path", STUDY_CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_study_configs_validate_and_build_on_the_default_room(path):
     """Studies of the default room extend it instead of copying it, so they cannot drift."""
     cfg = load_config(path)

@@ -240,7 +240,7 @@ def test_conductivity_on_s_is_the_plain_interpolation_bit_for_bit():
     assert np.array_equal(got, expected, equal_nan=True)
     assert np.isfinite(got).sum() > 3000
     op = field.operator
-    iy, ix = np.argwhere(op.interior)[:: 97].T
+    iy, ix = np.argwhere(op.interior)[::97].T
     centres = np.column_stack([(ix + 0.5), (iy + 0.5)]) * op.resolution_m
     np.testing.assert_allclose(conductivity_at(field, centres), op.gamma[iy, ix], rtol=1e-13)
 

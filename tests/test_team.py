@@ -148,7 +148,7 @@ def test_the_coupled_conductivity_is_the_zf_sinr_given_the_other(team_room):
         cell = np.array([ws.x_m[ix], ws.y_m[iy]])
         u = channel_directions(cfg, ctx.channel, np.array([cell, other[0]]))
         S = 10 ** (ctx.channel.planning_snr_db("zf")[iy, ix] / 10)
-        H = (np.array([np.sqrt(S), 1.0]) * u.T)  # columns: this cell, the other robot
+        H = np.array([np.sqrt(S), 1.0]) * u.T  # columns: this cell, the other robot
         expected = sinr(H, precoder("zf", H), np.array([0.5, 0.5]))[0]
         assert snr_db[iy, ix] == pytest.approx(10 * np.log10(expected), abs=1e-6)
 
@@ -175,9 +175,7 @@ def test_config_takes_agent_or_agents_never_both():
 @pytest.fixture(scope="module")
 def shipped_team(tmp_path_factory):
     out = tmp_path_factory.mktemp("team") / "solve"
-    result = CliRunner().invoke(
-        app, ["solve", str(CONFIGS / "two-robots.yaml"), "--out", str(out)]
-    )
+    result = CliRunner().invoke(app, ["solve", str(CONFIGS / "two-robots.yaml"), "--out", str(out)])
     return result, out
 
 
@@ -213,8 +211,9 @@ def test_coupled_planning_converges_and_never_loses_to_the_independent_plans(shi
     ctx = build_context(cfg)
     samples = pd.read_parquet(out / "samples.parquet")
     paths = [
-        samples[(samples.method == "coupled_zf") & (samples.agent == name)][["x_m", "y_m"]]
-        .to_numpy()
+        samples[(samples.method == "coupled_zf") & (samples.agent == name)][
+            ["x_m", "y_m"]
+        ].to_numpy()
         for name, _ in cfg.robots
     ]
     # J of the written coupled plans is the smallest objective of all rounds

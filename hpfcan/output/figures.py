@@ -957,9 +957,7 @@ def robot_figure(ctx, pair):
         extend=snr_limits[2],
         orientation="horizontal",
     )
-    planned_handle = Line2D(
-        [], [], label="planned streamline (eq. 10)", **PLANNED_STREAMLINE_STYLE
-    )
+    planned_handle = Line2D([], [], label="planned streamline (eq. 10)", **PLANNED_STREAMLINE_STYLE)
     planned_handle.set_path_effects(_halo(2.6, "black"))
     realised = Line2D(
         [], [], color=speed_cmap(0.7), linewidth=2.6, label="realised trajectory (colour: speed)"

@@ -109,9 +109,7 @@ class Sheet:
         self._place(ax, left, top, width, height, below)
         return ax
 
-    def colorbar(
-        self, mappable, left: float, top: float, width: float, height: float, **kwargs
-    ):
+    def colorbar(self, mappable, left: float, top: float, width: float, height: float, **kwargs):
         """A colour bar of `mappable` whose bar fills the given box [in].
 
         A vertical bar's labels go right of the box (:data:`COLORBAR_LABELS_IN`), a horizontal

@@ -183,9 +183,7 @@ def fork_notes(ctx, pair) -> list[str]:
             f"fork: the {planner} route forks, starts of S whose rho excess over its minimum "
             f"is within {100 * (1 - FORK_MERIT):.0f} % of the best lead along "
             f"{len(result.branches)} branches (other routes around the obstacles, or the "
-            "other side of a split of the field); "
-            + "; ".join(parts)
-            + " (branches.parquet)"
+            "other side of a split of the field); " + "; ".join(parts) + " (branches.parquet)"
         )
     return notes
 

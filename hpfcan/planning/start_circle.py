@@ -756,9 +756,7 @@ def sample_start_circle(
         end if segment_is_free(op.in_region, h, start, circle.point_at(end)) else fallback
         for end in (lo, hi)
     )
-    return StartCircle(
-        angles, points, rho, start, float(radius_m), (lo, hi), uncertainty, walls
-    )
+    return StartCircle(angles, points, rho, start, float(radius_m), (lo, hi), uncertainty, walls)
 
 
 def route_spread(

@@ -22,6 +22,7 @@ from numba import njit
 
 __all__ = ["zoh_step"]
 
+
 @njit(cache=True)
 def _wrap(angle):
     return (angle + math.pi) % (2.0 * math.pi) - math.pi

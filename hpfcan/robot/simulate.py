@@ -35,8 +35,6 @@ __all__ = [
 ]
 
 
-
-
 ROBOT_STATUS = ("reached", "collision", "stalled", "timeout", "start_blocked")
 
 

@@ -571,9 +571,7 @@ class ChannelConfig(_Section):
     either way).
     """
 
-    model: Literal["free_space", "log_distance", "winner2_a1", "file", "sionna_rt"] = (
-        "log_distance"
-    )
+    model: Literal["free_space", "log_distance", "winner2_a1", "file", "sionna_rt"] = "log_distance"
     min_distance_m: float = Field(1.0, ge=1e-3, le=1000)
     los_mode: Literal["geometry", "probability"] = "geometry"
     consistency: Literal["spatial", "independent"] = "spatial"

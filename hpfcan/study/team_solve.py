@@ -100,9 +100,7 @@ def run_team_solve(
             **meta,
             "job": "solve",
             "robots": result.names,
-            "status": {
-                f"{row.agent}/{row.method}": row.status for row in agents.itertuples()
-            },
+            "status": {f"{row.agent}/{row.method}": row.status for row in agents.itertuples()},
             "coupled": {
                 "objective_by_round": coupled.objective_by_round,
                 "changed_by_round": coupled.changed_by_round,
