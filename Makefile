@@ -45,8 +45,9 @@ $(LOWEST_STAMP): pyproject.toml tools/lowest_requirements.py
 test-lowest: $(LOWEST_STAMP)  ## the default suite on the lowest declared dependency versions
 	$(LOWEST)/bin/python -m pytest -m "not slow" --benchmark-skip -q
 
-lint: $(STAMP)
+lint: $(STAMP)  ## ruff's checks and its formatting, on the package and the tests
 	$(BIN)/ruff check hpfcan tests
+	$(BIN)/ruff format --check hpfcan tests
 
 smoke: $(STAMP)
 	$(BIN)/hpfcan solve configs/smoke.yaml --out results/smoke-solve --overwrite
