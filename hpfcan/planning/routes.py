@@ -54,10 +54,10 @@ beside another lies 0.14 m from it in open space (the default room's Monte-Carlo
 Measured against tracing every near-best start: identical branches (count, signature, index,
 starts, rho share, merit, path) on 1000 Monte-Carlo pairs each of paper-cluttered (seeds 0 and
 7), office-rooms, smoke, paper-winner and warehouse, and 250 each of paper-cluttered and
-office-rooms at 0.025 m (3107 forked planners among the 13000). Until stop 22 the region's
-cells had to keep a cell from every wall as well (3 x 3 blocks of free cells): never needed on
-these pairs, it made the default room's blind check trace 3.9 paths a pair more (17.0 ->
-13.1 streamlines a pair for the fork check, 7.2 -> 3.4 of them blind).
+office-rooms at 0.025 m (3107 forked planners among the 13000). Keeping the region a cell
+away from every wall as well (3 x 3 blocks of free cells) was never needed on these pairs and
+made the default room's fork check trace 17.0 streamlines a pair instead of 13.1 (blind 7.2
+instead of 3.4).
 """
 
 from __future__ import annotations

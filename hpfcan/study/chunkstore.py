@@ -86,8 +86,8 @@ def study_differences(old: Any, new: Any, prefix: str = "") -> list[str]:
 
 
 def _code_difference(stored: dict[str, Any]) -> str:
-    """The line for a study whose settings match but whose code does not (or whose
-    fingerprint rules changed): which hpfcan started it, which one runs now."""
+    """The line for a study whose settings and inputs match but whose fingerprint does not:
+    which hpfcan code started it and which one runs now."""
     versions = stored.get("provenance", {}).get("versions", {})
 
     def build(version: Any, source: Any) -> str:
@@ -95,6 +95,8 @@ def _code_difference(stored: dict[str, Any]) -> str:
 
     then = build(versions.get("hpfcan", "?"), versions.get("hpfcan_source_sha256"))
     now = build(__version__, source_sha256())
+    if then == now:
+        return f"{now} in both: no setting, input file or code differs that hpfcan can name"
     return (
         f"hpfcan code: {then} in the directory, {now} now; chunks of other code are not "
         "mixed into one study"
